@@ -43,7 +43,7 @@ import numpy as np
 
 import newtonform as nf
 from newtonform import kernels
-from newtonform.controllers.literal import pairwise_directions_literal
+from newtonform.laws.literal import pairwise_directions_literal
 
 CASES = ("6", "100", "1000", "10000", "batch")
 
@@ -205,7 +205,7 @@ def pair_rates(args) -> None:
     rng = np.random.default_rng(20240501)
     for case in args.cases:
         f, x, lam = problem(case, rng)
-        ctrl = nf.make_controller("newton-pairwise", f)
+        ctrl = nf.make_law("newton-pairwise", f)
         n = f.n_robots
         pairs = x.shape[0] * n * (n - 1)
         k_all, k_one = kernel_rate(ctrl, x, lam, pairs, args)
@@ -241,7 +241,7 @@ def other_laws(args) -> None:
     laws = [("newton-pairwise", {"weighting": w}) for w in ("error", "inverse", "sum")]
     laws += [(m, {}) for m in ("gradient-squared", "gradient-distance", "consensus")]
     for method, opts in laws:
-        ctrl = nf.make_controller(method, f, **opts)
+        ctrl = nf.make_law(method, f, **opts)
         k = pairs / best_time(lambda c=ctrl: c.step(x, lam), repeat=args.repeat,
                               min_time=args.min_time)
         p = pairs / best_time(lambda c=ctrl: c._step_numpy(x, lam), repeat=1,
@@ -260,7 +260,7 @@ def template_option(args) -> None:
     pairs = n * (n - 1)
     for storage in ("matrix", "template"):
         f = nf.Formation.from_points(pts, distance_storage=storage)
-        ctrl = nf.make_controller("newton-pairwise", f)
+        ctrl = nf.make_law("newton-pairwise", f)
         r = pairs / best_time(lambda c=ctrl: c.step(x, lam), repeat=args.repeat,
                               min_time=args.min_time)
         print(f"  {storage:>8}: {r:10.3e} pair updates/s")
@@ -297,7 +297,7 @@ def ceiling(args) -> None:
 SWEEP_SNIPPET = """
 import json, sys, tempfile, time
 t0 = time.perf_counter()
-from newtonform.sweep import SweepSpec, run_sweep, load_results
+from newtonform.sweep.run import SweepSpec, run_sweep, load_results
 spec = SweepSpec(methods=["newton-pairwise"], formations=["paper-triangle"], adaptive=True,
                  trials={trials}, n_steps={steps}, chunk_size={chunk})
 with tempfile.TemporaryDirectory() as d:
@@ -325,7 +325,7 @@ def sweep(args) -> None:
     print(f"\n== full sweep: {trials} paper-triangle trials x {steps} steps, adaptive, "
           f"compile included (fresh disk cache) ==")
     try:
-        import newtonform.sweep as sw
+        import newtonform.sweep.run as sw
 
         has_sweep = hasattr(sw, "run_sweep")
     except ImportError:
@@ -358,7 +358,7 @@ def one_step(n: int) -> None:
                                  distance_storage="template")
     x = rng.uniform(0.0, 3.0 * np.sqrt(n), (1, n, 2))
     t1 = time.perf_counter()
-    out = nf.make_controller("newton-pairwise", f).step(x, np.full((1, n), 0.01))
+    out = nf.make_law("newton-pairwise", f).step(x, np.full((1, n), 0.01))
     t2 = time.perf_counter()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"N={n}: formation {t1 - t0:.2f} s, one step {t2 - t1:.2f} s "

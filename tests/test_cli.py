@@ -154,7 +154,7 @@ def test_no_command(capsys):
     assert "COMMAND" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("method", sorted(nf.CONTROLLERS))
+@pytest.mark.parametrize("method", sorted(nf.LAWS))
 def test_every_registered_method_runs_from_the_cli(tmp_path, method):
     out = tmp_path / method
     assert main(["simulate", "--formation", "paper-triangle", "--method", method, "--steps", "20",

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import newtonform as nf
-from newtonform.controllers import CONTROLLERS, WEIGHTINGS, make_controller
-from newtonform.controllers.literal import (
+from newtonform.laws import LAWS, WEIGHTINGS, make_law
+from newtonform.laws.literal import (
     moving_target,
     pairwise_directions_literal,
     single_directions_literal,
@@ -35,7 +35,7 @@ def test_moving_target_is_on_the_line_at_the_desired_distance():
 @pytest.mark.parametrize("dim", [2, 3])
 def test_pairwise_matches_literal_oracle(weighting, dim, rng):
     f = TRI if dim == 2 else nf.get_formation("octahedron")
-    ctrl = make_controller("newton-pairwise", f, weighting=weighting)
+    ctrl = make_law("newton-pairwise", f, weighting=weighting)
     x = rng.uniform(0, 10, size=(8, f.n_robots, dim))
     lam = np.full((8, f.n_robots), 0.01)
     out = ctrl.step(x, lam)
@@ -65,7 +65,7 @@ def test_pairwise_each_aij_is_the_m1_target_function_step(rng):
 def test_newton_single_matches_literal_oracle(rng, name, box, n_trials, lam):
     # power-basis (literal) and product-form (batched) interpolation differ in round-off
     f = nf.get_formation(name)
-    ctrl = make_controller("newton-single", f)
+    ctrl = make_law("newton-single", f)
     x = rng.uniform(0, box, size=(n_trials, f.n_robots, f.dim))
     out = ctrl.step(x, np.full((n_trials, f.n_robots), lam))
     for t in range(n_trials):
@@ -75,7 +75,7 @@ def test_newton_single_matches_literal_oracle(rng, name, box, n_trials, lam):
 
 
 def test_edge_cases_are_finite_and_documented():
-    ctrl = make_controller("newton-pairwise", TRI, weighting="inverse")
+    ctrl = make_law("newton-pairwise", TRI, weighting="inverse")
     # robots 0 and 1 coincide; robot 3 sits exactly on its target from robot 0
     x = TRI.template.copy() + 2.0
     x[1] = x[0]
@@ -89,7 +89,7 @@ def test_edge_cases_are_finite_and_documented():
 
 def test_robot_in_formation_does_not_move():
     for weighting in WEIGHTINGS:
-        ctrl = make_controller("newton-pairwise", TRI, weighting=weighting)
+        ctrl = make_law("newton-pairwise", TRI, weighting=weighting)
         out = ctrl.step(TRI.template[None] + 1.0, np.full((1, 6), 0.01))
         np.testing.assert_allclose(out.displacement, 0.0, atol=1e-12)
         np.testing.assert_allclose(out.max_error, 0.0, atol=1e-12)
@@ -99,7 +99,7 @@ def test_singular_pair_contributes_nothing():
     # two robots, target of robot 1 exactly one unit above it along x2: 1 - e2 = 0
     f = nf.Formation.from_points([[0.0, 0.0], [0.0, 3.0]])
     x = np.array([[[0.0, 0.0], [0.0, 2.0]]])  # delta = 2, d = 3: e for robot 1 = (0, +1)
-    out = make_controller("newton-pairwise", f, weighting="sum").step(x, np.full((1, 2), 0.1))
+    out = make_law("newton-pairwise", f, weighting="sum").step(x, np.full((1, 2), 0.1))
     assert out.n_degenerate[0] == 1
     np.testing.assert_allclose(out.displacement[0, 1], 0.0)
     np.testing.assert_allclose(out.displacement[0, 0], [0.0, -0.1])  # robot 0 moves away
@@ -111,7 +111,7 @@ def test_translation_invariance(rng):
     x = rng.uniform(0, 10, size=(4, 6, 2))
     shift = np.array([37.5, -12.25])
     for weighting in WEIGHTINGS:
-        ctrl = make_controller("newton-pairwise", TRI, weighting=weighting)
+        ctrl = make_law("newton-pairwise", TRI, weighting=weighting)
         a = ctrl.step(x, np.full((4, 6), 0.01)).displacement
         b = ctrl.step(x + shift, np.full((4, 6), 0.01)).displacement
         np.testing.assert_allclose(a, b, atol=1e-11)
@@ -119,7 +119,7 @@ def test_translation_invariance(rng):
 
 def test_pair_errors_eq18(rng):
     x = rng.uniform(0, 10, size=(2, 6, 2))
-    out = make_controller("newton-pairwise", TRI).step(x, np.full((2, 6), 0.01))
+    out = make_law("newton-pairwise", TRI).step(x, np.full((2, 6), 0.01))
     d = np.linalg.norm(x[:, :, None] - x[:, None], axis=-1)
     xi = np.abs(d - TRI.distances)
     np.testing.assert_allclose(out.max_error, xi.max(axis=2), rtol=1e-12)
@@ -131,7 +131,7 @@ def test_sparse_graph_uses_only_its_edges(rng):
     pts = nf.get_formation("polygon-4").template
     ring = nf.Formation.from_points(pts, edges=[[0, 1], [1, 2], [2, 3], [3, 0]])
     x = rng.uniform(0, 3, size=(3, 4, 2))
-    out = make_controller("newton-pairwise", ring).step(x, np.full((3, 4), 0.01))
+    out = make_law("newton-pairwise", ring).step(x, np.full((3, 4), 0.01))
     for t in range(3):
         a, _ = pairwise_directions_literal(x[t], ring.distances, ring.adjacency, "error")
         np.testing.assert_allclose(out.displacement[t], 0.01 * _unit(a), rtol=1e-12, atol=1e-14)
@@ -141,9 +141,9 @@ def test_sparse_graph_uses_only_its_edges(rng):
 
 
 # -- the contract every registered controller keeps ---------------------------------
-@pytest.mark.parametrize("method", sorted(CONTROLLERS))
+@pytest.mark.parametrize("method", sorted(LAWS))
 def test_contract(method, rng):
-    ctrl = make_controller(method, TRI)
+    ctrl = make_law(method, TRI)
     x = rng.uniform(0, 10, size=(7, 6, 2))
     lam = rng.uniform(0.005, 0.05, size=(7, 6))
     out = ctrl.step(x, lam)
@@ -163,7 +163,7 @@ def test_contract(method, rng):
     np.testing.assert_array_equal(x2, x)
 
 
-@pytest.mark.parametrize("method", sorted(CONTROLLERS))
+@pytest.mark.parametrize("method", sorted(LAWS))
 def test_every_method_reaches_the_triangle_from_near_it(method, rng):
     f = TRI
     x0 = f.template + rng.normal(scale=0.3, size=f.template.shape)
@@ -179,27 +179,27 @@ def test_newton_steps_have_length_exactly_lambda(rng):
     x = rng.uniform(0, 10, size=(5, 6, 2))
     lam = rng.uniform(0.001, 0.1, size=(5, 6))
     for method in ("newton-pairwise", "newton-single"):
-        out = make_controller(method, TRI).step(x, lam)
+        out = make_law(method, TRI).step(x, lam)
         np.testing.assert_allclose(np.linalg.norm(out.displacement, axis=-1), lam, rtol=1e-12)
 
 
 def test_bad_controller_options():
     with pytest.raises(nf.InputError, match="unknown method 'magic'"):
-        make_controller("magic", TRI)
+        make_law("magic", TRI)
     with pytest.raises(nf.InputError, match="'weighting' parameter of newton-pairwise must be one of"):
-        make_controller("newton-pairwise", TRI, weighting="heavy")
+        make_law("newton-pairwise", TRI, weighting="heavy")
     with pytest.raises(nf.InputError, match="takes no weighting"):
-        make_controller("consensus", TRI, weighting="sum")
+        make_law("consensus", TRI, weighting="sum")
     with pytest.raises(nf.InputError, match="needs dim >= 2"):
-        make_controller("newton-pairwise", nf.Formation.from_points([[0.0], [1.0]]))
+        make_law("newton-pairwise", nf.Formation.from_points([[0.0], [1.0]]))
     with pytest.raises(nf.InputError, match="gain"):
-        make_controller("gradient-squared", TRI, gain=-1.0)
+        make_law("gradient-squared", TRI, gain=-1.0)
     with pytest.raises(nf.InputError, match="positions must have shape"):
-        make_controller("consensus", TRI).step(np.zeros((1, 5, 2)), np.ones((1, 5)))
+        make_law("consensus", TRI).step(np.zeros((1, 5, 2)), np.ones((1, 5)))
 
 
 def test_batched_erkmen_step_equals_target_function(rng):
-    from newtonform.controllers.newton_single import batched_erkmen_step
+    from newtonform.laws.newton_single import batched_erkmen_step
 
     z = rng.uniform(-3, 3, size=(6, 4, 3))
     x = rng.uniform(-3, 3, size=(6, 3))

@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 import newtonform as nf
-from newtonform.sweep import SweepSpec
+from newtonform.sweep.run import SweepSpec
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

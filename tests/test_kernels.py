@@ -2,7 +2,7 @@
 
 The literal implementation (``controllers.literal``: explicit targets, Erkmen's
 target function, a dense Jacobian solve, per pair) is the oracle; the
-NumPy-vectorized one (``pairwise_directions_numpy``, ``Controller._step_numpy``)
+NumPy-vectorized one (``pairwise_directions_numpy``, ``Law._step_numpy``)
 is the second reference. Tolerances are relative to ``max(1, |A_i|)``.
 """
 
@@ -21,11 +21,12 @@ import pytest
 
 import newtonform as nf
 from newtonform import kernels
-from newtonform.controllers import COINCIDE_TOL, GradientSquared, NewtonPairwise
-from newtonform.controllers.literal import pairwise_directions_literal
-from newtonform.controllers.newton_pairwise import pairwise_directions_numpy
+from newtonform._tolerances import COINCIDE_TOL
 from newtonform.exceptions import FormationError, InputError
 from newtonform.formation import TemplateDistances, pairwise_distances
+from newtonform.laws import GradientSquared, NewtonPairwise
+from newtonform.laws.literal import pairwise_directions_literal
+from newtonform.laws.newton_pairwise import pairwise_directions_numpy
 
 WEIGHTINGS = ("error", "inverse", "sum")
 RTOL = 1e-12
@@ -213,7 +214,7 @@ def test_every_law_matches_numpy_reference(method, opts, dim, edges):
     n = 8
     ring = [(i, (i + 1) % n) for i in range(n)] + [(0, 4)] if edges == "ring" else None
     f = random_formation(rng, n, dim, edges=ring)
-    ctrl = nf.make_controller(method, f, **opts)
+    ctrl = nf.make_law(method, f, **opts)
     x = rng.uniform(0.0, 6.0, (40, n, dim))
     x[0, 2] = x[0, 5]  # a coincident pair
     lam = rng.uniform(0.005, 0.05, (40, n))
@@ -301,7 +302,7 @@ def test_many_robot_trial_same_split_across_threads_or_whole():
     full = nf.simulate_batch(f, x0, **kw)
     one = nf.simulate_batch(f, x0[5:6], **kw)
     np.testing.assert_array_equal(one.positions[0], full.positions[5])
-    ctrl = nf.make_controller("newton-pairwise", f)
+    ctrl = nf.make_law("newton-pairwise", f)
     manual = x0[5:6].copy()
     lam = np.full((1, 40), 0.01)
     for _ in range(25):
@@ -316,7 +317,7 @@ def test_no_nan_or_inf_leaves_the_kernels():
     x = np.zeros((2, 6, 2))  # everyone at one point
     x[1] = 1e29 * np.random.default_rng(0).uniform(-1, 1, (6, 2))
     for method in ("newton-pairwise", "gradient-squared", "gradient-distance", "consensus"):
-        out = nf.make_controller(method, f).step(x, np.full((2, 6), 0.01))
+        out = nf.make_law(method, f).step(x, np.full((2, 6), 0.01))
         for arr in out.displacement, out.max_error, out.min_distance:
             assert np.isfinite(arr).all(), method
     with pytest.raises(InputError, match=r"positions reach 2e\+30; the compiled kernels"):
@@ -342,8 +343,8 @@ def test_template_storage_reads_like_the_matrix_and_gives_the_same_steps():
     x = rng.uniform(0.0, 5.0, (30, 9, 2))
     lam = np.full((30, 9), 0.02)
     for method in ("newton-pairwise", "gradient-distance", "consensus"):
-        a = nf.make_controller(method, dense).step(x, lam)
-        b = nf.make_controller(method, lazy).step(x, lam)
+        a = nf.make_law(method, dense).step(x, lam)
+        b = nf.make_law(method, lazy).step(x, lam)
         np.testing.assert_allclose(b.displacement, a.displacement, rtol=0, atol=1e-13)
         np.testing.assert_allclose(b.max_error, a.max_error, rtol=0, atol=1e-13)
     run = nf.simulate_batch(lazy, x[:4], n_steps=30, adaptive=True)
@@ -366,7 +367,7 @@ def test_template_step_allocates_no_pair_matrix():
     rng = np.random.default_rng(13)
     n = 2000
     f = nf.Formation.from_points(rng.uniform(0.0, 100.0, (n, 2)), distance_storage="template")
-    ctrl = nf.make_controller("newton-pairwise", f)
+    ctrl = nf.make_law("newton-pairwise", f)
     x = rng.uniform(0.0, 100.0, (1, n, 2))
     lam = np.full((1, n), 0.01)
     ctrl.step(x, lam)  # compile, cache the formation's arrays

@@ -13,7 +13,8 @@ import pytest
 from newtonform import get_formation, random_initial_positions, simulate_batch
 from newtonform.cli import main
 from newtonform.exceptions import InputError
-from newtonform.report import (
+from newtonform.stats import wilson_interval
+from newtonform.sweep.report import (
     fixed_parameters,
     load_results,
     method_labels,
@@ -23,8 +24,7 @@ from newtonform.report import (
     varying_parameters,
     write_report,
 )
-from newtonform.results import RESULT_COLUMNS, rows_from_batch
-from newtonform.stats import wilson_interval
+from newtonform.sweep.results import RESULT_COLUMNS, rows_from_batch
 
 Z2 = 1.959963984540054**2
 
@@ -329,7 +329,7 @@ def test_plot_failed_configurations_overlay(results_df):
     assert {"robots (final)", "desired shape (fitted)"} <= labels
     # robots drawn where final_positions_of puts them
     row = select_failed(results_df, "paper-triangle", 1).iloc[0]
-    from newtonform.results import final_positions_of
+    from newtonform.sweep.results import final_positions_of
 
     robots = [c for c in axes[0].collections if c.get_label() == "robots (final)"][0]
     np.testing.assert_allclose(robots.get_offsets(), final_positions_of(row))
@@ -405,7 +405,7 @@ def test_write_report_needs_full_schema(tmp_path):
 
 
 def test_numeric_modules_do_not_import_matplotlib():
-    code = ("import sys, newtonform.stats, newtonform.report; "
+    code = ("import sys, newtonform.stats, newtonform.sweep.report; "
             "print(any(m.split('.')[0] == 'matplotlib' for m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
@@ -461,7 +461,7 @@ def test_cli_report_missing_column_and_bad_confidence(results_df, tmp_path, caps
 
 
 def test_sweep_then_report_end_to_end(tmp_path, capsys):
-    from newtonform.sweep import SweepSpec, run_sweep
+    from newtonform.sweep.run import SweepSpec, run_sweep
 
     spec = SweepSpec(methods=["newton-pairwise", "gradient-squared"],
                      formations=["polygon-3", "paper-triangle"], weightings=["error", "inverse"],

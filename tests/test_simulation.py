@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import newtonform as nf
-from newtonform.controllers import make_controller
+from newtonform.laws import make_law
 from newtonform.step_size import AdaptiveHalving, FixedStep
 from newtonform.trajectory import convergence_steps
 
@@ -37,7 +37,7 @@ def test_synchronous_update_uses_step_k_positions(rng):
     # One simulated step equals the controller applied to the step-0 positions for all robots.
     x0 = rng.uniform(0, 10, size=(6, 2))
     traj = nf.simulate(TRI, x0, n_steps=1)
-    out = make_controller("newton-pairwise", TRI).step(x0[None], np.full((1, 6), 0.01))
+    out = make_law("newton-pairwise", TRI).step(x0[None], np.full((1, 6), 0.01))
     np.testing.assert_array_equal(traj.positions[1], x0 + out.displacement[0])
 
 

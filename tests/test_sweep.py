@@ -18,10 +18,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from newtonform.sweep.store import LOCK, MANIFEST, limit_numba_threads
 
 import newtonform as nf
-from newtonform.results import RESULT_COLUMNS
-from newtonform.sweep import (
+from newtonform.sweep.results import RESULT_COLUMNS
+from newtonform.sweep.run import (
     ResultsDirectoryError,
     SpecError,
     SweepError,
@@ -33,7 +34,6 @@ from newtonform.sweep import (
     seed_key,
     sweep_status,
 )
-from newtonform.sweep_store import LOCK, MANIFEST, limit_numba_threads
 
 #: 3 method cells (newton-pairwise x 2 weightings, gradient-squared) x 2 step sizes = 6 cells
 #: of 10 trials in chunks of 4: 18 chunks.
@@ -347,8 +347,9 @@ def test_cli_through_external_dask_scheduler(reference, dask_cluster, tmp_path, 
 
 @pytest.mark.slow
 def test_task_errors_on_workers(dask_cluster):
+    from newtonform.sweep.store import run_chunks
+
     from newtonform._validation import check_int
-    from newtonform.sweep_store import run_chunks
 
     got = []
     # a bug in a task (TypeError) becomes a SweepError naming the chunk ...

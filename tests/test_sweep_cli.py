@@ -10,10 +10,10 @@ import time
 
 import pandas as pd
 import pytest
+from newtonform.sweep.store import MANIFEST
 
 from newtonform.cli import main
-from newtonform.sweep import SweepSpec, load_results, run_sweep
-from newtonform.sweep_store import MANIFEST
+from newtonform.sweep.run import SweepSpec, load_results, run_sweep
 from test_sweep import SMALL, SMALL_ARGS, assert_same_rows
 
 

@@ -7,7 +7,7 @@ Arrays follow one convention: positions ``(n_robots, dim)``, trajectories
 
 from importlib.metadata import PackageNotFoundError, version
 
-from .controllers import CONTROLLERS, WEIGHTINGS, Controller, make_controller
+from ._tolerances import DEFAULT_TOLERANCE
 from .exceptions import (
     FormationError,
     InputError,
@@ -16,12 +16,13 @@ from .exceptions import (
     TargetFunctionError,
 )
 from .formation import Formation
+from .laws import LAWS, WEIGHTINGS, Law, make_law
 from .navigation import NavigationResult, navigate
 from .shapes import get_formation, list_formations
 from .simulation import DEFAULT_BOX, random_initial_positions, simulate, simulate_batch
 from .step_size import AdaptiveHalving, FixedStep, make_step_rule
 from .target_function import TargetFunction, pairwise_newton_step
-from .trajectory import DEFAULT_TOLERANCE, BatchResult, Trajectory
+from .trajectory import BatchResult, Trajectory
 
 try:
     __version__ = version("newtonform")
@@ -31,8 +32,8 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 __all__ = [
     "AdaptiveHalving",
     "BatchResult",
-    "CONTROLLERS",
-    "Controller",
+    "LAWS",
+    "Law",
     "DEFAULT_BOX",
     "DEFAULT_TOLERANCE",
     "FixedStep",
@@ -48,7 +49,7 @@ __all__ = [
     "WEIGHTINGS",
     "get_formation",
     "list_formations",
-    "make_controller",
+    "make_law",
     "make_step_rule",
     "navigate",
     "pairwise_newton_step",

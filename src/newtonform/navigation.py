@@ -13,9 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._tolerances import DEFAULT_SINGULAR_TOL
 from ._validation import check_array, check_float, check_int
 from .exceptions import SingularJacobianError
-from .target_function import DEFAULT_SINGULAR_TOL, TargetFunction
+from .target_function import TargetFunction
 
 __all__ = ["navigate", "NavigationResult"]
 

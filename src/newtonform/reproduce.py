@@ -24,11 +24,12 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from ._tolerances import DEFAULT_TOLERANCE
 from .io import write_json, write_trajectory_csv
 from .metrics import batch_metrics, trajectory_metrics
 from .shapes import get_formation
 from .simulation import random_initial_positions, simulate, simulate_batch
-from .trajectory import DEFAULT_TOLERANCE, Trajectory
+from .trajectory import Trajectory
 
 __all__ = ["PaperRun", "PAPER_RUNS", "RunOutcome", "run_paper_scenario", "reproduce_paper"]
 

@@ -11,7 +11,7 @@ through it. Each step ``k``:
 
 The driving loop is short on purpose, so that users can write their own::
 
-    ctrl = make_controller("newton-pairwise", formation)
+    ctrl = make_law("newton-pairwise", formation)
     rule = make_step_rule(adaptive=True)
     for k in range(n_steps):
         out = ctrl.step(x, lam)         # x: (n_trials, n_robots, dim)
@@ -19,7 +19,7 @@ The driving loop is short on purpose, so that users can write their own::
         lam = rule.update(lam, out.max_error)
 
 For the compiled laws (``newton-pairwise``, ``gradient-squared``,
-``gradient-distance``, ``consensus``, bound by :func:`make_controller` or passed
+``gradient-distance``, ``consensus``, bound by :func:`make_law` or passed
 as instances of exactly those classes) :func:`simulate_batch` runs this loop
 inside the compiled engine (:func:`newtonform.kernels.run_batch`), which uses
 the same per-robot kernels as ``ctrl.step`` and gives the same numbers; other
@@ -32,21 +32,22 @@ import os
 
 import numpy as np
 
+from ._tolerances import DEFAULT_TOLERANCE
 from ._validation import check_array, check_float, check_int
-from .controllers import (
-    Consensus,
-    Controller,
-    GradientDistance,
-    GradientSquared,
-    NewtonPairwise,
-    make_controller,
-)
 from .exceptions import InputError
 from .formation import Formation
 from .kernels import LawSpec, run_batch
 from .kernels.step import check_magnitude
+from .laws import (
+    Consensus,
+    GradientDistance,
+    GradientSquared,
+    Law,
+    NewtonPairwise,
+    make_law,
+)
 from .step_size import make_step_rule
-from .trajectory import DEFAULT_TOLERANCE, BatchResult, Trajectory
+from .trajectory import BatchResult, Trajectory
 
 __all__ = ["simulate", "simulate_batch", "random_initial_positions", "DEFAULT_BOX"]
 
@@ -109,7 +110,7 @@ def simulate_batch(
     n_steps: int,
     step_size=0.01,
     adaptive: bool = False,
-    method: str | Controller = "newton-pairwise",
+    method: str | Law = "newton-pairwise",
     weighting: str | None = None,
     tolerance: float = DEFAULT_TOLERANCE,
     record_every: int | None = 1,
@@ -131,7 +132,7 @@ def simulate_batch(
         Initial ``lambda_i > 0`` (eq. 15), default 0.01 as in the paper.
     adaptive : bool, default False
         Use the paper's adaptive halving rule.
-    method : str or Controller
+    method : str or Law
         A registered method name (``newton-pairwise``, ``newton-single``, ...) or
         a controller already bound to ``formation``.
     weighting : {"error", "inverse", "sum"}, optional
@@ -168,14 +169,14 @@ def simulate_batch(
     if n_trials < 1:
         raise InputError(f"The 'initial_positions' parameter of {where} needs at least one trial.")
     lam = _step_sizes(step_size, n_trials, f.n_robots, where)
-    if isinstance(method, Controller):
+    if isinstance(method, Law):
         if not _same_formation(method.formation, f):
             raise InputError("the controller passed as method is bound to a different formation")
         ctrl = method
     else:
         if weighting is not None:
             options["weighting"] = weighting
-        ctrl = make_controller(method, f, **options)
+        ctrl = make_law(method, f, **options)
     rule = make_step_rule(bool(adaptive))
 
     every = record_every or max(n_steps, 1)
@@ -262,7 +263,7 @@ def simulate(
     n_steps: int,
     step_size=0.01,
     adaptive: bool = False,
-    method: str | Controller = "newton-pairwise",
+    method: str | Law = "newton-pairwise",
     weighting: str | None = None,
     tolerance: float = DEFAULT_TOLERANCE,
     record_every: int | None = 1,
@@ -322,7 +323,7 @@ def _same_formation(a: Formation, b: Formation) -> bool:
     return np.array_equal(np.asarray(a.distances), np.asarray(b.distances))
 
 
-def _kernel_spec(ctrl: Controller) -> LawSpec | None:
+def _kernel_spec(ctrl: Law) -> LawSpec | None:
     """The compiled law that ``ctrl.step`` runs, or None for controllers stepped in Python.
 
     Only instances of exactly the compiled classes qualify: a subclass may

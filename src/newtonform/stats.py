@@ -1,7 +1,7 @@
 """Small statistics for Monte Carlo results: proportions, ECDFs, medians.
 
 Everything here is plain NumPy (no plotting, no pandas) and vectorized where it
-makes sense. Used by :mod:`newtonform.report` to summarize sweeps.
+makes sense. Used by :mod:`newtonform.sweep.report` to summarize sweeps.
 """
 
 from __future__ import annotations

@@ -21,14 +21,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._tolerances import DEFAULT_SINGULAR_TOL
 from ._validation import check_array, check_float
 from .exceptions import SingularJacobianError, TargetFunctionError
 
-__all__ = ["TargetFunction", "pairwise_newton_step", "DEFAULT_SINGULAR_TOL"]
+__all__ = ["TargetFunction", "pairwise_newton_step"]
 
-#: A Jacobian whose determinant is at most this (relative to its entries, see
-#: :meth:`TargetFunction.is_singular`) is treated as singular.
-DEFAULT_SINGULAR_TOL = 1e-12
 
 
 class TargetFunction:

@@ -20,9 +20,8 @@ import numpy as np
 from .exceptions import InputError
 from .formation import Formation
 
-__all__ = ["Trajectory", "BatchResult", "DEFAULT_TOLERANCE", "convergence_steps", "STATUS_MESSAGES"]
+__all__ = ["Trajectory", "BatchResult", "convergence_steps", "STATUS_MESSAGES"]
 
-DEFAULT_TOLERANCE = 0.05
 
 STATUS_MESSAGES = {
     "converged": "converged: the max pair error stayed below {tol:g} from step {step} on "
@@ -87,7 +86,7 @@ class Trajectory:
     formation : Formation
     method : str
     config : dict
-        Controller options (e.g. ``{"weighting": "error"}``).
+        Law options (e.g. ``{"weighting": "error"}``).
     steps : ndarray of int, shape (n_records,)
         The steps at which positions were recorded (``0..n_steps`` by default).
     positions : ndarray, shape (n_records, n_robots, dim)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..report import write_report
+from ..sweep.report import write_report
 
 
 def add_parser(sub) -> None:

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from .. import __version__
-from ..controllers import CONTROLLERS, WEIGHTINGS
+from .._tolerances import DEFAULT_TOLERANCE
 from ..io import read_positions_csv, write_json, write_trajectory_csv
+from ..laws import LAWS, WEIGHTINGS
 from ..simulation import random_initial_positions, simulate
-from ..trajectory import DEFAULT_TOLERANCE
 from ._common import formation_arg, nonneg_int, positive_float, prepare_output_dir
 
 
@@ -19,7 +19,7 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--formation", required=True, metavar="NAME_OR_FILE",
                    help="a built-in name (see 'newtonform formations') or a YAML formation file")
-    p.add_argument("--method", default="newton-pairwise", choices=sorted(CONTROLLERS),
+    p.add_argument("--method", default="newton-pairwise", choices=sorted(LAWS),
                    help="formation law (default: newton-pairwise)")
     p.add_argument("--weighting", default=None, choices=list(WEIGHTINGS),
                    help="newton-pairwise weighting: error (eq. 19, default), inverse (eq. 17), "

@@ -10,9 +10,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..controllers import CONTROLLERS, WEIGHTINGS
 from ..exceptions import InputError
-from ..sweep import SpecError, SweepSpec, run_sweep, sweep_status
+from ..laws import LAWS, WEIGHTINGS
+from ..sweep.run import SpecError, SweepSpec, run_sweep, sweep_status
 
 #: Command-line option -> SweepSpec field.
 _FIELDS = {
@@ -63,7 +63,7 @@ def add_parser(sub) -> None:
     )
     g = p.add_argument_group("grid (comma-separated lists; override --config)")
     g.add_argument("--methods", type=_names, metavar="LIST",
-                   help=f"methods: {', '.join(sorted(CONTROLLERS))}")
+                   help=f"methods: {', '.join(sorted(LAWS))}")
     g.add_argument("--weightings", type=_names, metavar="LIST",
                    help=f"weightings of newton-pairwise: {', '.join(WEIGHTINGS)} (default error)")
     g.add_argument("--formations", type=_names, metavar="LIST",

@@ -1,7 +1,7 @@
 """Compiled (numba) kernels of the formation laws, batched over trials.
 
 These are what :func:`newtonform.simulate_batch` and the controllers run. The
-literal implementation of the equations (:mod:`newtonform.controllers.literal`)
+literal implementation of the equations (:mod:`newtonform.laws.literal`)
 and the NumPy-vectorized one (``pairwise_directions_numpy`` and the
 controllers' ``_step_numpy``) stay as the references the kernels are tested and
 benchmarked against.

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..controllers.base import COINCIDE_TOL
+from .._tolerances import COINCIDE_TOL
 from ._formation import formation_arrays
 from ._loops import run_blocks, run_trials
 from .step import (
@@ -153,7 +153,7 @@ def warmup(dims=(2, 3)) -> float:
     """Compile (or load from the disk cache) the pairwise Newton kernels; returns the seconds.
 
     Covers ``dims``, desired distances from a matrix and from a template, one step
-    (:func:`~newtonform.kernels.kernel_step`, what ``Controller.step`` runs) and the
+    (:func:`~newtonform.kernels.kernel_step`, what ``Law.step`` runs) and the
     fused engine (:func:`run_batch`). The other laws compile on first use.
     """
     from ..formation import Formation

@@ -14,9 +14,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from ..controllers.base import COINCIDE_TOL, ON_TARGET_TOL
+from .._tolerances import COINCIDE_TOL, DEFAULT_SINGULAR_TOL, MAX_COORDINATE, ON_TARGET_TOL
 from ..exceptions import InputError
-from ..target_function import DEFAULT_SINGULAR_TOL
 from ._formation import FormationArrays, formation_arrays, readonly
 from ._loops import W_ERROR, W_INVERSE, W_SUM, robots_step
 
@@ -33,10 +32,6 @@ __all__ = [
     "pairwise_directions",
 ]
 
-#: Largest coordinate or desired distance the kernels accept. The pair formulas
-#: of :func:`._pairs.newton_robot` form products of up to eight lengths, which
-#: stay finite in float64 below this bound.
-MAX_COORDINATE = 1e30
 
 #: Law codes of :class:`LawSpec`.
 LAW_NEWTON, LAW_GRADIENT_SQUARED, LAW_GRADIENT_DISTANCE, LAW_CONSENSUS = 0, 1, 2, 3

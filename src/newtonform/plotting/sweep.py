@@ -1,7 +1,7 @@
 """Figures of Monte Carlo results (a results table or its summary).
 
 ``plot_success_rates`` (bar chart with Wilson intervals, from
-:func:`newtonform.report.summarize`), ``plot_convergence_ecdf`` (fraction of
+:func:`newtonform.sweep.report.summarize`), ``plot_convergence_ecdf`` (fraction of
 trials converged by each step, per method) and ``plot_failed_configurations``
 (final positions of failed trials with the desired shape fitted over them).
 Each takes ``ax=None`` (``axes=None`` for the multi-panel one), returns the
@@ -19,9 +19,9 @@ import numpy as np
 
 from ..exceptions import FormationError, InputError
 from ..metrics import fit_template, shape_error
-from ..report import select_failed, variant_labels, variant_order
-from ..results import final_positions_of
 from ..stats import ecdf
+from ..sweep.report import select_failed, variant_labels, variant_order
+from ..sweep.results import final_positions_of
 
 __all__ = [
     "plot_success_rates",
@@ -94,7 +94,7 @@ def plot_success_rates(summary, ax=None):
     Parameters
     ----------
     summary : pandas.DataFrame
-        The output of :func:`newtonform.report.summarize` (columns ``formation``,
+        The output of :func:`newtonform.sweep.report.summarize` (columns ``formation``,
         ``variant``, ``n``, ``successes``, ``success_rate``, ``success_low``,
         ``success_high``).
     ax : matplotlib.axes.Axes, optional
@@ -109,7 +109,7 @@ def plot_success_rates(summary, ax=None):
     missing = [c for c in need if c not in summary.columns]
     if missing:
         raise InputError(f"plot_success_rates needs summary column(s) {', '.join(missing)}; "
-                         "pass the output of newtonform.report.summarize")
+                         "pass the output of newtonform.sweep.report.summarize")
     if len(summary) == 0:
         raise InputError("plot_success_rates needs a summary with at least one row")
     ax = _axes(ax, figsize=success_rates_figsize(summary))
@@ -249,9 +249,9 @@ def plot_failed_configurations(df, formation: str, *, max_configs: int = 4, axes
                                template=None, ncols: int = 4):
     """Final configurations of a few failed trials, the desired shape fitted over each.
 
-    The trials are chosen by :func:`newtonform.report.select_failed`
+    The trials are chosen by :func:`newtonform.sweep.report.select_failed`
     (round-robin over the methods). Each panel shows the final positions
-    (:func:`newtonform.results.final_positions_of`) as numbered dots and, when
+    (:func:`newtonform.sweep.results.final_positions_of`) as numbered dots and, when
     the formation's template is known, the template moved rigidly onto them by
     :func:`newtonform.metrics.fit_template` (open circles, its edges dashed,
     grey lines from each robot to its place). 3-D formations are drawn on 3-D

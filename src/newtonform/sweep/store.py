@@ -34,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .exceptions import InputError, NewtonformError
-from .formation import Formation
+from ..exceptions import InputError, NewtonformError
+from ..formation import Formation
 
 __all__ = [
     "MANIFEST",

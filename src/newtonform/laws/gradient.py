@@ -32,12 +32,12 @@ from .._validation import check_float
 from ..formation import Formation
 from ..kernels import gradient_step
 from ._geometry import clipped_moves, pair_geometry, pair_summaries
-from .base import Controller, StepOutput
+from .base import Law, StepOutput
 
 __all__ = ["GradientSquared", "GradientDistance"]
 
 
-class _GradientLaw(Controller):
+class _GradientLaw(Law):
     options: ClassVar[dict] = {"gain": None}
 
     def __init__(self, formation: Formation, *, gain: float | None = None):

@@ -17,13 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validation import check_float, check_int
-from .controllers import CONTROLLERS, WEIGHTINGS
-from .exceptions import InputError
-from .formation import Formation
-from .shapes import get_formation, list_formations
-from .sweep_store import chunk_file_name
-from .trajectory import DEFAULT_TOLERANCE
+from .._tolerances import DEFAULT_TOLERANCE
+from .._validation import check_float, check_int
+from ..exceptions import InputError
+from ..formation import Formation
+from ..laws import LAWS, WEIGHTINGS
+from ..shapes import get_formation, list_formations
+from .store import chunk_file_name
 
 __all__ = ["SweepSpec", "SweepCell", "SweepChunk", "SpecError", "cells_of"]
 
@@ -48,7 +48,7 @@ class SweepSpec:
     Parameters
     ----------
     methods : sequence of str
-        Registered method names (``newtonform.CONTROLLERS``).
+        Registered method names (``newtonform.LAWS``).
     formations : sequence of str
         Built-in names (``paper-triangle``, ``polygon-8``), family patterns
         expanded with ``sizes`` (``polygon-N``, ``grid-RxC``) or formation files
@@ -97,7 +97,7 @@ class SweepSpec:
 
     def __post_init__(self):
         checks = {
-            "methods": lambda v, k: _names(v, k, choices=CONTROLLERS),
+            "methods": lambda v, k: _names(v, k, choices=LAWS),
             "formations": _names,
             "weightings": lambda v, k: _names(v, k, choices=WEIGHTINGS),
             "sizes": _sizes,
@@ -118,7 +118,7 @@ class SweepSpec:
                 raise
             except InputError as exc:
                 raise SpecError(key, str(exc)) from None
-        weighted = [m for m in self.methods if "weighting" in CONTROLLERS[m].options]
+        weighted = [m for m in self.methods if "weighting" in LAWS[m].options]
         if not weighted and self.weightings != ("error",):
             raise SpecError(
                 "weightings",
@@ -222,7 +222,7 @@ class SweepCell:
     step_size: float
 
     def params(self, spec: SweepSpec) -> dict:
-        """The :data:`newtonform.results.PARAM_COLUMNS` values of this cell (but n_robots, dim)."""
+        """The :data:`newtonform.sweep.results.PARAM_COLUMNS` values of this cell (but n_robots, dim)."""
         return {
             "method": self.method, "weighting": self.weighting, "formation": self.formation,
             "step_size": self.step_size, "adaptive": spec.adaptive, "box": self.box,
@@ -254,7 +254,7 @@ def cells_of(formations, boxes, methods, weightings, step_sizes):
     for fi, name in enumerate(formations):
         for box in boxes:
             for method in methods:
-                weighted = "weighting" in CONTROLLERS[method].options
+                weighted = "weighting" in LAWS[method].options
                 for w in (weightings if weighted else ("",)):
                     for lam in step_sizes:
                         out.append(SweepCell(len(out), fi, name, float(box), method, w, float(lam)))
@@ -262,7 +262,7 @@ def cells_of(formations, boxes, methods, weightings, step_sizes):
 
 
 def _weighted_methods() -> list[str]:
-    return sorted(m for m, cls in CONTROLLERS.items() if "weighting" in cls.options)
+    return sorted(m for m, cls in LAWS.items() if "weighting" in cls.options)
 
 
 def _items(value, key: str, *, allow_empty: bool = False) -> list:

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._tolerances import COINCIDE_TOL, DEFAULT_SINGULAR_TOL, ON_TARGET_TOL
 from ..exceptions import TargetFunctionError
-from ..target_function import DEFAULT_SINGULAR_TOL, TargetFunction
-from .base import COINCIDE_TOL, ON_TARGET_TOL
+from ..target_function import TargetFunction
 
 __all__ = ["moving_target", "pairwise_directions_literal", "single_directions_literal"]
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import COINCIDE_TOL
+from .._tolerances import COINCIDE_TOL
 
 __all__ = ["PairGeometry", "pair_geometry", "unit_directions"]
 

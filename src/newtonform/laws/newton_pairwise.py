@@ -35,12 +35,12 @@ from typing import ClassVar
 
 import numpy as np
 
+from .._tolerances import DEFAULT_SINGULAR_TOL, ON_TARGET_TOL
 from .._validation import check_choice, check_float
 from ..formation import Formation
 from ..kernels import newton_pairwise_step
-from ..target_function import DEFAULT_SINGULAR_TOL
 from ._geometry import normalized_moves, pair_geometry, pair_summaries
-from .base import ON_TARGET_TOL, Controller, StepOutput
+from .base import Law, StepOutput
 
 __all__ = ["NewtonPairwise", "WEIGHTINGS", "pairwise_directions_numpy"]
 
@@ -93,7 +93,7 @@ def pairwise_directions_numpy(
     return a_i, max_err, min_dist, n_deg
 
 
-class NewtonPairwise(Controller):
+class NewtonPairwise(Law):
     """``newton-pairwise``: one target function per pair (eq. 12-19).
 
     Parameters

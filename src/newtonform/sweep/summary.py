@@ -1,12 +1,12 @@
 """Summaries of sweep results: load a results table, group it, and summarize it.
 
 A results table has one row per trial and the columns of
-:data:`newtonform.results.RESULT_COLUMNS` (``newtonform sweep`` writes it as a
+:data:`newtonform.sweep.results.RESULT_COLUMNS` (``newtonform sweep`` writes it as a
 Parquet dataset). Trials are grouped by *method* -- the controller name, with the
 weighting appended for weighted methods (``newton-pairwise/error``) -- by
 formation, and by every grid parameter that takes more than one value in the
 table; parameters with a single value are reported as fixed. Numeric only
-(pandas, NumPy); :mod:`newtonform.report` writes the Markdown report.
+(pandas, NumPy); :mod:`newtonform.sweep.report` writes the Markdown report.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .exceptions import InputError
+from ..exceptions import InputError
+from ..stats import median_iqr, normal_quantile, wilson_interval
 from .results import PARAM_COLUMNS, RESULT_COLUMNS, read_results, result_files
-from .stats import median_iqr, normal_quantile, wilson_interval
 
 __all__ = [
     "load_results",
@@ -93,7 +93,7 @@ def load_results(path) -> pd.DataFrame:
     -------
     pandas.DataFrame
         One row per trial, with at least the columns of
-        :data:`newtonform.results.RESULT_COLUMNS`.
+        :data:`newtonform.sweep.results.RESULT_COLUMNS`.
 
     Raises
     ------
@@ -112,7 +112,7 @@ def load_results(path) -> pd.DataFrame:
     if missing:
         raise InputError(
             f"results {str(root)!r} lack column(s) {', '.join(missing)}; a results table has "
-            "the columns of newtonform.results.RESULT_COLUMNS"
+            "the columns of newtonform.sweep.results.RESULT_COLUMNS"
         )
     if len(df) == 0:
         raise InputError(f"results {str(root)!r} hold no rows")

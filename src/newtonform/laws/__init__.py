@@ -1,41 +1,39 @@
 """Formation controllers and their registry.
 
-``CONTROLLERS`` maps each method name (as used by the CLI and stored in results)
-to its class; :func:`make_controller` builds one by name.
+``LAWS`` maps each method name (as used by the CLI and stored in results)
+to its class; :func:`make_law` builds one by name.
 """
 
 from __future__ import annotations
 
 from ..exceptions import InputError
 from ..formation import Formation
-from .base import COINCIDE_TOL, ON_TARGET_TOL, Controller, StepOutput
+from .base import Law, StepOutput
 from .consensus import Consensus
 from .gradient import GradientDistance, GradientSquared
 from .newton_pairwise import WEIGHTINGS, NewtonPairwise
 from .newton_single import NewtonSingle
 
 __all__ = [
-    "CONTROLLERS",
+    "LAWS",
     "Consensus",
     "GradientDistance",
     "GradientSquared",
-    "COINCIDE_TOL",
-    "ON_TARGET_TOL",
-    "Controller",
+    "Law",
     "NewtonPairwise",
     "NewtonSingle",
     "StepOutput",
     "WEIGHTINGS",
-    "make_controller",
+    "make_law",
     "register",
 ]
 
-CONTROLLERS: dict[str, type[Controller]] = {}
+LAWS: dict[str, type[Law]] = {}
 
 
-def register(cls: type[Controller]) -> type[Controller]:
-    """Add a controller class to :data:`CONTROLLERS` under ``cls.name``."""
-    CONTROLLERS[cls.name] = cls
+def register(cls: type[Law]) -> type[Law]:
+    """Add a controller class to :data:`LAWS` under ``cls.name``."""
+    LAWS[cls.name] = cls
     return cls
 
 
@@ -43,18 +41,18 @@ for _cls in (NewtonPairwise, NewtonSingle, GradientSquared, GradientDistance, Co
     register(_cls)
 
 
-def make_controller(method: str, formation: Formation, **options) -> Controller:
+def make_law(method: str, formation: Formation, **options) -> Law:
     """Build the controller registered as ``method`` for ``formation``.
 
     Options the method does not take are rejected, except ``weighting``, which
     only the weighted methods use and the others ignore when it is the default
     ``"error"``.
     """
-    if method not in CONTROLLERS:
+    if method not in LAWS:
         raise InputError(
-            f"unknown method {method!r}; choose one of: {', '.join(sorted(CONTROLLERS))}"
+            f"unknown method {method!r}; choose one of: {', '.join(sorted(LAWS))}"
         )
-    cls = CONTROLLERS[method]
+    cls = LAWS[method]
     if "weighting" in options and "weighting" not in cls.options:
         if options["weighting"] not in (None, "error"):
             raise InputError(f"method {method!r} takes no weighting; got {options['weighting']!r}")

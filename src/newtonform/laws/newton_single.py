@@ -8,7 +8,7 @@ this drives a robot towards one of its targets rather than into a formation.
 Degenerate cases (robot holds still this step, counted as degenerate): two
 targets whose interpolation nodes coincide within ``distinct_tol`` relative to
 the targets' spread, or a singular Jacobian (``TargetFunction.is_singular``).
-Coincident robots follow the rule of :data:`~newtonform.controllers.base.COINCIDE_TOL`.
+Coincident robots follow the rule of :data:`~newtonform.laws.base.COINCIDE_TOL`.
 """
 
 from __future__ import annotations
@@ -17,11 +17,11 @@ from typing import ClassVar
 
 import numpy as np
 
+from .._tolerances import DEFAULT_SINGULAR_TOL
 from .._validation import check_float
 from ..formation import Formation
-from ..target_function import DEFAULT_SINGULAR_TOL
 from ._geometry import normalized_moves, pair_geometry, pair_summaries
-from .base import Controller, StepOutput
+from .base import Law, StepOutput
 
 __all__ = ["NewtonSingle", "batched_erkmen_step"]
 
@@ -98,7 +98,7 @@ def batched_erkmen_step(x: np.ndarray, z: np.ndarray, singular_tol: float, disti
     return step, degenerate
 
 
-class NewtonSingle(Controller):
+class NewtonSingle(Law):
     """``newton-single``: one target function over all N-1 moving targets (eq. 11).
 
     Parameters

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .exceptions import InputError
-from .metrics import METRIC_COLUMNS, batch_metrics
-from .trajectory import BatchResult
+from ..exceptions import InputError
+from ..metrics import METRIC_COLUMNS, batch_metrics
+from ..trajectory import BatchResult
 
 __all__ = [
     "PARAM_COLUMNS",

@@ -6,9 +6,9 @@ size) combination, crossed in that order (the last varies fastest);
 (``newton-pairwise``), the others get ``weighting=""``. Every cell runs the same
 ``trials`` random starts, split into chunks of ``chunk_size`` trials; each chunk
 is one task (:func:`run_trials`) and one Parquet file of the results directory
-(see :mod:`newtonform.sweep_store`), written as soon as it completes. Running the
+(see :mod:`newtonform.sweep.store`), written as soon as it completes. Running the
 same sweep again skips the chunks that exist. The grid and its validation are
-:mod:`newtonform.sweep_spec` (re-exported here).
+:mod:`newtonform.sweep.spec` (re-exported here).
 
 Seeds (common random numbers). Trial ``t`` of formation number ``f`` (its index
 in :attr:`SweepSpec.formation_names`) starts from::
@@ -33,12 +33,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ._validation import check_float, check_int
-from .exceptions import InputError
+from .._validation import check_float, check_int
+from ..exceptions import InputError
+from ..simulation import random_initial_positions, simulate_batch
 from .results import RESULT_COLUMNS, read_results, rows_from_batch
-from .simulation import random_initial_positions, simulate_batch
-from .sweep_spec import SpecError, SweepCell, SweepChunk, SweepSpec, cells_of
-from .sweep_store import (
+from .spec import SpecError, SweepCell, SweepChunk, SweepSpec, cells_of
+from .store import (
     ResultsDirectoryError,
     SweepError,
     SweepStore,
@@ -122,7 +122,7 @@ def run_trials(spec: SweepSpec, cell: int | SweepCell, trials):
     Returns
     -------
     pandas.DataFrame
-        ``n_trials`` rows with :data:`newtonform.results.RESULT_COLUMNS`.
+        ``n_trials`` rows with :data:`newtonform.sweep.results.RESULT_COLUMNS`.
     """
     cells = spec.cells()
     if not isinstance(cell, SweepCell):
@@ -219,7 +219,7 @@ def run_sweep(
 
 
 def _manifest(spec: SweepSpec) -> dict:
-    from . import __version__
+    from .. import __version__
 
     return {
         "spec": spec.to_dict(),
@@ -270,8 +270,8 @@ def sweep_status(results_dir, spec: SweepSpec | None = None) -> SweepStatus:
 def load_results(results_dir, *, columns: list[str] | None = None):
     """The results table of a sweep directory, one row per completed trial.
 
-    Reads the table with :func:`newtonform.results.read_results` (an empty table
-    with :data:`newtonform.results.RESULT_COLUMNS` when no chunk is written yet)
+    Reads the table with :func:`newtonform.sweep.results.read_results` (an empty table
+    with :data:`newtonform.sweep.results.RESULT_COLUMNS` when no chunk is written yet)
     and orders rows by cell (as in ``SweepSpec.cells()``) and trial.
 
     Returns

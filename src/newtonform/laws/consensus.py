@@ -22,12 +22,12 @@ from .._validation import check_float
 from ..formation import Formation
 from ..kernels import consensus_step
 from ._geometry import clipped_moves, pair_geometry, pair_summaries
-from .base import Controller, StepOutput
+from .base import Law, StepOutput
 
 __all__ = ["Consensus"]
 
 
-class Consensus(Controller):
+class Consensus(Law):
     """``consensus``: displacement-based formation consensus.
 
     Parameters

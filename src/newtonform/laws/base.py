@@ -19,16 +19,8 @@ import numpy as np
 from ..exceptions import InputError
 from ..formation import Formation
 
-__all__ = ["Controller", "StepOutput", "COINCIDE_TOL", "ON_TARGET_TOL"]
+__all__ = ["Law", "StepOutput"]
 
-#: Two robots closer than this are treated as coincident: the line through them
-#: is undefined, so robot ``i`` takes the direction ``+e_1`` from robot ``j``
-#: when ``i > j`` and ``-e_1`` when ``i < j`` (they separate along the first axis).
-COINCIDE_TOL = 1e-12
-
-#: A pairwise Newton step shorter than this means the robot is on that target:
-#: the pair contributes nothing (the weights of eq. 17 and 19 divide by its norm).
-ON_TARGET_TOL = 1e-12
 
 
 @dataclass
@@ -55,7 +47,7 @@ class StepOutput:
     n_degenerate: np.ndarray
 
 
-class Controller(ABC):
+class Law(ABC):
     """Base class of formation controllers.
 
     Subclasses set ``name`` (the registry and CLI name), may set ``min_dim``,

@@ -1,7 +1,7 @@
 """Reports of Monte Carlo sweeps: ``report.md`` with PNG figures.
 
 :func:`write_report` summarizes a results table with
-:mod:`newtonform.sweep_summary` (whose functions are re-exported here) and draws
+:mod:`newtonform.sweep.summary` (whose functions are re-exported here) and draws
 the figures with :mod:`newtonform.plotting.sweep`, imported when it is called.
 """
 
@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from ..stats import normal_quantile
 from .results import RESULT_COLUMNS
-from .stats import normal_quantile
-from .sweep_summary import (
+from .summary import (
     SPLIT_PARAMETERS,
     SUMMARY_INPUT_COLUMNS,
     SUMMARY_STAT_COLUMNS,
@@ -192,8 +192,8 @@ def write_report(results, output_dir, *, confidence: float = 0.95,
         ``ecdf_<formation>.png`` per formation and one ``failed_<formation>.png``
         per formation with failed trials.
     """
-    from ._validation import check_int
-    from .plotting import sweep as psweep
+    from .._validation import check_int
+    from ..plotting import sweep as psweep
 
     n_failed_examples = check_int(n_failed_examples, "n_failed_examples", "write_report", low=0)
     dpi = check_int(dpi, "dpi", "write_report", low=10)
