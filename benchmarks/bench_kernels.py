@@ -151,8 +151,10 @@ def literal_rate(f, x, args) -> tuple[float, str]:
     pairwise_directions_literal(x[0], d, empty, "error")
     t_empty = time.perf_counter() - t0
     pairs = rows * (n - 1)
-    note = (f"{rows} rows: {t_sample:.1f} s, minus {t_empty:.1f} s for the loop over the "
-            f"{n * n - pairs} skipped pairs")
+    note = (
+        f"{rows} rows: {t_sample:.1f} s, minus {t_empty:.1f} s for the loop over the "
+        f"{n * n - pairs} skipped pairs"
+    )
     return pairs / max(t_sample - t_empty, 1e-9), note
 
 
@@ -164,8 +166,10 @@ def machine() -> None:
             cpu = next(line.split(":", 1)[1].strip() for line in fh if line.startswith("model name"))
     except (OSError, StopIteration):
         pass
-    print(f"machine: {cpu}; {os.cpu_count()} logical CPUs; numba {numba.__version__}, "
-          f"{numba.get_num_threads()} threads, layer {numba.threading_layer()}; numpy {np.__version__}")
+    print(
+        f"machine: {cpu}; {os.cpu_count()} logical CPUs; numba {numba.__version__}, "
+        f"{numba.get_num_threads()} threads, layer {numba.threading_layer()}; numpy {np.__version__}"
+    )
     try:
         print(f"load average at start: {', '.join(f'{v:.2f}' for v in os.getloadavg())}")
     except OSError:
@@ -188,18 +192,23 @@ def compile_times() -> None:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         for label in ("first process (empty cache)", "second process (cache on disk)"):
             t0 = time.perf_counter()
-            out = subprocess.run([sys.executable, "-c", COMPILE_SNIPPET], env=env, check=True,
-                                 capture_output=True, text=True)
+            out = subprocess.run(
+                [sys.executable, "-c", COMPILE_SNIPPET], env=env, check=True, capture_output=True, text=True
+            )
             wall = time.perf_counter() - t0
             r = json.loads(out.stdout.strip().splitlines()[-1])
-            print(f"  {label:32s} compile/load {r['warmup']:6.2f} s   import {r['import']:5.2f} s"
-                  f"   process wall {wall:5.2f} s")
+            print(
+                f"  {label:32s} compile/load {r['warmup']:6.2f} s   import {r['import']:5.2f} s"
+                f"   process wall {wall:5.2f} s"
+            )
 
 
 def pair_rates(args) -> None:
     print("\n== one newton-pairwise step (eq. 19), pair updates per second ==")
-    head = (f"{'case':>12} {'pairs/step':>11} {'kernel':>10} {'kernel 1t':>10} {'numpy':>10} "
-            f"{'literal':>10} {'k/numpy':>8} {'k/literal':>10}")
+    head = (
+        f"{'case':>12} {'pairs/step':>11} {'kernel':>10} {'kernel 1t':>10} {'numpy':>10} "
+        f"{'literal':>10} {'k/numpy':>8} {'k/literal':>10}"
+    )
     print(head)
     notes = []
     rng = np.random.default_rng(20240501)
@@ -219,14 +228,19 @@ def pair_rates(args) -> None:
         def ratio(a, b):
             return f"{a / b:8.1f}" if b else f"{'-':>8}"
 
-        print(f"{label:>12} {pairs:11d} {fmt(k_all)} {fmt(k_one)} {fmt(np_r)} {fmt(lit_r)} "
-              f"{ratio(k_all, np_r)} {ratio(k_all, lit_r):>10}", flush=True)
+        print(
+            f"{label:>12} {pairs:11d} {fmt(k_all)} {fmt(k_one)} {fmt(np_r)} {fmt(lit_r)} "
+            f"{ratio(k_all, np_r)} {ratio(k_all, lit_r):>10}",
+            flush=True,
+        )
         if np_note:
             notes.append(f"{label}: numpy {np_note}")
         if lit_note:
             notes.append(f"{label}: literal {lit_note}")
-    print("  kernel = all numba threads, kernel 1t = one thread; literal = "
-          "controllers.literal.pairwise_directions_literal")
+    print(
+        "  kernel = all numba threads, kernel 1t = one thread; literal = "
+        "controllers.literal.pairwise_directions_literal"
+    )
     for note in notes:
         print(f"  {note}")
 
@@ -242,10 +256,8 @@ def other_laws(args) -> None:
     laws += [(m, {}) for m in ("gradient-squared", "gradient-distance", "consensus")]
     for method, opts in laws:
         ctrl = nf.make_law(method, f, **opts)
-        k = pairs / best_time(lambda c=ctrl: c.step(x, lam), repeat=args.repeat,
-                              min_time=args.min_time)
-        p = pairs / best_time(lambda c=ctrl: c._step_numpy(x, lam), repeat=1,
-                              min_time=args.min_time)
+        k = pairs / best_time(lambda c=ctrl: c.step(x, lam), repeat=args.repeat, min_time=args.min_time)
+        p = pairs / best_time(lambda c=ctrl: c._step_numpy(x, lam), repeat=1, min_time=args.min_time)
         name = method + (f" ({opts['weighting']})" if opts else "")
         print(f"{name:>28} {k:10.3e} {p:10.3e} {k / p:8.1f}", flush=True)
 
@@ -261,8 +273,7 @@ def template_option(args) -> None:
     for storage in ("matrix", "template"):
         f = nf.Formation.from_points(pts, distance_storage=storage)
         ctrl = nf.make_law("newton-pairwise", f)
-        r = pairs / best_time(lambda c=ctrl: c.step(x, lam), repeat=args.repeat,
-                              min_time=args.min_time)
+        r = pairs / best_time(lambda c=ctrl: c.step(x, lam), repeat=args.repeat, min_time=args.min_time)
         print(f"  {storage:>8}: {r:10.3e} pair updates/s")
 
 
@@ -288,10 +299,13 @@ def ceiling(args) -> None:
     _sqrt_div(a, b, 1, out)
     t = best_time(lambda: _sqrt_div(a, b, reps, out), repeat=args.repeat, min_time=args.min_time)
     rate = reps * len(a) / t
-    t1 = with_threads(1, lambda: best_time(lambda: _sqrt_div(a, b, reps, out),
-                                          repeat=args.repeat, min_time=args.min_time))
-    print(f"  {rate:10.3e} sqrt+div per second ({reps * len(a) / t1:10.3e} on one thread); "
-          "the kernel needs one of each per pair")
+    t1 = with_threads(
+        1, lambda: best_time(lambda: _sqrt_div(a, b, reps, out), repeat=args.repeat, min_time=args.min_time)
+    )
+    print(
+        f"  {rate:10.3e} sqrt+div per second ({reps * len(a) / t1:10.3e} on one thread); "
+        "the kernel needs one of each per pair"
+    )
 
 
 SWEEP_SNIPPET = """
@@ -322,8 +336,10 @@ print(json.dumps({{"wall": t2 - t0, "simulate": t2 - t1, "converged": float(b.co
 def sweep(args) -> None:
     trials, steps = args.sweep_trials, args.sweep_steps
     pairs = trials * steps * 30
-    print(f"\n== full sweep: {trials} paper-triangle trials x {steps} steps, adaptive, "
-          f"compile included (fresh disk cache) ==")
+    print(
+        f"\n== full sweep: {trials} paper-triangle trials x {steps} steps, adaptive, "
+        f"compile included (fresh disk cache) =="
+    )
     try:
         import newtonform.sweep.run as sw
 
@@ -332,8 +348,9 @@ def sweep(args) -> None:
         has_sweep = False
     runs = []
     if has_sweep:
-        runs.append(("run_sweep, 2 workers", SWEEP_SNIPPET.format(
-            trials=trials, steps=steps, chunk=args.sweep_chunk)))
+        runs.append(
+            ("run_sweep, 2 workers", SWEEP_SNIPPET.format(trials=trials, steps=steps, chunk=args.sweep_chunk))
+        )
     else:
         print("  newtonform.sweep.run_sweep not found: simulate_batch only")
     runs.append(("simulate_batch, 1 process", BATCH_SNIPPET.format(trials=trials, steps=steps)))
@@ -341,39 +358,50 @@ def sweep(args) -> None:
         with tempfile.TemporaryDirectory(prefix="nf-numba-cache-") as cache:
             env = dict(os.environ, NUMBA_CACHE_DIR=cache)
             t0 = time.perf_counter()
-            out = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=env,
-                                 check=True, capture_output=True, text=True)
+            out = subprocess.run(
+                [sys.executable, "-c", textwrap.dedent(code)],
+                env=env,
+                check=True,
+                capture_output=True,
+                text=True,
+            )
             wall = time.perf_counter() - t0
         r = json.loads(out.stdout.strip().splitlines()[-1])
         extra = ", ".join(f"{k} {v:.3g}" for k, v in r.items() if k != "wall")
-        print(f"  {label:28s} process wall {wall:6.2f} s ({pairs / wall:9.3e} pair updates/s "
-              f"overall; {extra})", flush=True)
+        print(
+            f"  {label:28s} process wall {wall:6.2f} s ({pairs / wall:9.3e} pair updates/s overall; {extra})",
+            flush=True,
+        )
 
 
 def one_step(n: int) -> None:
     """One newton-pairwise step of ``n`` robots, distances from the template; peak memory."""
     rng = np.random.default_rng(0)
     t0 = time.perf_counter()
-    f = nf.Formation.from_points(rng.uniform(0.0, 3.0 * np.sqrt(n), (n, 2)),
-                                 distance_storage="template")
+    f = nf.Formation.from_points(rng.uniform(0.0, 3.0 * np.sqrt(n), (n, 2)), distance_storage="template")
     x = rng.uniform(0.0, 3.0 * np.sqrt(n), (1, n, 2))
     t1 = time.perf_counter()
     out = nf.make_law("newton-pairwise", f).step(x, np.full((1, n), 0.01))
     t2 = time.perf_counter()
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"N={n}: formation {t1 - t0:.2f} s, one step {t2 - t1:.2f} s "
-          f"({n * (n - 1) / (t2 - t1):.3e} pair updates/s incl. compile/load), "
-          f"moves finite: {bool(np.isfinite(out.displacement).all())}, peak RSS {rss:.0f} MB")
+    print(
+        f"N={n}: formation {t1 - t0:.2f} s, one step {t2 - t1:.2f} s "
+        f"({n * (n - 1) / (t2 - t1):.3e} pair updates/s incl. compile/load), "
+        f"moves finite: {bool(np.isfinite(out.displacement).all())}, peak RSS {rss:.0f} MB"
+    )
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--cases", default=",".join(CASES),
-                   help=f"comma-separated subset of {','.join(CASES)}")
+    p.add_argument("--cases", default=",".join(CASES), help=f"comma-separated subset of {','.join(CASES)}")
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--min-time", type=float, default=0.3)
-    p.add_argument("--literal-rows", type=int, default=20,
-                   help="rows sampled for the literal loop at N=1000 (a tenth above)")
+    p.add_argument(
+        "--literal-rows",
+        type=int,
+        default=20,
+        help="rows sampled for the literal loop at N=1000 (a tenth above)",
+    )
     p.add_argument("--laws-n", type=int, default=1000)
     p.add_argument("--template-n", type=int, default=10_000)
     p.add_argument("--sweep-trials", type=int, default=10_000)
@@ -383,10 +411,12 @@ def main(argv=None) -> int:
     p.add_argument("--no-compile", action="store_true")
     p.add_argument("--no-numpy", action="store_true")
     p.add_argument("--no-literal", action="store_true")
-    p.add_argument("--quick", action="store_true",
-                   help="cases 6,100,1000,batch; laws and template at 1000; no sweep")
-    p.add_argument("--one-step", type=int, metavar="N",
-                   help="only run one step of N robots and print the peak memory")
+    p.add_argument(
+        "--quick", action="store_true", help="cases 6,100,1000,batch; laws and template at 1000; no sweep"
+    )
+    p.add_argument(
+        "--one-step", type=int, metavar="N", help="only run one step of N robots and print the peak memory"
+    )
     args = p.parse_args(argv)
     if args.one_step:
         one_step(args.one_step)

@@ -10,8 +10,20 @@ from newtonform.cli import main
 from newtonform.io import read_trajectory_csv
 
 SUMMARY_KEYS = {
-    "formation", "n_robots", "dim", "method", "weighting", "step_size", "adaptive", "n_steps",
-    "seed", "converged", "convergence_step", "final_max_error", "final_mean_error", "version",
+    "formation",
+    "n_robots",
+    "dim",
+    "method",
+    "weighting",
+    "step_size",
+    "adaptive",
+    "n_steps",
+    "seed",
+    "converged",
+    "convergence_step",
+    "final_max_error",
+    "final_mean_error",
+    "version",
 }
 
 
@@ -26,11 +38,28 @@ def _one_line_error(capsys, argv):
 
 def test_simulate_writes_everything(tmp_path, capsys):
     out = tmp_path / "run"
-    code = main(["simulate", "--formation", "paper-triangle", "--seed", "0", "--steps", "300",
-                 "--output-dir", str(out)])
+    code = main(
+        [
+            "simulate",
+            "--formation",
+            "paper-triangle",
+            "--seed",
+            "0",
+            "--steps",
+            "300",
+            "--output-dir",
+            str(out),
+        ]
+    )
     assert code == 0
-    for name in ("trajectory.csv", "summary.json", "paths.png", "final.png", "distances.png",
-                 "distances_zoom.png"):
+    for name in (
+        "trajectory.csv",
+        "summary.json",
+        "paths.png",
+        "final.png",
+        "distances.png",
+        "distances_zoom.png",
+    ):
         assert (out / name).stat().st_size > 0, name
     summary = json.loads((out / "summary.json").read_text())
     assert SUMMARY_KEYS <= set(summary)
@@ -46,9 +75,27 @@ def test_simulate_with_init_file_and_options(tmp_path):
     init = tmp_path / "init.csv"
     init.write_text("x1,x2\n" + "\n".join(f"{i},{i * i % 7}" for i in range(6)) + "\n")
     out = tmp_path / "run"
-    code = main(["simulate", "--formation", "paper-parallelogram", "--init", str(init),
-                 "--method", "newton-pairwise", "--weighting", "inverse", "--adaptive-step",
-                 "--step-size", "0.02", "--steps", "50", "--output-dir", str(out), "--no-figures"])
+    code = main(
+        [
+            "simulate",
+            "--formation",
+            "paper-parallelogram",
+            "--init",
+            str(init),
+            "--method",
+            "newton-pairwise",
+            "--weighting",
+            "inverse",
+            "--adaptive-step",
+            "--step-size",
+            "0.02",
+            "--steps",
+            "50",
+            "--output-dir",
+            str(out),
+            "--no-figures",
+        ]
+    )
     assert code == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["weighting"] == "inverse" and s["adaptive"] is True and s["seed"] is None
@@ -60,8 +107,23 @@ def test_simulate_formation_file(tmp_path):
     f = tmp_path / "sq.yaml"
     f.write_text("points: [[0, 0], [2, 0], [2, 2], [0, 2]]\n")
     out = tmp_path / "run"
-    assert main(["simulate", "--formation", str(f), "--steps", "20", "--output-dir", str(out),
-                 "--no-figures", "--method", "gradient-distance"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--formation",
+                str(f),
+                "--steps",
+                "20",
+                "--output-dir",
+                str(out),
+                "--no-figures",
+                "--method",
+                "gradient-distance",
+            ]
+        )
+        == 0
+    )
     s = json.loads((out / "summary.json").read_text())
     assert s["formation"] == "sq" and s["n_robots"] == 4 and s["weighting"] is None
 
@@ -75,8 +137,10 @@ def test_simulate_formation_file(tmp_path):
         (["--formation", "paper-triangle", "--steps", "-5"], "--steps: must be a whole number >= 0"),
         (["--formation", "paper-triangle", "--method", "magic"], "invalid choice: 'magic'"),
         (["--formation", "paper-triangle", "--seed", "x"], "--seed: must be a whole number"),
-        (["--formation", "paper-triangle", "--method", "consensus", "--weighting", "sum"],
-         "applies to newton-pairwise only"),
+        (
+            ["--formation", "paper-triangle", "--method", "consensus", "--weighting", "sum"],
+            "applies to newton-pairwise only",
+        ),
         (["--formation", "missing.yaml"], "does not exist"),
     ],
 )
@@ -97,8 +161,18 @@ def test_simulate_bad_input(tmp_path, capsys, extra, fragment):
 def test_simulate_bad_init_csv(tmp_path, capsys, content, fragment):
     init = tmp_path / "init.csv"
     init.write_text(content)
-    err = _one_line_error(capsys, ["simulate", "--formation", "paper-triangle", "--init", str(init),
-                                   "--output-dir", str(tmp_path / "o")])
+    err = _one_line_error(
+        capsys,
+        [
+            "simulate",
+            "--formation",
+            "paper-triangle",
+            "--init",
+            str(init),
+            "--output-dir",
+            str(tmp_path / "o"),
+        ],
+    )
     assert fragment in err
 
 
@@ -112,8 +186,9 @@ def test_unrealizable_formation_file(tmp_path, capsys):
 def test_unwritable_output_dir(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
-    err = _one_line_error(capsys, ["simulate", "--formation", "paper-triangle",
-                                   "--output-dir", str(blocker / "sub")])
+    err = _one_line_error(
+        capsys, ["simulate", "--formation", "paper-triangle", "--output-dir", str(blocker / "sub")]
+    )
     assert "not writable" in err
 
 
@@ -142,8 +217,12 @@ def test_reproduce_small(tmp_path, capsys):
     assert main(["reproduce", "--output-dir", str(tmp_path), "--trials", "3"]) == 0
     report = (tmp_path / "report.md").read_text()
     assert "about 400 steps" in report and "about 1800 steps" in report
-    for fig in ("fig3_triangle-fixed_paths.png", "fig6_triangle-fixed_zoom.png",
-                "fig8_triangle-adaptive_zoom.png", "fig11_parallelogram-adaptive_distances.png"):
+    for fig in (
+        "fig3_triangle-fixed_paths.png",
+        "fig6_triangle-fixed_zoom.png",
+        "fig8_triangle-adaptive_zoom.png",
+        "fig11_parallelogram-adaptive_distances.png",
+    ):
         assert (tmp_path / "figures" / fig).stat().st_size > 0
         assert f"figures/{fig}" in report
     assert (tmp_path / "runs" / "triangle-fixed" / "trajectory.csv").exists()
@@ -157,26 +236,65 @@ def test_no_command(capsys):
 @pytest.mark.parametrize("method", sorted(nf.LAWS))
 def test_every_registered_method_runs_from_the_cli(tmp_path, method):
     out = tmp_path / method
-    assert main(["simulate", "--formation", "paper-triangle", "--method", method, "--steps", "20",
-                 "--output-dir", str(out), "--no-figures"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--formation",
+                "paper-triangle",
+                "--method",
+                method,
+                "--steps",
+                "20",
+                "--output-dir",
+                str(out),
+                "--no-figures",
+            ]
+        )
+        == 0
+    )
     assert json.loads((out / "summary.json").read_text())["method"] == method
 
 
 def test_negative_seed_is_bad_input(tmp_path, capsys):
-    err = _one_line_error(capsys, ["simulate", "--formation", "paper-triangle", "--seed", "-1",
-                                   "--output-dir", str(tmp_path)])
+    err = _one_line_error(
+        capsys, ["simulate", "--formation", "paper-triangle", "--seed", "-1", "--output-dir", str(tmp_path)]
+    )
     assert "--seed: must be a whole number >= 0" in err
 
 
 def test_too_many_steps_to_record_is_refused_before_any_work(tmp_path, capsys):
-    err = _one_line_error(capsys, ["simulate", "--formation", "paper-triangle", "--steps",
-                                   "100000000000", "--no-figures", "--output-dir", str(tmp_path)])
+    err = _one_line_error(
+        capsys,
+        [
+            "simulate",
+            "--formation",
+            "paper-triangle",
+            "--steps",
+            "100000000000",
+            "--no-figures",
+            "--output-dir",
+            str(tmp_path),
+        ],
+    )
     assert "GB" in err and "record_every" in err
 
 
 def test_overflowing_step_size_is_one_clean_line(tmp_path, capsys):
-    err = _one_line_error(capsys, ["simulate", "--formation", "paper-triangle", "--step-size",
-                                   "1e308", "--steps", "3", "--output-dir", str(tmp_path)])
+    err = _one_line_error(
+        capsys,
+        [
+            "simulate",
+            "--formation",
+            "paper-triangle",
+            "--step-size",
+            "1e308",
+            "--steps",
+            "3",
+            "--output-dir",
+            str(tmp_path),
+        ],
+    )
     assert err.startswith("newtonform: error: positions") and "\r" not in err
 
 

@@ -74,9 +74,7 @@ def test_random_configurations_match_literal(weighting, dim):
     x = rng.uniform(-2.0, 8.0, (120, 6, dim))
     x = x[well_conditioned(x, f)][:25]
     assert len(x) >= 20
-    a, max_err, min_dist, n_deg = kernels.pairwise_directions(
-        x, f.distances, f.adjacency, weighting
-    )
+    a, max_err, min_dist, n_deg = kernels.pairwise_directions(x, f.distances, f.adjacency, weighting)
     a_lit, n_lit = literal_batch(x, f, weighting)
     assert rel_err(a, a_lit) <= RTOL
     np.testing.assert_array_equal(n_deg, n_lit)
@@ -254,8 +252,16 @@ def test_fused_engine_matches_python_loop(adaptive, python_cls):
     kw = dict(n_steps=150, adaptive=adaptive, record_every=7, tail=20, step_size=0.02)
     fused = nf.simulate_batch(f, x0, method=python_cls.name, **kw)
     loop = nf.simulate_batch(f, x0, method=python_cls(f), **kw)
-    for field in ("steps", "positions", "step_sizes", "max_error", "min_distance",
-                  "n_degenerate", "failed", "tail_positions"):
+    for field in (
+        "steps",
+        "positions",
+        "step_sizes",
+        "max_error",
+        "min_distance",
+        "n_degenerate",
+        "failed",
+        "tail_positions",
+    ):
         np.testing.assert_array_equal(getattr(fused, field), getattr(loop, field), err_msg=field)
     np.testing.assert_allclose(fused.path_length, loop.path_length, rtol=1e-13)
     assert fused.method == loop.method and fused.config == loop.config
@@ -393,7 +399,8 @@ def test_compiled_kernels_load_from_the_disk_cache_in_a_new_process():
         "'misses': sum(s.cache_misses.values())}))\n"
     )
     env = dict(os.environ)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
-                         check=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True, timeout=120
+    )
     stats = json.loads(out.stdout.strip().splitlines()[-1])
     assert stats == {"hits": 1, "misses": 0}

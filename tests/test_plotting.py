@@ -38,8 +38,9 @@ def test_final_plot_overlays_fitted_template(traj):
     ax2 = Figure().add_subplot()
     arts = plot_final(exact, ax=ax2)
     circles = [a for a in arts if isinstance(a, matplotlib.collections.PathCollection)][0]
-    np.testing.assert_allclose(np.sort(circles.get_offsets(), axis=0),
-                               np.sort(exact.final_positions, axis=0), atol=1e-9)
+    np.testing.assert_allclose(
+        np.sort(circles.get_offsets(), axis=0), np.sort(exact.final_positions, axis=0), atol=1e-9
+    )
 
 
 def test_3d_paths():

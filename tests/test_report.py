@@ -45,15 +45,31 @@ def _simulate() -> pd.DataFrame:
     frames = []
     for fi, name in enumerate(FORMATIONS):
         f = get_formation(name)
-        x0 = random_initial_positions(f, n_trials=N_TRIALS, box=(0.0, 10.0),
-                                      rng=np.random.SeedSequence(7, spawn_key=(fi,)))
+        x0 = random_initial_positions(
+            f, n_trials=N_TRIALS, box=(0.0, 10.0), rng=np.random.SeedSequence(7, spawn_key=(fi,))
+        )
         for method, weighting, adaptive in CASES:
-            batch = simulate_batch(f, x0, n_steps=N_STEPS, step_size=STEP, adaptive=adaptive,
-                                   method=method, weighting=weighting or None,
-                                   record_every=None, tail=50)
-            params = {"method": method, "weighting": weighting, "formation": name,
-                      "step_size": STEP, "adaptive": adaptive, "box": 10.0, "n_steps": N_STEPS,
-                      "tolerance": batch.tolerance}
+            batch = simulate_batch(
+                f,
+                x0,
+                n_steps=N_STEPS,
+                step_size=STEP,
+                adaptive=adaptive,
+                method=method,
+                weighting=weighting or None,
+                record_every=None,
+                tail=50,
+            )
+            params = {
+                "method": method,
+                "weighting": weighting,
+                "formation": name,
+                "step_size": STEP,
+                "adaptive": adaptive,
+                "box": 10.0,
+                "n_steps": N_STEPS,
+                "tolerance": batch.tolerance,
+            }
             keys = [f"7/f{fi}/t{t}" for t in range(N_TRIALS)]
             frames.append(rows_from_batch(batch, params, np.arange(N_TRIALS), keys))
     return pd.concat(frames, ignore_index=True)
@@ -86,28 +102,71 @@ def _png_ok(path) -> bool:
 
 
 def _hand_table() -> pd.DataFrame:
-    base = {"formation": "paper-triangle", "n_robots": 6, "dim": 2, "step_size": 0.01,
-            "box": 10.0, "n_steps": 1000, "tolerance": 0.05, "failed": False}
+    base = {
+        "formation": "paper-triangle",
+        "n_robots": 6,
+        "dim": 2,
+        "step_size": 0.01,
+        "box": 10.0,
+        "n_steps": 1000,
+        "tolerance": 0.05,
+        "failed": False,
+    }
     rows = []
     # newton-pairwise/error, adaptive: 3 of 4 converge
-    for conv, step, err, osc, path, md in [(True, 100, 0.01, 0.002, 5.0, 0.5),
-                                           (True, 200, 0.02, 0.004, 6.0, 0.4),
-                                           (True, 300, 0.03, 0.006, 7.0, 0.3),
-                                           (False, -1, 4.0, 0.1, 20.0, 0.2)]:
-        rows.append({**base, "method": "newton-pairwise", "weighting": "error", "adaptive": True,
-                     "converged": conv, "convergence_step": step, "final_max_error": err,
-                     "oscillation": osc, "path_length_mean": path, "min_distance": md})
+    for conv, step, err, osc, path, md in [
+        (True, 100, 0.01, 0.002, 5.0, 0.5),
+        (True, 200, 0.02, 0.004, 6.0, 0.4),
+        (True, 300, 0.03, 0.006, 7.0, 0.3),
+        (False, -1, 4.0, 0.1, 20.0, 0.2),
+    ]:
+        rows.append(
+            {
+                **base,
+                "method": "newton-pairwise",
+                "weighting": "error",
+                "adaptive": True,
+                "converged": conv,
+                "convergence_step": step,
+                "final_max_error": err,
+                "oscillation": osc,
+                "path_length_mean": path,
+                "min_distance": md,
+            }
+        )
     # newton-pairwise/error, fixed step: 0 of 2, one stopped by a non-finite move
     for failed in (False, True):
-        rows.append({**base, "method": "newton-pairwise", "weighting": "error", "adaptive": False,
-                     "converged": False, "convergence_step": -1, "final_max_error": 3.0,
-                     "oscillation": np.nan, "path_length_mean": 9.0, "min_distance": 0.1,
-                     "failed": failed})
+        rows.append(
+            {
+                **base,
+                "method": "newton-pairwise",
+                "weighting": "error",
+                "adaptive": False,
+                "converged": False,
+                "convergence_step": -1,
+                "final_max_error": 3.0,
+                "oscillation": np.nan,
+                "path_length_mean": 9.0,
+                "min_distance": 0.1,
+                "failed": failed,
+            }
+        )
     # consensus (no weighting), adaptive: 2 of 2
     for step in (50, 70):
-        rows.append({**base, "method": "consensus", "weighting": "", "adaptive": True,
-                     "converged": True, "convergence_step": step, "final_max_error": 0.001,
-                     "oscillation": 0.0, "path_length_mean": 4.0, "min_distance": 1.0})
+        rows.append(
+            {
+                **base,
+                "method": "consensus",
+                "weighting": "",
+                "adaptive": True,
+                "converged": True,
+                "convergence_step": step,
+                "final_max_error": 0.001,
+                "oscillation": 0.0,
+                "path_length_mean": 4.0,
+                "min_distance": 1.0,
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -119,16 +178,25 @@ def test_method_labels_append_weighting_only_when_present():
 def test_varying_and_fixed_parameters():
     df = _hand_table()
     assert varying_parameters(df) == ["adaptive"]
-    assert fixed_parameters(df) == {"n_robots": 6, "dim": 2, "step_size": 0.01, "box": 10.0,
-                                    "n_steps": 1000, "tolerance": 0.05}
+    assert fixed_parameters(df) == {
+        "n_robots": 6,
+        "dim": 2,
+        "step_size": 0.01,
+        "box": 10.0,
+        "n_steps": 1000,
+        "tolerance": 0.05,
+    }
 
 
 def test_summarize_hand_made_table():
     s = summarize(_hand_table())
     assert list(s["method"]) == ["consensus", "newton-pairwise/error", "newton-pairwise/error"]
     assert list(s["adaptive"]) == [True, False, True]
-    assert list(s["variant"]) == ["consensus, adaptive=True", "newton-pairwise/error, adaptive=False",
-                                  "newton-pairwise/error, adaptive=True"]
+    assert list(s["variant"]) == [
+        "consensus, adaptive=True",
+        "newton-pairwise/error, adaptive=False",
+        "newton-pairwise/error, adaptive=True",
+    ]
     assert s.attrs["varying"] == ["adaptive"] and s.attrs["fixed"]["tolerance"] == 0.05
     cons, fixed, adap = (s.iloc[i] for i in range(3))
 
@@ -193,8 +261,11 @@ def test_summarize_real_results_agree_with_groupby(results_df):
     assert not any("n_robots" in v for v in s["variant"])
     labels = method_labels(results_df)
     for r in s.to_dict("records"):
-        g = results_df[(results_df["formation"] == r["formation"]) & (labels == r["method"])
-                       & (results_df["adaptive"] == r["adaptive"])]
+        g = results_df[
+            (results_df["formation"] == r["formation"])
+            & (labels == r["method"])
+            & (results_df["adaptive"] == r["adaptive"])
+        ]
         conv = g["converged"].to_numpy()
         assert r["successes"] == conv.sum()
         lo, hi = wilson_interval(conv.sum(), len(g))
@@ -213,8 +284,9 @@ def test_select_failed_round_robin_over_methods(results_df):
     assert not picked["converged"].any()
     assert (picked["formation"] == "paper-triangle").all()
     # distinct methods first: three failing variants are shown before any repeats
-    failing = set(variant_labels(results_df)[(results_df["formation"] == "paper-triangle")
-                                             & ~results_df["converged"]])
+    failing = set(
+        variant_labels(results_df)[(results_df["formation"] == "paper-triangle") & ~results_df["converged"]]
+    )
     assert len(set(picked["variant"])) == min(3, len(failing))
     assert select_failed(results_df, "no-such-shape", 3).empty
 
@@ -295,8 +367,10 @@ def test_plot_success_rates_bars_and_intervals(results_df):
         x = b.patches[0].get_x() + b.patches[0].get_width() / 2
         row = s[np.isclose(s["success_rate"], b.patches[0].get_height())]
         assert seg[0][0] == pytest.approx(x)
-        assert any(np.allclose([seg[0][1], seg[1][1]], [lo, hi])
-                   for lo, hi in zip(row["success_low"], row["success_high"], strict=True))
+        assert any(
+            np.allclose([seg[0][1], seg[1][1]], [lo, hi])
+            for lo, hi in zip(row["success_low"], row["success_high"], strict=True)
+        )
     assert ax.get_legend() is not None
     assert [t.get_text() for t in ax.get_xticklabels()] == list(FORMATIONS[::-1])
 
@@ -368,8 +442,13 @@ def test_write_report_files_and_markdown(results_dir, tmp_path):
     assert path == tmp_path / "out" / "report.md"
     text = path.read_text(encoding="utf-8")
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
-    expected = {"success_rates.png", "ecdf_polygon-3.png", "ecdf_paper-triangle.png",
-                "failed_polygon-3.png", "failed_paper-triangle.png"}
+    expected = {
+        "success_rates.png",
+        "ecdf_polygon-3.png",
+        "ecdf_paper-triangle.png",
+        "failed_polygon-3.png",
+        "failed_paper-triangle.png",
+    }
     assert set(links) == expected
     for name in links:
         assert _png_ok(tmp_path / "out" / name), name
@@ -379,8 +458,10 @@ def test_write_report_files_and_markdown(results_dir, tmp_path):
     assert table[0].startswith("| formation | method | `n_robots` | `adaptive` | trials | success")
     assert len(table) == 2 + len(s)
     first = s.iloc[0]
-    assert (f"| {first['formation']} | {first['method']} | {first['n_robots']} | True | {first['n']} | "
-            f"{100 * first['success_rate']:.1f}% ({first['successes']}/{first['n']}) |") in text
+    assert (
+        f"| {first['formation']} | {first['method']} | {first['n_robots']} | True | {first['n']} | "
+        f"{100 * first['success_rate']:.1f}% ({first['successes']}/{first['n']}) |"
+    ) in text
     # definitions and fixed parameters from the data
     assert "below the tolerance 0.05" in text
     assert "Wilson interval" in text and "z = 1.9600" in text
@@ -405,8 +486,10 @@ def test_write_report_needs_full_schema(tmp_path):
 
 
 def test_numeric_modules_do_not_import_matplotlib():
-    code = ("import sys, newtonform.stats, newtonform.sweep.report; "
-            "print(any(m.split('.')[0] == 'matplotlib' for m in sys.modules))")
+    code = (
+        "import sys, newtonform.stats, newtonform.sweep.report; "
+        "print(any(m.split('.')[0] == 'matplotlib' for m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
@@ -463,9 +546,16 @@ def test_cli_report_missing_column_and_bad_confidence(results_df, tmp_path, caps
 def test_sweep_then_report_end_to_end(tmp_path, capsys):
     from newtonform.sweep.run import SweepSpec, run_sweep
 
-    spec = SweepSpec(methods=["newton-pairwise", "gradient-squared"],
-                     formations=["polygon-3", "paper-triangle"], weightings=["error", "inverse"],
-                     step_sizes=[0.05], adaptive=True, trials=4, n_steps=300, chunk_size=2)
+    spec = SweepSpec(
+        methods=["newton-pairwise", "gradient-squared"],
+        formations=["polygon-3", "paper-triangle"],
+        weightings=["error", "inverse"],
+        step_sizes=[0.05],
+        adaptive=True,
+        trials=4,
+        n_steps=300,
+        chunk_size=2,
+    )
     d = run_sweep(spec, tmp_path / "sweep", workers=0, progress=False)
     assert main(["report", str(d)]) == 0
     report = d / "_report" / "report.md"

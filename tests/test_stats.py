@@ -130,8 +130,14 @@ def test_wilson_zero_trials_is_nan_without_warning():
 
 @pytest.mark.parametrize(
     ("k", "n", "match"),
-    [(5, 4, "successes <= n"), (-1, 4, "successes <= n"), (1, -2, "successes <= n"),
-     (1.5, 4, "integer counts"), (True, 4, "integer counts"), (np.nan, 4, "integer counts")],
+    [
+        (5, 4, "successes <= n"),
+        (-1, 4, "successes <= n"),
+        (1, -2, "successes <= n"),
+        (1.5, 4, "integer counts"),
+        (True, 4, "integer counts"),
+        (np.nan, 4, "integer counts"),
+    ],
 )
 def test_wilson_rejects_bad_counts(k, n, match):
     with pytest.raises(InputError, match=match):

@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from newtonform.sweep.store import LOCK, MANIFEST, limit_numba_threads
 
 import newtonform as nf
 from newtonform.sweep.results import RESULT_COLUMNS
@@ -34,21 +33,46 @@ from newtonform.sweep.run import (
     seed_key,
     sweep_status,
 )
+from newtonform.sweep.store import LOCK, MANIFEST, limit_numba_threads
 
 #: 3 method cells (newton-pairwise x 2 weightings, gradient-squared) x 2 step sizes = 6 cells
 #: of 10 trials in chunks of 4: 18 chunks.
 SMALL = dict(
-    methods=("newton-pairwise", "gradient-squared"), weightings=("error", "inverse"),
-    formations=("paper-triangle",), step_sizes=(0.01, 0.05), trials=10, n_steps=60,
-    chunk_size=4, seed=7, oscillation_window=20,
+    methods=("newton-pairwise", "gradient-squared"),
+    weightings=("error", "inverse"),
+    formations=("paper-triangle",),
+    step_sizes=(0.01, 0.05),
+    trials=10,
+    n_steps=60,
+    chunk_size=4,
+    seed=7,
+    oscillation_window=20,
 )
 
 #: The same sweep as command-line options.
 SMALL_ARGS = [
-    "sweep", "--methods", "newton-pairwise,gradient-squared", "--weightings", "error,inverse",
-    "--formations", "paper-triangle", "--step-sizes", "0.01,0.05", "--trials", "10",
-    "--steps", "60", "--chunk-size", "4", "--seed", "7", "--oscillation-window", "20",
-    "--fixed-step", "--tolerance", "0.05",
+    "sweep",
+    "--methods",
+    "newton-pairwise,gradient-squared",
+    "--weightings",
+    "error,inverse",
+    "--formations",
+    "paper-triangle",
+    "--step-sizes",
+    "0.01,0.05",
+    "--trials",
+    "10",
+    "--steps",
+    "60",
+    "--chunk-size",
+    "4",
+    "--seed",
+    "7",
+    "--oscillation-window",
+    "20",
+    "--fixed-step",
+    "--tolerance",
+    "0.05",
 ]
 
 
@@ -115,19 +139,38 @@ def dask_cluster(tmp_path_factory):
 
     def start(name, *args):
         logs.append(open(d / f"{name}.log", "wb"))  # noqa: SIM115 - closed in finally
-        procs.append(subprocess.Popen([dask_exe(), name, *args], stdout=logs[-1],
-                                      stderr=subprocess.STDOUT, cwd=d))
+        procs.append(
+            subprocess.Popen([dask_exe(), name, *args], stdout=logs[-1], stderr=subprocess.STDOUT, cwd=d)
+        )
 
     try:
-        start("scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
-              "--scheduler-file", str(sched_file))
+        start(
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(sched_file),
+        )
         deadline = time.monotonic() + 60
         while not sched_file.exists():
             assert procs[0].poll() is None, (d / "scheduler.log").read_text()
             assert time.monotonic() < deadline, "dask scheduler did not start"
             time.sleep(0.05)
-        start("worker", "--scheduler-file", str(sched_file), "--nworkers", "2", "--nthreads", "1",
-              "--no-dashboard", "--host", "127.0.0.1")
+        start(
+            "worker",
+            "--scheduler-file",
+            str(sched_file),
+            "--nworkers",
+            "2",
+            "--nthreads",
+            "1",
+            "--no-dashboard",
+            "--host",
+            "127.0.0.1",
+        )
         address = json.loads(sched_file.read_text())["address"]
         with Client(address, set_as_default=False) as client:
             client.wait_for_workers(2, timeout=60)
@@ -140,16 +183,27 @@ def dask_cluster(tmp_path_factory):
 
 # -- the spec -------------------------------------------------------------------------
 def test_spec_normalizes_and_orders_cells():
-    spec = SweepSpec(methods=["newton-pairwise", "consensus"], weightings=["error", "sum"],
-                     formations="paper-triangle", step_sizes=0.02, boxes=[5, 10], trials=3)
+    spec = SweepSpec(
+        methods=["newton-pairwise", "consensus"],
+        weightings=["error", "sum"],
+        formations="paper-triangle",
+        step_sizes=0.02,
+        boxes=[5, 10],
+        trials=3,
+    )
     assert spec.methods == ("newton-pairwise", "consensus")
     assert spec.formations == ("paper-triangle",) and spec.step_sizes == (0.02,)
     assert spec.boxes == (5.0, 10.0)
     cells = [(c.box, c.method, c.weighting) for c in spec.cells()]
     # the weighting is crossed with newton-pairwise only; consensus appears once per box
-    assert cells == [(5.0, "newton-pairwise", "error"), (5.0, "newton-pairwise", "sum"),
-                     (5.0, "consensus", ""), (10.0, "newton-pairwise", "error"),
-                     (10.0, "newton-pairwise", "sum"), (10.0, "consensus", "")]
+    assert cells == [
+        (5.0, "newton-pairwise", "error"),
+        (5.0, "newton-pairwise", "sum"),
+        (5.0, "consensus", ""),
+        (10.0, "newton-pairwise", "error"),
+        (10.0, "newton-pairwise", "sum"),
+        (10.0, "consensus", ""),
+    ]
     assert [c.index for c in spec.cells()] == list(range(6))
     assert spec.n_trials_total == 18
 
@@ -210,12 +264,12 @@ def test_from_yaml_equals_constructor(tmp_path):
 @pytest.mark.parametrize(
     ("text", "fragments"),
     [
-        ("methods: [consensus]\nformations: [paper-triangle]\nsteps: 10\n",
-         ["unknown key 'steps'", "n_steps"]),
-        ("methods: [consensus]\nformations: [paper-triangle]\ntrials: -3\n",
-         ["key 'trials'", "Got -3"]),
-        ("methods: [consensus]\nformations: [paper-triangle]\nboxes: [ten]\n",
-         ["key 'boxes'", "'ten'"]),
+        (
+            "methods: [consensus]\nformations: [paper-triangle]\nsteps: 10\n",
+            ["unknown key 'steps'", "n_steps"],
+        ),
+        ("methods: [consensus]\nformations: [paper-triangle]\ntrials: -3\n", ["key 'trials'", "Got -3"]),
+        ("methods: [consensus]\nformations: [paper-triangle]\nboxes: [ten]\n", ["key 'boxes'", "'ten'"]),
         ("methods: [consensus]\n", ["missing key 'formations'"]),
         ("- consensus\n- paper-triangle\n", ["must be a mapping"]),
         ("methods: [consensus\n", ["not valid YAML"]),
@@ -238,8 +292,9 @@ def test_spec_survives_json_round_trip(small_spec):
 
 # -- seeds ----------------------------------------------------------------------------
 def test_seed_scheme_is_the_documented_spawn_tree():
-    spec = SweepSpec(methods="consensus", formations=["paper-triangle", "polygon-N"], sizes=[5],
-                     seed=11, trials=8)
+    spec = SweepSpec(
+        methods="consensus", formations=["paper-triangle", "polygon-N"], sizes=[5], seed=11, trials=8
+    )
     f = spec.formation_objects()[1]
     nested = np.random.SeedSequence(11).spawn(2)[1].spawn(8)[5]
     want = np.random.default_rng(nested).uniform(0.0, 10.0, size=(f.n_robots, f.dim))
@@ -259,8 +314,7 @@ def test_boxes_scale_the_same_start_and_trials_differ():
 def test_trial_rows_do_not_depend_on_trial_count_or_grid(reference, small_spec):
     fewer = SweepSpec(**{**SMALL, "trials": 4, "step_sizes": (0.05,), "weightings": ("inverse",)})
     rows = pd.concat([run_trials(fewer, c, range(4)) for c in fewer.cells()])
-    ref = reference[(reference.trial < 4) & (reference.step_size == 0.05)
-                    & (reference.weighting != "error")]
+    ref = reference[(reference.trial < 4) & (reference.step_size == 0.05) & (reference.weighting != "error")]
     assert_same_rows(rows, ref)
 
 
@@ -297,7 +351,10 @@ def test_results_table_is_one_row_per_trial(reference, small_spec, tmp_path):
     per_cell = reference.groupby(["method", "weighting", "step_size"])["trial"]
     assert (per_cell.apply(lambda t: sorted(t) == list(range(10)))).all()
     assert set(zip(reference.method, reference.weighting, strict=True)) == {
-        ("newton-pairwise", "error"), ("newton-pairwise", "inverse"), ("gradient-squared", "")}
+        ("newton-pairwise", "error"),
+        ("newton-pairwise", "inverse"),
+        ("gradient-squared", ""),
+    }
     assert reference["converged"].dtype == bool
     assert (reference.seed_key == [f"7/f0/t{t}" for t in reference.trial]).all()
 
@@ -306,8 +363,17 @@ def test_plain_read_parquet_reads_the_directory(small_spec, tmp_path):
     path = run_sweep(small_spec, tmp_path / "res", workers=0, progress=False)
     assert sorted(os.listdir(path))[:2] == [MANIFEST, LOCK]
     df = pd.read_parquet(path)
-    for col in ("method", "weighting", "formation", "trial", "converged", "convergence_step",
-                "final_max_error", "min_distance", "path_length_mean"):
+    for col in (
+        "method",
+        "weighting",
+        "formation",
+        "trial",
+        "converged",
+        "convergence_step",
+        "final_max_error",
+        "min_distance",
+        "path_length_mean",
+    ):
         assert col in df.columns
     assert_same_rows(df, load_results(path))
     status = sweep_status(path)
@@ -315,8 +381,9 @@ def test_plain_read_parquet_reads_the_directory(small_spec, tmp_path):
 
 
 def test_a_trial_run_alone_gives_its_row(reference, small_spec):
-    alone = pd.concat([run_trials(small_spec, cell, [t])
-                       for cell in small_spec.cells() for t in range(small_spec.trials)])
+    alone = pd.concat(
+        [run_trials(small_spec, cell, [t]) for cell in small_spec.cells() for t in range(small_spec.trials)]
+    )
     assert_same_rows(alone, reference)
 
 
@@ -347,9 +414,8 @@ def test_cli_through_external_dask_scheduler(reference, dask_cluster, tmp_path, 
 
 @pytest.mark.slow
 def test_task_errors_on_workers(dask_cluster):
-    from newtonform.sweep.store import run_chunks
-
     from newtonform._validation import check_int
+    from newtonform.sweep.store import run_chunks
 
     got = []
     # a bug in a task (TypeError) becomes a SweepError naming the chunk ...
@@ -357,8 +423,9 @@ def test_task_errors_on_workers(dask_cluster):
         run_chunks(operator.truediv, ["x"], lambda c, r: got.append(r), scheduler=dask_cluster)
     # ... bad input (a NewtonformError) keeps its type and message
     with pytest.raises(nf.InputError, match="must be an int"):
-        run_chunks(functools.partial(check_int, where="test"), ["y"], lambda c, r: None,
-                   scheduler=dask_cluster)
+        run_chunks(
+            functools.partial(check_int, where="test"), ["y"], lambda c, r: None, scheduler=dask_cluster
+        )
     run_chunks(operator.truediv, [6, 3], lambda c, r: got.append((c, r)), scheduler=dask_cluster)
     assert sorted(got) == [(3, 3.0), (6, 6.0)]  # numba_threads is 1 on an external cluster
 
@@ -450,8 +517,9 @@ def test_busy_directory_is_refused(small_spec, tmp_path):
 def test_formation_files_are_named_and_fingerprinted(tmp_path):
     shape = tmp_path / "kite.yaml"
     shape.write_text("points: [[0, 0], [2, 0], [1, 1], [1, -2]]\n")
-    spec = SweepSpec(methods="consensus", formations=[str(shape), "paper-triangle"], trials=3,
-                     n_steps=20, chunk_size=2)
+    spec = SweepSpec(
+        methods="consensus", formations=[str(shape), "paper-triangle"], trials=3, n_steps=20, chunk_size=2
+    )
     res = run_sweep(spec, tmp_path / "res", workers=0, progress=False)
     df = load_results(res)
     assert list(df.formation.unique()) == ["kite", "paper-triangle"]

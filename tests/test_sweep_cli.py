@@ -10,10 +10,10 @@ import time
 
 import pandas as pd
 import pytest
-from newtonform.sweep.store import MANIFEST
 
 from newtonform.cli import main
 from newtonform.sweep.run import SweepSpec, load_results, run_sweep
+from newtonform.sweep.store import MANIFEST
 from test_sweep import SMALL, SMALL_ARGS, assert_same_rows
 
 
@@ -45,11 +45,25 @@ def test_cli_sweep_runs_then_finds_everything_there(tmp_path, capsys):
 
 def test_cli_config_file_and_overrides(tmp_path, capsys):
     cfg = tmp_path / "sweep.yaml"
-    cfg.write_text("methods: [consensus, gradient-distance]\nformations: [polygon-N]\n"
-                   "sizes: [4, 5]\ntrials: 50\nn_steps: 30\nseed: 3\nboxes: [4, 8]\n")
+    cfg.write_text(
+        "methods: [consensus, gradient-distance]\nformations: [polygon-N]\n"
+        "sizes: [4, 5]\ntrials: 50\nn_steps: 30\nseed: 3\nboxes: [4, 8]\n"
+    )
     res = tmp_path / "res"
-    code = main(["sweep", "--config", str(cfg), "--trials", "3", "--adaptive-step",
-                 "--results", str(res), "--workers", "0"])
+    code = main(
+        [
+            "sweep",
+            "--config",
+            str(cfg),
+            "--trials",
+            "3",
+            "--adaptive-step",
+            "--results",
+            str(res),
+            "--workers",
+            "0",
+        ]
+    )
     assert code == 0
     assert counts(capsys.readouterr().out) == (2 * 2 * 2 * 3, 0, 24)
     spec = json.loads((res / MANIFEST).read_text())["spec"]
@@ -64,21 +78,41 @@ def test_cli_config_file_and_overrides(tmp_path, capsys):
     [
         (["--methods", "newton-foo", "--formations", "paper-triangle"], "unknown value 'newton-foo'"),
         (["--methods", "consensus", "--formations", "paper-square"], "unknown formation"),
-        (["--methods", "consensus", "--formations", "paper-triangle", "--trials", "ten"],
-         "invalid int value: 'ten'"),
-        (["--methods", "consensus", "--formations", "paper-triangle", "--step-sizes", "0.1,x"],
-         "'x' is not a number"),
-        (["--methods", "consensus", "--formations", "paper-triangle", "--boxes", "-1"],
-         "--boxes: The 'boxes' parameter"),
-        (["--methods", "consensus", "--formations", "paper-triangle", "--trials", "0"],
-         "--trials: The 'trials' parameter"),
-        (["--methods", "consensus", "--formations", "paper-triangle", "--workers", "1",
-          "--scheduler", "tcp://127.0.0.1:8786"], "not allowed with"),
-        (["--methods", "consensus", "--formations", "paper-triangle", "--fixed-step",
-          "--adaptive-step"], "not allowed with"),
+        (
+            ["--methods", "consensus", "--formations", "paper-triangle", "--trials", "ten"],
+            "invalid int value: 'ten'",
+        ),
+        (
+            ["--methods", "consensus", "--formations", "paper-triangle", "--step-sizes", "0.1,x"],
+            "'x' is not a number",
+        ),
+        (
+            ["--methods", "consensus", "--formations", "paper-triangle", "--boxes", "-1"],
+            "--boxes: The 'boxes' parameter",
+        ),
+        (
+            ["--methods", "consensus", "--formations", "paper-triangle", "--trials", "0"],
+            "--trials: The 'trials' parameter",
+        ),
+        (
+            [
+                "--methods",
+                "consensus",
+                "--formations",
+                "paper-triangle",
+                "--workers",
+                "1",
+                "--scheduler",
+                "tcp://127.0.0.1:8786",
+            ],
+            "not allowed with",
+        ),
+        (
+            ["--methods", "consensus", "--formations", "paper-triangle", "--fixed-step", "--adaptive-step"],
+            "not allowed with",
+        ),
         (["--formations", "paper-triangle"], "needs --methods"),
-        (["--methods", "consensus", "--formations", "paper-triangle", "--workers", "-2"],
-         "'workers'"),
+        (["--methods", "consensus", "--formations", "paper-triangle", "--workers", "-2"], "'workers'"),
         (["--config", "missing-sweep.yaml"], "missing-sweep.yaml"),
     ],
 )
@@ -99,8 +133,9 @@ def test_cli_unreachable_scheduler(tmp_path, capsys):
     import dask
 
     with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
-        err = one_line_error(capsys, [*SMALL_ARGS, "--results", str(tmp_path / "res"),
-                                      "--scheduler", "tcp://127.0.0.1:9"])
+        err = one_line_error(
+            capsys, [*SMALL_ARGS, "--results", str(tmp_path / "res"), "--scheduler", "tcp://127.0.0.1:9"]
+        )
     assert "cannot connect to the Dask scheduler at 'tcp://127.0.0.1:9'" in err
 
 
@@ -109,8 +144,7 @@ def test_cli_refuses_a_different_sweep(tmp_path, capsys):
     assert main([*SMALL_ARGS, "--results", str(res), "--workers", "0"]) == 0
     capsys.readouterr()
     before = {p.name: p.read_bytes() for p in res.iterdir()}
-    err = one_line_error(capsys, [*SMALL_ARGS, "--seed", "8", "--results", str(res),
-                                  "--workers", "0"])
+    err = one_line_error(capsys, [*SMALL_ARGS, "--seed", "8", "--results", str(res), "--workers", "0"])
     assert str(res) in err and "seed: 7 there, 8 here" in err
     assert {p.name: p.read_bytes() for p in res.iterdir()} == before
 
@@ -124,9 +158,24 @@ def test_cli_help_lists_methods(capsys):
 
 
 # -- SIGKILL in the middle, then the same command again ---------------------------------
-KILL_ARGS = ["sweep", "--methods", "newton-pairwise", "--formations", "paper-triangle",
-             "--trials", "60", "--chunk-size", "2", "--steps", "1000", "--seed", "5",
-             "--workers", "1", "--no-progress"]
+KILL_ARGS = [
+    "sweep",
+    "--methods",
+    "newton-pairwise",
+    "--formations",
+    "paper-triangle",
+    "--trials",
+    "60",
+    "--chunk-size",
+    "2",
+    "--steps",
+    "1000",
+    "--seed",
+    "5",
+    "--workers",
+    "1",
+    "--no-progress",
+]
 
 
 def _chunk_files(path) -> list[str]:
@@ -175,7 +224,8 @@ def test_sigkill_then_rerun_finishes_with_every_trial_once(tmp_path):
 
     df = load_results(res)
     assert len(df) == 60 and not df.duplicated(["method", "weighting", "trial"]).any()
-    spec = SweepSpec(methods="newton-pairwise", formations="paper-triangle", trials=60,
-                     chunk_size=2, n_steps=1000, seed=5)
+    spec = SweepSpec(
+        methods="newton-pairwise", formations="paper-triangle", trials=60, chunk_size=2, n_steps=1000, seed=5
+    )
     uninterrupted = run_sweep(spec, tmp_path / "ref", workers=0, progress=False)
     assert_same_rows(df, load_results(uninterrupted))

@@ -123,7 +123,8 @@ class TemplateDistances:
             i = int(key) % n
             return self.rows(i, i + 1)[0]
         if (
-            isinstance(key, tuple) and len(key) == 2
+            isinstance(key, tuple)
+            and len(key) == 2
             and all(isinstance(k, (int, np.integer)) and -n <= k < n for k in key)
         ):
             i, j = (int(k) % n for k in key)
@@ -206,9 +207,7 @@ class Formation:
         if not isinstance(self.distances, TemplateDistances):
             object.__setattr__(self, "distances", _readonly(np.asarray(self.distances)))
         elif not np.array_equal(self.distances.points, self.template):
-            raise FormationError(
-                "a formation with TemplateDistances must use their points as its template"
-            )
+            raise FormationError("a formation with TemplateDistances must use their points as its template")
 
     # -- constructors -------------------------------------------------------------
     @classmethod

@@ -81,8 +81,9 @@ def read_formation_file(path) -> Formation:
                 raise FormationError(f"key 'dim' is {data['dim']!r} but the points have {f.dim} coordinates")
             return f
         dim = data.get("dim", 2)
-        return Formation.from_distances(_matrix(data["distances"], where, "distances"), dim=dim,
-                                        name=name, edges=edges)
+        return Formation.from_distances(
+            _matrix(data["distances"], where, "distances"), dim=dim, name=name, edges=edges
+        )
     except FormationError as exc:
         key = "points" if "points" in data else "distances"
         msg = str(exc)
@@ -128,7 +129,7 @@ def read_positions_csv(path, *, n_robots: int | None = None, dim: int | None = N
     want = [f"x{k + 1}" for k in range(len(header))]
     if header != want or len(header) < 1:
         raise InputError(
-            f"{where}: header must be {','.join(want[:max(2, len(header))])}; got {','.join(header)}"
+            f"{where}: header must be {','.join(want[: max(2, len(header))])}; got {','.join(header)}"
         )
     if dim is not None and len(header) != dim:
         raise InputError(f"{where} has {len(header)} coordinate column(s); the formation is {dim}-D")

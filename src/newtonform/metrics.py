@@ -170,7 +170,7 @@ def batch_metrics(batch: BatchResult) -> dict[str, np.ndarray]:
 def trajectory_metrics(traj: Trajectory, *, window: int = 100) -> dict[str, float]:
     """The :data:`METRIC_COLUMNS` of one trajectory; oscillation over its last ``window`` records."""
     stats = error_stats(traj.final_positions, traj.formation)
-    w = traj.positions[-(window + 1):]
+    w = traj.positions[-(window + 1) :]
     k = traj.convergence_step
     return {
         "converged": traj.converged,

@@ -143,6 +143,10 @@ def navigate(
         res.append(r_next)
     idx, dist = tf.nearest_target(x)
     return NavigationResult(
-        path=np.array(path), status=status, target_index=idx, distance=dist,
-        residual=np.array(res), target_function=tf,
+        path=np.array(path),
+        status=status,
+        target_index=idx,
+        distance=dist,
+        residual=np.array(res),
+        target_function=tf,
     )

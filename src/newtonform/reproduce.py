@@ -67,12 +67,30 @@ class PaperRun:
 
 
 PAPER_RUNS = (
-    PaperRun("triangle-fixed", "paper-triangle", False, 1400,
-             {"paths": 3, "final": 4, "distances": 5, "zoom": 6}, "triangle-fixed"),
-    PaperRun("triangle-adaptive", "paper-triangle", True, 1400,
-             {"paths": None, "final": None, "distances": 7, "zoom": 8}, "triangle-fixed"),
-    PaperRun("parallelogram-adaptive", "paper-parallelogram", True, 3000,
-             {"paths": 9, "final": 10, "distances": 11, "zoom": None}, "parallelogram-adaptive"),
+    PaperRun(
+        "triangle-fixed",
+        "paper-triangle",
+        False,
+        1400,
+        {"paths": 3, "final": 4, "distances": 5, "zoom": 6},
+        "triangle-fixed",
+    ),
+    PaperRun(
+        "triangle-adaptive",
+        "paper-triangle",
+        True,
+        1400,
+        {"paths": None, "final": None, "distances": 7, "zoom": 8},
+        "triangle-fixed",
+    ),
+    PaperRun(
+        "parallelogram-adaptive",
+        "paper-parallelogram",
+        True,
+        3000,
+        {"paths": 9, "final": 10, "distances": 11, "zoom": None},
+        "parallelogram-adaptive",
+    ),
 )
 
 
@@ -100,13 +118,21 @@ class RunOutcome:
 
 def _batch(run: PaperRun, x0: np.ndarray, n_steps: int, step_size, progress: bool):
     return simulate_batch(
-        run.formation, x0, n_steps=n_steps, step_size=step_size, adaptive=run.adaptive,
-        weighting="error", record_every=None, tail=min(OSC_WINDOW, n_steps), progress=progress,
+        run.formation,
+        x0,
+        n_steps=n_steps,
+        step_size=step_size,
+        adaptive=run.adaptive,
+        weighting="error",
+        record_every=None,
+        tail=min(OSC_WINDOW, n_steps),
+        progress=progress,
     )
 
 
-def run_paper_scenario(run: PaperRun, *, n_trials: int = 100, shown_seed: int | None = None,
-                       progress: bool = False) -> RunOutcome:
+def run_paper_scenario(
+    run: PaperRun, *, n_trials: int = 100, shown_seed: int | None = None, progress: bool = False
+) -> RunOutcome:
     """Run ``n_trials`` seeded starts of ``run`` and the shown one in full.
 
     ``shown_seed`` defaults to the first converging seed of this run.
@@ -120,20 +146,36 @@ def run_paper_scenario(run: PaperRun, *, n_trials: int = 100, shown_seed: int | 
     n_late, still = 0, np.zeros(0)
     if len(failed):
         # go on from where they stopped, with the step sizes they had reached
-        more = _batch(run, batch.final_positions[failed], EXTEND_FACTOR * run.n_steps,
-                      batch.step_sizes[failed, -1], progress)
+        more = _batch(
+            run,
+            batch.final_positions[failed],
+            EXTEND_FACTOR * run.n_steps,
+            batch.step_sizes[failed, -1],
+            progress,
+        )
         ok = more.converged
         n_late, still = int(ok.sum()), more.final_max_error[~ok]
     if shown_seed is None:
         ok = np.flatnonzero(m["converged"])
         shown_seed = int(seeds[ok[0]]) if len(ok) else 0
     shown = simulate(
-        f, random_initial_positions(f, rng=shown_seed), n_steps=run.n_steps, step_size=STEP_SIZE,
-        adaptive=run.adaptive, weighting="error",
+        f,
+        random_initial_positions(f, rng=shown_seed),
+        n_steps=run.n_steps,
+        step_size=STEP_SIZE,
+        adaptive=run.adaptive,
+        weighting="error",
         meta={"seed": shown_seed, "box": [0.0, 10.0], "version": __version__},
     )
-    return RunOutcome(run=run, seeds=seeds, metrics=m, shown_seed=shown_seed, shown=shown,
-                      n_late=n_late, still_failed_errors=still)
+    return RunOutcome(
+        run=run,
+        seeds=seeds,
+        metrics=m,
+        shown_seed=shown_seed,
+        shown=shown,
+        n_late=n_late,
+        still_failed_errors=still,
+    )
 
 
 def reproduce_paper(output_dir, *, n_trials: int = 100, progress: bool = False) -> Path:

@@ -131,23 +131,49 @@ class FormationEntry:
 
 
 _ENTRIES = [
-    FormationEntry("paper-triangle", "paper's equilateral triangle, side 6, 6 robots (2-D)",
-                   r"paper-triangle", lambda: paper_triangle()),
-    FormationEntry("paper-parallelogram", "paper's 2x3 grid of spacing 3, 6 robots (2-D)",
-                   r"paper-parallelogram", lambda: paper_parallelogram()),
-    FormationEntry("polygon-N", "regular N-gon with unit edges (2-D), e.g. polygon-8",
-                   r"polygon-(\d+)", lambda n: regular_polygon(int(n))),
-    FormationEntry("line-N", "N robots on a line, unit spacing (2-D), e.g. line-5",
-                   r"line-(\d+)", lambda n: line(int(n))),
-    FormationEntry("grid-RxC", "R x C square grid, unit spacing (2-D), e.g. grid-3x4",
-                   r"grid-(\d+)x(\d+)", lambda r, c: grid(int(r), int(c))),
-    FormationEntry("tetrahedron", "regular tetrahedron, unit edges, 4 robots (3-D)",
-                   r"tetrahedron", lambda: tetrahedron()),
-    FormationEntry("octahedron", "regular octahedron, unit edges, 6 robots (3-D)",
-                   r"octahedron", lambda: octahedron()),
+    FormationEntry(
+        "paper-triangle",
+        "paper's equilateral triangle, side 6, 6 robots (2-D)",
+        r"paper-triangle",
+        lambda: paper_triangle(),
+    ),
+    FormationEntry(
+        "paper-parallelogram",
+        "paper's 2x3 grid of spacing 3, 6 robots (2-D)",
+        r"paper-parallelogram",
+        lambda: paper_parallelogram(),
+    ),
+    FormationEntry(
+        "polygon-N",
+        "regular N-gon with unit edges (2-D), e.g. polygon-8",
+        r"polygon-(\d+)",
+        lambda n: regular_polygon(int(n)),
+    ),
+    FormationEntry(
+        "line-N", "N robots on a line, unit spacing (2-D), e.g. line-5", r"line-(\d+)", lambda n: line(int(n))
+    ),
+    FormationEntry(
+        "grid-RxC",
+        "R x C square grid, unit spacing (2-D), e.g. grid-3x4",
+        r"grid-(\d+)x(\d+)",
+        lambda r, c: grid(int(r), int(c)),
+    ),
+    FormationEntry(
+        "tetrahedron",
+        "regular tetrahedron, unit edges, 4 robots (3-D)",
+        r"tetrahedron",
+        lambda: tetrahedron(),
+    ),
+    FormationEntry(
+        "octahedron", "regular octahedron, unit edges, 6 robots (3-D)", r"octahedron", lambda: octahedron()
+    ),
     FormationEntry("cube", "cube, unit edges, 8 robots (3-D)", r"cube", lambda: cube()),
-    FormationEntry("helix-N", "N robots on one turn of a helix, radius 2, pitch 1 (3-D)",
-                   r"helix-(\d+)", lambda n: helix(int(n))),
+    FormationEntry(
+        "helix-N",
+        "N robots on one turn of a helix, radius 2, pitch 1 (3-D)",
+        r"helix-(\d+)",
+        lambda n: helix(int(n)),
+    ),
 ]
 
 

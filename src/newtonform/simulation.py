@@ -83,8 +83,10 @@ def random_initial_positions(
     f = _resolve_formation(formation)
     low, high = _check_box(box, "random_initial_positions")
     rng = np.random.default_rng(rng)
-    shape = (f.n_robots, f.dim) if n_trials is None else (
-        check_int(n_trials, "n_trials", "random_initial_positions", low=1), f.n_robots, f.dim
+    shape = (
+        (f.n_robots, f.dim)
+        if n_trials is None
+        else (check_int(n_trials, "n_trials", "random_initial_positions", low=1), f.n_robots, f.dim)
     )
     return rng.uniform(low, high, size=shape)
 
@@ -192,17 +194,33 @@ def simulate_batch(
         bar = _progress(n_steps, progress, f"{ctrl.name} {f.name}")
         try:
             run = run_batch(
-                spec, ctrl.formation, x, lam, n_steps=n_steps, adaptive=bool(adaptive),
-                record_steps=rec_steps, tail=tail, progress=None if bar is None else bar.update,
+                spec,
+                ctrl.formation,
+                x,
+                lam,
+                n_steps=n_steps,
+                adaptive=bool(adaptive),
+                record_steps=rec_steps,
+                tail=tail,
+                progress=None if bar is None else bar.update,
             )
         finally:
             if bar is not None:
                 bar.close()
         return BatchResult(
-            formation=f, method=ctrl.name, config=ctrl.config, tolerance=tolerance,
-            adaptive=bool(adaptive), steps=np.array(rec_steps), positions=run.positions,
-            step_sizes=run.step_sizes, max_error=run.max_error, min_distance=run.min_distance,
-            path_length=run.path_length, n_degenerate=run.n_degenerate, failed=run.failed,
+            formation=f,
+            method=ctrl.name,
+            config=ctrl.config,
+            tolerance=tolerance,
+            adaptive=bool(adaptive),
+            steps=np.array(rec_steps),
+            positions=run.positions,
+            step_sizes=run.step_sizes,
+            max_error=run.max_error,
+            min_distance=run.min_distance,
+            path_length=run.path_length,
+            n_degenerate=run.n_degenerate,
+            failed=run.failed,
             meta=list(meta) if meta is not None else [{} for _ in range(n_trials)],
             tail_positions=run.tail_positions,
         )
@@ -247,10 +265,19 @@ def simulate_batch(
         if bar is not None:
             bar.close()
     return BatchResult(
-        formation=f, method=ctrl.name, config=ctrl.config, tolerance=tolerance,
-        adaptive=bool(adaptive), steps=np.array(rec_steps), positions=positions,
-        step_sizes=sizes, max_error=max_error, min_distance=min_distance,
-        path_length=path_length, n_degenerate=n_degenerate, failed=failed,
+        formation=f,
+        method=ctrl.name,
+        config=ctrl.config,
+        tolerance=tolerance,
+        adaptive=bool(adaptive),
+        steps=np.array(rec_steps),
+        positions=positions,
+        step_sizes=sizes,
+        max_error=max_error,
+        min_distance=min_distance,
+        path_length=path_length,
+        n_degenerate=n_degenerate,
+        failed=failed,
         meta=list(meta) if meta is not None else [{} for _ in range(n_trials)],
         tail_positions=tail_positions,
     )
@@ -301,9 +328,18 @@ def simulate(
     x0 = check_array(initial_positions, "initial_positions", "simulate", shape=(f.n_robots, f.dim))
     lam = np.asarray(step_size, dtype=float) if not np.isscalar(step_size) else step_size
     batch = simulate_batch(
-        f, x0[None], n_steps=n_steps, step_size=lam if np.isscalar(lam) else lam[None],
-        adaptive=adaptive, method=method, weighting=weighting, tolerance=tolerance,
-        record_every=record_every, progress=progress, meta=[dict(meta or {})], **options,
+        f,
+        x0[None],
+        n_steps=n_steps,
+        step_size=lam if np.isscalar(lam) else lam[None],
+        adaptive=adaptive,
+        method=method,
+        weighting=weighting,
+        tolerance=tolerance,
+        record_every=record_every,
+        progress=progress,
+        meta=[dict(meta or {})],
+        **options,
     )
     return batch.trajectory(0)
 
@@ -367,11 +403,12 @@ def _progress(total: int, enabled: bool, desc: str):
     return tqdm(total=total, desc=desc, unit="step", leave=False)
 
 
-def _check_memory(n_trials: int, n_records: int, n_steps: int, tail: int, n_robots: int,
-                  dim: int) -> None:
+def _check_memory(n_trials: int, n_records: int, n_steps: int, tail: int, n_robots: int, dim: int) -> None:
     """Refuse a run whose recorded arrays would not fit in this machine's memory."""
-    need = 8 * n_trials * (
-        n_records * n_robots * (dim + 1) + (n_steps + 1) + (tail + 1 if tail else 0) * n_robots * dim
+    need = (
+        8
+        * n_trials
+        * (n_records * n_robots * (dim + 1) + (n_steps + 1) + (tail + 1 if tail else 0) * n_robots * dim)
     )
     try:
         have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")

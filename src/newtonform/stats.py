@@ -35,8 +35,9 @@ def normal_quantile(confidence: float) -> float:
     confidence : float
         In the open interval (0, 1).
     """
-    c = check_float(confidence, "confidence", "normal_quantile", low=0.0, high=1.0,
-                    low_open=True, high_open=True)
+    c = check_float(
+        confidence, "confidence", "normal_quantile", low=0.0, high=1.0, low_open=True, high_open=True
+    )
     return NormalDist().inv_cdf(1.0 - (1.0 - c) / 2.0)
 
 
@@ -44,11 +45,9 @@ def _counts(successes, n, where: str) -> tuple[np.ndarray, np.ndarray]:
     k = np.asarray(successes)
     m = np.asarray(n)
     for name, a in (("successes", k), ("n", m)):
-        if a.dtype == bool or not (np.issubdtype(a.dtype, np.integer)
-                                   or np.issubdtype(a.dtype, np.floating)):
+        if a.dtype == bool or not (np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating)):
             raise InputError(
-                f"The '{name}' parameter of {where} must hold integer counts. "
-                f"Got dtype {a.dtype} instead."
+                f"The '{name}' parameter of {where} must hold integer counts. Got dtype {a.dtype} instead."
             )
         af = a.astype(float)
         if not np.all(np.isfinite(af)) or not np.all(af == np.round(af)):
@@ -66,8 +65,7 @@ def _counts(successes, n, where: str) -> tuple[np.ndarray, np.ndarray]:
     if bad.any():
         i = np.flatnonzero(bad.ravel())[0]
         raise InputError(
-            f"{where} needs 0 <= successes <= n. Got successes={k.ravel()[i]:g}, "
-            f"n={m.ravel()[i]:g}."
+            f"{where} needs 0 <= successes <= n. Got successes={k.ravel()[i]:g}, n={m.ravel()[i]:g}."
         )
     return k, m
 

@@ -28,7 +28,6 @@ from .exceptions import SingularJacobianError, TargetFunctionError
 __all__ = ["TargetFunction", "pairwise_newton_step"]
 
 
-
 class TargetFunction:
     """Erkmen's target function ``F_A`` for a set of stationary targets (eq. 1-8).
 

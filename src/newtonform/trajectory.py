@@ -24,8 +24,7 @@ __all__ = ["Trajectory", "BatchResult", "convergence_steps", "STATUS_MESSAGES"]
 
 
 STATUS_MESSAGES = {
-    "converged": "converged: the max pair error stayed below {tol:g} from step {step} on "
-    "(final {err:.3g})",
+    "converged": "converged: the max pair error stayed below {tol:g} from step {step} on (final {err:.3g})",
     "not_converged": "not converged: the max pair error is {err:.3g} > tolerance {tol:g} after "
     "{n_steps} steps; run more steps, try the adaptive step size or another start "
     "(the method converges only locally, paper section II)",
@@ -162,7 +161,9 @@ class Trajectory:
     def message(self) -> str:
         """A sentence on the status and what to do about it."""
         return STATUS_MESSAGES[self.status].format(
-            tol=self.tolerance, step=self.convergence_step, err=self.final_max_error,
+            tol=self.tolerance,
+            step=self.convergence_step,
+            err=self.final_max_error,
             n_steps=self.n_steps,
         )
 
@@ -253,15 +254,26 @@ class Trajectory:
             with np.load(path, allow_pickle=False) as z:
                 h = json.loads(str(z["header"]))
                 formation = Formation(
-                    distances=z["distances"], template=z["template"], adjacency=z["adjacency"],
+                    distances=z["distances"],
+                    template=z["template"],
+                    adjacency=z["adjacency"],
                     name=h["formation_name"],
                 )
                 return cls(
-                    formation=formation, method=h["method"], config=h["config"],
-                    steps=z["steps"], positions=z["positions"], step_sizes=z["step_sizes"],
-                    max_error=z["max_error"], tolerance=h["tolerance"], adaptive=h["adaptive"],
-                    min_distance=h["min_distance"], path_length=z["path_length"],
-                    n_degenerate=h["n_degenerate"], failed=h["failed"], meta=h["meta"],
+                    formation=formation,
+                    method=h["method"],
+                    config=h["config"],
+                    steps=z["steps"],
+                    positions=z["positions"],
+                    step_sizes=z["step_sizes"],
+                    max_error=z["max_error"],
+                    tolerance=h["tolerance"],
+                    adaptive=h["adaptive"],
+                    min_distance=h["min_distance"],
+                    path_length=z["path_length"],
+                    n_degenerate=h["n_degenerate"],
+                    failed=h["failed"],
+                    meta=h["meta"],
                 )
         except (OSError, KeyError, ValueError) as exc:
             raise InputError(f"cannot read trajectory file {str(path)!r}: {exc}") from None
@@ -359,11 +371,19 @@ class BatchResult:
         if not 0 <= t < self.n_trials:
             raise InputError(f"trial must be in 0..{self.n_trials - 1}; got {trial!r}")
         return Trajectory(
-            formation=self.formation, method=self.method, config=dict(self.config),
-            steps=self.steps, positions=self.positions[t], step_sizes=self.step_sizes[t],
-            max_error=self.max_error[t], tolerance=self.tolerance, adaptive=self.adaptive,
-            min_distance=float(self.min_distance[t]), path_length=self.path_length[t],
-            n_degenerate=int(self.n_degenerate[t]), failed=bool(self.failed[t]),
+            formation=self.formation,
+            method=self.method,
+            config=dict(self.config),
+            steps=self.steps,
+            positions=self.positions[t],
+            step_sizes=self.step_sizes[t],
+            max_error=self.max_error[t],
+            tolerance=self.tolerance,
+            adaptive=self.adaptive,
+            min_distance=float(self.min_distance[t]),
+            path_length=self.path_length[t],
+            n_degenerate=int(self.n_degenerate[t]),
+            failed=bool(self.failed[t]),
             meta=dict(self.meta[t]) if self.meta else {},
         )
 

@@ -66,8 +66,11 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # a defect of newtonform, not of the input
         if debug:
             raise
-        print(f"newtonform: internal error: {type(exc).__name__}: {_one_line(exc)} "
-              "(rerun with --debug for the traceback, and please report it)", file=sys.stderr)
+        print(
+            f"newtonform: internal error: {type(exc).__name__}: {_one_line(exc)} "
+            "(rerun with --debug for the traceback, and please report it)",
+            file=sys.stderr,
+        )
         return 1
 
 

@@ -6,9 +6,12 @@ from ..shapes import get_formation, list_formations
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("formations", help="list the built-in formations",
-                       description="List the built-in formations (use a name or a YAML file "
-                       "wherever --formation is asked for).")
+    p = sub.add_parser(
+        "formations",
+        help="list the built-in formations",
+        description="List the built-in formations (use a name or a YAML file "
+        "wherever --formation is asked for).",
+    )
     p.add_argument("--robots", action="store_true", help="also print each fixed shape's template points")
     p.set_defaults(run=run)
 

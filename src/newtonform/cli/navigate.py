@@ -26,16 +26,26 @@ def _points(text: str, what: str):
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "navigate", help="Newton navigation of one robot to stationary targets",
+        "navigate",
+        help="Newton navigation of one robot to stationary targets",
         description="Build Erkmen's target function for the targets (default: the paper's "
         "example (1,1), (2,3), (3,8)), move a robot by Newton steps and draw the zero curves of "
         "the target function with the path.",
     )
-    p.add_argument("--targets", default=PAPER_TARGETS, metavar="X,Y;X,Y;...",
-                   help=f"target points (default: {PAPER_TARGETS})")
+    p.add_argument(
+        "--targets",
+        default=PAPER_TARGETS,
+        metavar="X,Y;X,Y;...",
+        help=f"target points (default: {PAPER_TARGETS})",
+    )
     p.add_argument("--start", default="2.5,2", metavar="X,Y", help="start position (default: 2.5,2)")
-    p.add_argument("--step-size", type=positive_float, default=None, metavar="LAMBDA",
-                   help="limit each step to this length (default: full Newton steps)")
+    p.add_argument(
+        "--step-size",
+        type=positive_float,
+        default=None,
+        metavar="LAMBDA",
+        help="limit each step to this length (default: full Newton steps)",
+    )
     p.add_argument("--max-steps", type=nonneg_int, default=100)
     p.add_argument("--tolerance", type=positive_float, default=1e-9)
     p.add_argument("--output-dir", required=True, metavar="DIR")
@@ -46,12 +56,21 @@ def run(args) -> int:
     targets = _points(args.targets, "--targets")
     (start,) = _points(args.start, "--start")[:1]
     out = prepare_output_dir(args.output_dir)
-    res = navigate(targets, start, step_size=args.step_size, tolerance=args.tolerance,
-                   max_steps=args.max_steps)
+    res = navigate(
+        targets, start, step_size=args.step_size, tolerance=args.tolerance, max_steps=args.max_steps
+    )
     write_positions_csv(res.path, out / "path.csv")
-    write_json({"targets": targets, "start": start, "status": res.status,
-                "target_index": res.target_index, "distance": res.distance,
-                "n_steps": res.n_steps}, out / "navigation.json")
+    write_json(
+        {
+            "targets": targets,
+            "start": start,
+            "status": res.status,
+            "target_index": res.target_index,
+            "distance": res.distance,
+            "n_steps": res.n_steps,
+        },
+        out / "navigation.json",
+    )
     extent = float(np.abs(np.vstack([res.path, res.target_function.targets])).max())
     if res.target_function.n == 2 and extent > PLOT_LIMIT:
         print(f"no figure: the path reaches {extent:.3g}, beyond the plottable range {PLOT_LIMIT:g}")

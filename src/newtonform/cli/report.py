@@ -16,15 +16,31 @@ def add_parser(sub) -> None:
         "oscillation, path length and closest approach; bar chart, ECDFs and failed "
         "configurations as PNG figures. Prints the path of report.md.",
     )
-    p.add_argument("results", metavar="RESULTS",
-                   help="results directory of Parquet files (or one .parquet file)")
-    p.add_argument("--output", "-o", metavar="DIR", default=None,
-                   help="output directory (default: RESULTS/_report; for a single file "
-                   "FILE.parquet: FILE-report beside it)")
-    p.add_argument("--confidence", type=float, default=0.95, metavar="LEVEL",
-                   help="level of the Wilson intervals (default: 0.95)")
-    p.add_argument("--failed-examples", type=int, default=4, metavar="N",
-                   help="failed final configurations drawn per formation (default: 4)")
+    p.add_argument(
+        "results", metavar="RESULTS", help="results directory of Parquet files (or one .parquet file)"
+    )
+    p.add_argument(
+        "--output",
+        "-o",
+        metavar="DIR",
+        default=None,
+        help="output directory (default: RESULTS/_report; for a single file "
+        "FILE.parquet: FILE-report beside it)",
+    )
+    p.add_argument(
+        "--confidence",
+        type=float,
+        default=0.95,
+        metavar="LEVEL",
+        help="level of the Wilson intervals (default: 0.95)",
+    )
+    p.add_argument(
+        "--failed-examples",
+        type=int,
+        default=4,
+        metavar="N",
+        help="failed final configurations drawn per formation (default: 4)",
+    )
     p.set_defaults(run=run)
 
 
@@ -34,8 +50,7 @@ def run(args) -> int:
         output = Path(args.output)
     else:
         output = _default_output(results)
-    path = write_report(results, output, confidence=args.confidence,
-                        n_failed_examples=args.failed_examples)
+    path = write_report(results, output, confidence=args.confidence, n_failed_examples=args.failed_examples)
     print(path)
     return 0
 

@@ -8,15 +8,17 @@ from ._common import prepare_output_dir
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "reproduce", help="reproduce the paper's simulations (figs 3-11) and report",
+        "reproduce",
+        help="reproduce the paper's simulations (figs 3-11) and report",
         description="Run the paper's three simulations (triangle fixed step, triangle adaptive, "
         "parallelogram adaptive; N = 6, lambda = 0.01), write figures like figs 3-11 and "
         "report.md comparing each claim with the measurement, plus the success fraction "
         "over seeded random starts.",
     )
     p.add_argument("--output-dir", required=True, metavar="DIR")
-    p.add_argument("--trials", type=int, default=100, metavar="N",
-                   help="seeded random starts per run (default: 100)")
+    p.add_argument(
+        "--trials", type=int, default=100, metavar="N", help="seeded random starts per run (default: 100)"
+    )
     p.set_defaults(run=run)
 
 

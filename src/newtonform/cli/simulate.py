@@ -14,34 +14,73 @@ from ._common import formation_arg, nonneg_int, positive_float, prepare_output_d
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "simulate", help="simulate one formation run",
+        "simulate",
+        help="simulate one formation run",
         description="Simulate one run and write trajectory.csv, summary.json and figures to DIR.",
     )
-    p.add_argument("--formation", required=True, metavar="NAME_OR_FILE",
-                   help="a built-in name (see 'newtonform formations') or a YAML formation file")
-    p.add_argument("--method", default="newton-pairwise", choices=sorted(LAWS),
-                   help="formation law (default: newton-pairwise)")
-    p.add_argument("--weighting", default=None, choices=list(WEIGHTINGS),
-                   help="newton-pairwise weighting: error (eq. 19, default), inverse (eq. 17), "
-                   "sum (eq. 12)")
-    p.add_argument("--step-size", type=positive_float, default=0.01, metavar="LAMBDA",
-                   help="step size lambda (default: 0.01)")
+    p.add_argument(
+        "--formation",
+        required=True,
+        metavar="NAME_OR_FILE",
+        help="a built-in name (see 'newtonform formations') or a YAML formation file",
+    )
+    p.add_argument(
+        "--method",
+        default="newton-pairwise",
+        choices=sorted(LAWS),
+        help="formation law (default: newton-pairwise)",
+    )
+    p.add_argument(
+        "--weighting",
+        default=None,
+        choices=list(WEIGHTINGS),
+        help="newton-pairwise weighting: error (eq. 19, default), inverse (eq. 17), sum (eq. 12)",
+    )
+    p.add_argument(
+        "--step-size",
+        type=positive_float,
+        default=0.01,
+        metavar="LAMBDA",
+        help="step size lambda (default: 0.01)",
+    )
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--adaptive-step", dest="adaptive", action="store_true",
-                   help="halve lambda_i once robot i is within 2 lambda_i of all its targets")
+    g.add_argument(
+        "--adaptive-step",
+        dest="adaptive",
+        action="store_true",
+        help="halve lambda_i once robot i is within 2 lambda_i of all its targets",
+    )
     g.add_argument("--fixed-step", dest="adaptive", action="store_false", help="keep lambda fixed (default)")
     p.set_defaults(adaptive=False)
-    p.add_argument("--steps", type=nonneg_int, default=1400, metavar="N",
-                   help="number of steps (default: 1400)")
-    p.add_argument("--tolerance", type=positive_float, default=DEFAULT_TOLERANCE,
-                   help=f"convergence tolerance on the max pair error (default: {DEFAULT_TOLERANCE})")
+    p.add_argument(
+        "--steps", type=nonneg_int, default=1400, metavar="N", help="number of steps (default: 1400)"
+    )
+    p.add_argument(
+        "--tolerance",
+        type=positive_float,
+        default=DEFAULT_TOLERANCE,
+        help=f"convergence tolerance on the max pair error (default: {DEFAULT_TOLERANCE})",
+    )
     s = p.add_mutually_exclusive_group()
-    s.add_argument("--init", metavar="FILE.csv",
-                   help="initial positions: header x1,x2[,x3...], one row per robot in index order")
-    s.add_argument("--seed", type=nonneg_int, default=None, metavar="S",
-                   help="random start uniform in the box from numpy.random.default_rng(S) (default: 0)")
-    p.add_argument("--box", type=positive_float, default=10.0, metavar="L",
-                   help="random starts are uniform in [0, L]^dim (default: 10)")
+    s.add_argument(
+        "--init",
+        metavar="FILE.csv",
+        help="initial positions: header x1,x2[,x3...], one row per robot in index order",
+    )
+    s.add_argument(
+        "--seed",
+        type=nonneg_int,
+        default=None,
+        metavar="S",
+        help="random start uniform in the box from numpy.random.default_rng(S) (default: 0)",
+    )
+    p.add_argument(
+        "--box",
+        type=positive_float,
+        default=10.0,
+        metavar="L",
+        help="random starts are uniform in [0, L]^dim (default: 10)",
+    )
     p.add_argument("--output-dir", required=True, metavar="DIR")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(run=run)
@@ -61,8 +100,15 @@ def run(args) -> int:
         x0 = random_initial_positions(formation, rng=seed, box=(0.0, args.box))
     out = prepare_output_dir(args.output_dir)
     traj = simulate(
-        formation, x0, n_steps=args.steps, step_size=args.step_size, adaptive=args.adaptive,
-        method=args.method, weighting=args.weighting, tolerance=args.tolerance, progress=True,
+        formation,
+        x0,
+        n_steps=args.steps,
+        step_size=args.step_size,
+        adaptive=args.adaptive,
+        method=args.method,
+        weighting=args.weighting,
+        tolerance=args.tolerance,
+        progress=True,
     )
     write_trajectory_csv(traj.steps, traj.positions, out / "trajectory.csv")
     weighting = traj.config.get("weighting")

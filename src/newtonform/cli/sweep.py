@@ -55,57 +55,105 @@ def _sizes(text: str) -> list[int | str]:
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "sweep", help="run many random trials over a grid of methods and settings",
+        "sweep",
+        help="run many random trials over a grid of methods and settings",
         description="Run a sweep: methods x weightings x formations (x sizes) x step sizes x "
         "boxes, TRIALS random starts per cell, in parallel through Dask. One row per trial is "
         "written to a Parquet dataset in --results as chunks complete; running the same command "
         "again finishes an interrupted sweep. See docs/sweep.md.",
     )
     g = p.add_argument_group("grid (comma-separated lists; override --config)")
-    g.add_argument("--methods", type=_names, metavar="LIST",
-                   help=f"methods: {', '.join(sorted(LAWS))}")
-    g.add_argument("--weightings", type=_names, metavar="LIST",
-                   help=f"weightings of newton-pairwise: {', '.join(WEIGHTINGS)} (default error)")
-    g.add_argument("--formations", type=_names, metavar="LIST",
-                   help="built-in names (see 'newtonform formations'), families such as polygon-N "
-                   "with --sizes, or YAML files")
-    g.add_argument("--sizes", type=_sizes, metavar="LIST",
-                   help="sizes for family patterns: --formations polygon-N --sizes 4,6,8")
-    g.add_argument("--step-sizes", "--step-size", dest="step_sizes", type=_floats, metavar="LIST",
-                   help="initial step sizes lambda (default 0.01)")
-    g.add_argument("--boxes", type=_floats, metavar="LIST",
-                   help="box sizes L: initial positions uniform in [0, L]^dim (default 10)")
+    g.add_argument("--methods", type=_names, metavar="LIST", help=f"methods: {', '.join(sorted(LAWS))}")
+    g.add_argument(
+        "--weightings",
+        type=_names,
+        metavar="LIST",
+        help=f"weightings of newton-pairwise: {', '.join(WEIGHTINGS)} (default error)",
+    )
+    g.add_argument(
+        "--formations",
+        type=_names,
+        metavar="LIST",
+        help="built-in names (see 'newtonform formations'), families such as polygon-N "
+        "with --sizes, or YAML files",
+    )
+    g.add_argument(
+        "--sizes",
+        type=_sizes,
+        metavar="LIST",
+        help="sizes for family patterns: --formations polygon-N --sizes 4,6,8",
+    )
+    g.add_argument(
+        "--step-sizes",
+        "--step-size",
+        dest="step_sizes",
+        type=_floats,
+        metavar="LIST",
+        help="initial step sizes lambda (default 0.01)",
+    )
+    g.add_argument(
+        "--boxes",
+        type=_floats,
+        metavar="LIST",
+        help="box sizes L: initial positions uniform in [0, L]^dim (default 10)",
+    )
     step = g.add_mutually_exclusive_group()
-    step.add_argument("--adaptive-step", dest="adaptive", action="store_const", const=True,
-                      help="the paper's adaptive step-size halving")
-    step.add_argument("--fixed-step", dest="adaptive", action="store_const", const=False,
-                      help="fixed step size (the default)")
+    step.add_argument(
+        "--adaptive-step",
+        dest="adaptive",
+        action="store_const",
+        const=True,
+        help="the paper's adaptive step-size halving",
+    )
+    step.add_argument(
+        "--fixed-step",
+        dest="adaptive",
+        action="store_const",
+        const=False,
+        help="fixed step size (the default)",
+    )
     g.add_argument("--trials", type=int, metavar="N", help="random starts per cell (default 100)")
     g.add_argument("--steps", type=int, metavar="N", help="steps per trial (default 3000)")
-    g.add_argument("--tolerance", type=float, metavar="X",
-                   help="convergence tolerance on the max pair error (default 0.05)")
+    g.add_argument(
+        "--tolerance",
+        type=float,
+        metavar="X",
+        help="convergence tolerance on the max pair error (default 0.05)",
+    )
     g.add_argument("--seed", type=int, metavar="N", help="master seed (default 0)")
-    g.add_argument("--chunk-size", type=int, metavar="N",
-                   help="trials per task and per results file (default 500)")
-    g.add_argument("--oscillation-window", type=int, metavar="N",
-                   help="final steps over which oscillation is measured (default 100)")
+    g.add_argument(
+        "--chunk-size", type=int, metavar="N", help="trials per task and per results file (default 500)"
+    )
+    g.add_argument(
+        "--oscillation-window",
+        type=int,
+        metavar="N",
+        help="final steps over which oscillation is measured (default 100)",
+    )
     p.add_argument("--config", metavar="FILE.yaml", help="read the sweep from a YAML file")
     p.add_argument("--results", required=True, metavar="DIR", help="results directory")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, metavar="K",
-                       help="local worker processes (default: one per core; 0: no Dask, "
-                       "run in this process)")
-    where.add_argument("--scheduler", metavar="ADDRESS",
-                       help="run on an existing Dask cluster, e.g. tcp://HOST:8786")
-    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                   help="progress bar on stderr (default: when stderr is a terminal)")
+    where.add_argument(
+        "--workers",
+        type=int,
+        metavar="K",
+        help="local worker processes (default: one per core; 0: no Dask, run in this process)",
+    )
+    where.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster, e.g. tcp://HOST:8786"
+    )
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress bar on stderr (default: when stderr is a terminal)",
+    )
     p.set_defaults(run=run)
 
 
 def spec_from_args(args) -> SweepSpec:
     """The :class:`SweepSpec` that the command-line options describe."""
-    given = {field: getattr(args, opt) for opt, field in _FIELDS.items()
-             if getattr(args, opt) is not None}
+    given = {field: getattr(args, opt) for opt, field in _FIELDS.items() if getattr(args, opt) is not None}
     data = {}
     if args.config is not None:
         data = SweepSpec.from_yaml(args.config).to_dict()
@@ -126,11 +174,12 @@ def run(args) -> int:
     spec = spec_from_args(args)
     before = sweep_status(args.results, spec).done_trials
     progress = sys.stderr.isatty() if args.progress is None else args.progress
-    path = run_sweep(spec, args.results, workers=args.workers, scheduler=args.scheduler,
-                     progress=progress)
+    path = run_sweep(spec, args.results, workers=args.workers, scheduler=args.scheduler, progress=progress)
     status = sweep_status(path, spec)
     print(f"results: {path}")
-    print(f"trials: {status.done_trials - before} run now, {before} already there, "
-          f"{status.total_trials} in the sweep "
-          f"({len(spec.cells())} cell{'s' * (len(spec.cells()) != 1)} x {spec.trials} trials)")
+    print(
+        f"trials: {status.done_trials - before} run now, {before} already there, "
+        f"{status.total_trials} in the sweep "
+        f"({len(spec.cells())} cell{'s' * (len(spec.cells()) != 1)} x {spec.trials} trials)"
+    )
     return 0

@@ -64,8 +64,12 @@ def formation_arrays(formation) -> FormationArrays:
         template = None
         max_distance = float(distances.max())
     arrays = FormationArrays(
-        distances=distances, template=template, adjacency=adjacency,
-        n_robots=formation.n_robots, dim=formation.dim, max_distance=max_distance,
+        distances=distances,
+        template=template,
+        adjacency=adjacency,
+        n_robots=formation.n_robots,
+        dim=formation.dim,
+        max_distance=max_distance,
     )
     _CACHE[formation] = arrays
     return arrays

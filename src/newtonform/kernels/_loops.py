@@ -106,8 +106,7 @@ def _template_distance(cs, i, j):
 
 
 @njit(**JIT)
-def newton_robot(t, i, xs, dist, cs, adjrow, weighting, singular_tol, on_target_tol,
-                 coincide_tol, hi):
+def newton_robot(t, i, xs, dist, cs, adjrow, weighting, singular_tol, on_target_tol, coincide_tol, hi):
     """``A_i`` of eq. 12/17/19 for robot ``i`` of trial ``t``, and its pair statistics.
 
     With ``delta = ||X_i - X_j||``, ``gap = d_ij - delta`` and ``u`` the difference
@@ -174,8 +173,7 @@ def newton_robot(t, i, xs, dist, cs, adjrow, weighting, singular_tol, on_target_
             d = _template_distance(cs, i, j)
         gap = d - delta
         nb = adjrow[j]
-        c0, ck, singular = _newton_pair(gap, dx0, dx1, s, delta, r2, nb, werr, wsum,
-                                        singular_tol, tol2)
+        c0, ck, singular = _newton_pair(gap, dx0, dx1, s, delta, r2, nb, werr, wsum, singular_tol, tol2)
         acc0 += c0
         acc1 += ck * dx1
         for k in range(2, dim):
@@ -184,8 +182,9 @@ def newton_robot(t, i, xs, dist, cs, adjrow, weighting, singular_tol, on_target_
         dmin_bits = min(dmin_bits, f64_bits(delta) if j != i else BITS_INF)
         n_deg += np.int64(nb and singular)
     if bits_f64(dmin_bits) < coincide_tol:
-        return _newton_robot_coincident(t, i, xs, dist, cs, adjrow, werr, wsum, singular_tol,
-                                        tol2, coincide_tol, hi)
+        return _newton_robot_coincident(
+            t, i, xs, dist, cs, adjrow, werr, wsum, singular_tol, tol2, coincide_tol, hi
+        )
     return acc0, acc1, bits_f64(err_bits), bits_f64(dmin_bits), n_deg
 
 
@@ -217,8 +216,7 @@ def _newton_pair(gap, u0, u1, se, de, r2e, nb, werr, wsum, singular_tol, tol2):
 
 
 @njit(**JIT)
-def _newton_robot_coincident(t, i, xs, dist, cs, adjrow, werr, wsum, singular_tol, tol2,
-                             coincide_tol, hi):
+def _newton_robot_coincident(t, i, xs, dist, cs, adjrow, werr, wsum, singular_tol, tol2, coincide_tol, hi):
     """:func:`newton_robot` with the coincident-robot rule, for robots that need it."""
     dim = len(xs)
     x0 = xs[0][t]
@@ -255,8 +253,17 @@ def _newton_robot_coincident(t, i, xs, dist, cs, adjrow, werr, wsum, singular_to
         u0 = (1.0 if j < i else -1.0) if coinc else dx0
         u1 = 0.0 if coinc else dx1
         c0, ck, singular = _newton_pair(
-            gap, u0, u1, 0.0 if coinc else s, 1.0 if coinc else delta, 1.0 if coinc else r2,
-            nb, werr, wsum, singular_tol, tol2,
+            gap,
+            u0,
+            u1,
+            0.0 if coinc else s,
+            1.0 if coinc else delta,
+            1.0 if coinc else r2,
+            nb,
+            werr,
+            wsum,
+            singular_tol,
+            tol2,
         )
         acc0 += c0
         acc1 += ck * u1
@@ -372,10 +379,29 @@ def consensus_robot(t, i, xs, dist, cs, adjrow, offset, hi):
         hi[k] = offset[i, k + 2] - hi[k]
     return offset[i, 0] - acc0, offset[i, 1] - acc1, bits_f64(err_bits), bits_f64(dmin_bits), 0
 
+
 @njit(**JIT)
-def _robot_block(item, per_trial, xs, lam, dist, cs, adj, newton, gradient, consensus,
-                 coincide_tol, block, direction, move, max_error, min_distance, n_degenerate,
-                 bad, scratch):
+def _robot_block(
+    item,
+    per_trial,
+    xs,
+    lam,
+    dist,
+    cs,
+    adj,
+    newton,
+    gradient,
+    consensus,
+    coincide_tol,
+    block,
+    direction,
+    move,
+    max_error,
+    min_distance,
+    n_degenerate,
+    bad,
+    scratch,
+):
     """Work item ``item`` of :func:`robots_step`: robots ``lo..hi-1`` of one trial."""
     dim = len(xs)
     n = xs[0].shape[1]
@@ -389,16 +415,33 @@ def _robot_block(item, per_trial, xs, lam, dist, cs, adj, newton, gradient, cons
         scale = 1.0
         if newton is not None:
             a0, a1, emax, dmin, ndeg = newton_robot(
-                t, i, xs, dist, cs, adj[i], newton[0], newton[1], newton[2], coincide_tol, acc,
+                t,
+                i,
+                xs,
+                dist,
+                cs,
+                adj[i],
+                newton[0],
+                newton[1],
+                newton[2],
+                coincide_tol,
+                acc,
             )
         if gradient is not None:
             a0, a1, emax, dmin, ndeg = gradient_robot(
-                t, i, xs, dist, cs, adj[i], gradient[0], coincide_tol, acc,
+                t,
+                i,
+                xs,
+                dist,
+                cs,
+                adj[i],
+                gradient[0],
+                coincide_tol,
+                acc,
             )
             scale = gradient[1]
         if consensus is not None:
-            a0, a1, emax, dmin, ndeg = consensus_robot(t, i, xs, dist, cs, adj[i], consensus[0],
-                                                       acc)
+            a0, a1, emax, dmin, ndeg = consensus_robot(t, i, xs, dist, cs, adj[i], consensus[0], acc)
             scale = consensus[1]
         v0 = scale * a0
         v1 = scale * a1
@@ -434,8 +477,25 @@ def _robot_block(item, per_trial, xs, lam, dist, cs, adj, newton, gradient, cons
 
 
 @njit(**PJIT)
-def robots_step(xs, lam, dist, cs, adj, newton, gradient, consensus, coincide_tol, block,
-                direction, move, max_error, min_distance, n_degenerate, bad, scratch):
+def robots_step(
+    xs,
+    lam,
+    dist,
+    cs,
+    adj,
+    newton,
+    gradient,
+    consensus,
+    coincide_tol,
+    block,
+    direction,
+    move,
+    max_error,
+    min_distance,
+    n_degenerate,
+    bad,
+    scratch,
+):
     """One synchronous step of every robot of every trial (no state is changed).
 
     Parameters
@@ -473,16 +533,63 @@ def robots_step(xs, lam, dist, cs, adj, newton, gradient, consensus, coincide_to
     n_trials, n = xs[0].shape
     per_trial = (n + block - 1) // block
     for item in prange(n_trials * per_trial):
-        _robot_block(np.int64(item), per_trial, xs, lam, dist, cs, adj, newton, gradient,
-                     consensus, coincide_tol, block, direction, move, max_error, min_distance,
-                     n_degenerate, bad, scratch)
+        _robot_block(
+            np.int64(item),
+            per_trial,
+            xs,
+            lam,
+            dist,
+            cs,
+            adj,
+            newton,
+            gradient,
+            consensus,
+            coincide_tol,
+            block,
+            direction,
+            move,
+            max_error,
+            min_distance,
+            n_degenerate,
+            bad,
+            scratch,
+        )
 
 
 @njit(**PJIT)
-def run_trials(xs, lam, dist, cs, adj, newton, gradient, consensus, coincide_tol, block,
-               adaptive, k_start, k_stop, n_steps, rec_index, tail_start, positions, sizes,
-               tail_positions, max_error, min_distance, path_length, n_degenerate, failed,
-               direction, move, err_i, dmin_i, ndeg_i, bad_i, scratch):
+def run_trials(
+    xs,
+    lam,
+    dist,
+    cs,
+    adj,
+    newton,
+    gradient,
+    consensus,
+    coincide_tol,
+    block,
+    adaptive,
+    k_start,
+    k_stop,
+    n_steps,
+    rec_index,
+    tail_start,
+    positions,
+    sizes,
+    tail_positions,
+    max_error,
+    min_distance,
+    path_length,
+    n_degenerate,
+    failed,
+    direction,
+    move,
+    err_i,
+    dmin_i,
+    ndeg_i,
+    bad_i,
+    scratch,
+):
     """Steps ``k_start .. k_stop - 1`` of :func:`newtonform.simulate_batch`, in place.
 
     Each trial runs all its steps in one thread (for batches of many trials:
@@ -524,22 +631,87 @@ def run_trials(xs, lam, dist, cs, adj, newton, gradient, consensus, coincide_tol
     for t in prange(n_trials):
         t = np.int64(t)
         for k in range(k_start, k_stop):
-            _robot_block(t, np.int64(1), xs, lam, dist, cs, adj, newton, gradient, consensus,
-                         coincide_tol, block, direction, move, err_i, dmin_i, ndeg_i, bad_i,
-                         scratch)
+            _robot_block(
+                t,
+                np.int64(1),
+                xs,
+                lam,
+                dist,
+                cs,
+                adj,
+                newton,
+                gradient,
+                consensus,
+                coincide_tol,
+                block,
+                direction,
+                move,
+                err_i,
+                dmin_i,
+                ndeg_i,
+                bad_i,
+                scratch,
+            )
             last = k == n_steps
-            _advance_trial(t, k, last, -1 if last else rec_index[k + 1],
-                           k + 1 - tail_start if has_tail else -1, adaptive, xs, lam,
-                           positions, sizes, tail_positions, max_error, min_distance,
-                           path_length, n_degenerate, failed, move, err_i, dmin_i, ndeg_i,
-                           bad_i)
+            _advance_trial(
+                t,
+                k,
+                last,
+                -1 if last else rec_index[k + 1],
+                k + 1 - tail_start if has_tail else -1,
+                adaptive,
+                xs,
+                lam,
+                positions,
+                sizes,
+                tail_positions,
+                max_error,
+                min_distance,
+                path_length,
+                n_degenerate,
+                failed,
+                move,
+                err_i,
+                dmin_i,
+                ndeg_i,
+                bad_i,
+            )
 
 
 @njit(**JIT)
-def run_blocks(xs, lam, dist, cs, adj, newton, gradient, consensus, coincide_tol, block,
-               adaptive, k_start, k_stop, n_steps, rec_index, tail_start, positions, sizes,
-               tail_positions, max_error, min_distance, path_length, n_degenerate, failed,
-               direction, move, err_i, dmin_i, ndeg_i, bad_i, scratch):
+def run_blocks(
+    xs,
+    lam,
+    dist,
+    cs,
+    adj,
+    newton,
+    gradient,
+    consensus,
+    coincide_tol,
+    block,
+    adaptive,
+    k_start,
+    k_stop,
+    n_steps,
+    rec_index,
+    tail_start,
+    positions,
+    sizes,
+    tail_positions,
+    max_error,
+    min_distance,
+    path_length,
+    n_degenerate,
+    failed,
+    direction,
+    move,
+    err_i,
+    dmin_i,
+    ndeg_i,
+    bad_i,
+    scratch,
+):
     """:func:`run_trials` for few trials of many robots (any ``block``).
 
     Every step is a parallel pass over the robot blocks (:func:`robots_step`),
@@ -548,21 +720,76 @@ def run_blocks(xs, lam, dist, cs, adj, newton, gradient, consensus, coincide_tol
     n_trials = xs[0].shape[0]
     has_tail = tail_positions.shape[1] > 0
     for k in range(k_start, k_stop):
-        robots_step(xs, lam, dist, cs, adj, newton, gradient, consensus, coincide_tol, block,
-                    direction, move, err_i, dmin_i, ndeg_i, bad_i, scratch)
+        robots_step(
+            xs,
+            lam,
+            dist,
+            cs,
+            adj,
+            newton,
+            gradient,
+            consensus,
+            coincide_tol,
+            block,
+            direction,
+            move,
+            err_i,
+            dmin_i,
+            ndeg_i,
+            bad_i,
+            scratch,
+        )
         last = k == n_steps
         for t in range(n_trials):
-            _advance_trial(np.int64(t), k, last, -1 if last else rec_index[k + 1],
-                           k + 1 - tail_start if has_tail else -1, adaptive, xs, lam,
-                           positions, sizes, tail_positions, max_error, min_distance,
-                           path_length, n_degenerate, failed, move, err_i, dmin_i, ndeg_i,
-                           bad_i)
+            _advance_trial(
+                np.int64(t),
+                k,
+                last,
+                -1 if last else rec_index[k + 1],
+                k + 1 - tail_start if has_tail else -1,
+                adaptive,
+                xs,
+                lam,
+                positions,
+                sizes,
+                tail_positions,
+                max_error,
+                min_distance,
+                path_length,
+                n_degenerate,
+                failed,
+                move,
+                err_i,
+                dmin_i,
+                ndeg_i,
+                bad_i,
+            )
 
 
 @njit(**JIT)
-def _advance_trial(t, k, last, rec, tail_slot, adaptive, xs, lam, positions, sizes,
-                   tail_positions, max_error, min_distance, path_length, n_degenerate, failed,
-                   move, err_i, dmin_i, ndeg_i, bad_i):
+def _advance_trial(
+    t,
+    k,
+    last,
+    rec,
+    tail_slot,
+    adaptive,
+    xs,
+    lam,
+    positions,
+    sizes,
+    tail_positions,
+    max_error,
+    min_distance,
+    path_length,
+    n_degenerate,
+    failed,
+    move,
+    err_i,
+    dmin_i,
+    ndeg_i,
+    bad_i,
+):
     """Trial ``t``'s bookkeeping after step ``k`` of :func:`run_trials`."""
     dim = positions.shape[3]
     n = xs[0].shape[1]

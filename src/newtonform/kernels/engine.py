@@ -124,8 +124,12 @@ def run_batch(
     block = block_size(n_trials, n)
     n_items = n_trials * (-(-n // block))
     work = (
-        np.empty_like(p), np.empty_like(p), np.empty((n_trials, n)), np.empty((n_trials, n)),
-        np.empty((n_trials, n), dtype=np.int64), np.empty((n_trials, n), dtype=np.bool_),
+        np.empty_like(p),
+        np.empty_like(p),
+        np.empty((n_trials, n)),
+        np.empty((n_trials, n)),
+        np.empty((n_trials, n), dtype=np.int64),
+        np.empty((n_trials, n), dtype=np.bool_),
         np.empty((n_items, max(len(p) - 2, 1))),
     )
     chunk = n_steps + 1 if progress is None else max(1, (n_steps + 1) // 100)
@@ -135,16 +139,40 @@ def run_batch(
     for k0 in range(0, n_steps + 1, chunk):
         k1 = min(n_steps + 1, k0 + chunk)
         run(
-            xs, lam, farr.distances, cs, farr.adjacency, *laws, COINCIDE_TOL, block,
-            bool(adaptive), k0, k1, n_steps, rec_index, n_steps - tail, positions, sizes,
+            xs,
+            lam,
+            farr.distances,
+            cs,
+            farr.adjacency,
+            *laws,
+            COINCIDE_TOL,
+            block,
+            bool(adaptive),
+            k0,
+            k1,
+            n_steps,
+            rec_index,
+            n_steps - tail,
+            positions,
+            sizes,
             tail_positions,
-            max_error, min_distance, path_length, n_degenerate, failed, *work,
+            max_error,
+            min_distance,
+            path_length,
+            n_degenerate,
+            failed,
+            *work,
         )
         if progress is not None:
             progress(min(k1, n_steps) - min(k0, n_steps))
     return EngineResult(
-        positions=positions, step_sizes=sizes, max_error=max_error, min_distance=min_distance,
-        path_length=path_length, n_degenerate=n_degenerate, failed=failed,
+        positions=positions,
+        step_sizes=sizes,
+        max_error=max_error,
+        min_distance=min_distance,
+        path_length=path_length,
+        n_degenerate=n_degenerate,
+        failed=failed,
         tail_positions=tail_positions if tail else None,
     )
 

@@ -195,8 +195,21 @@ def kernel_step(spec: LawSpec, positions, step_sizes, formation) -> KernelStep:
     bad = np.empty((n_trials, n), dtype=np.bool_)
     scratch = np.empty((n_items, max(len(p) - 2, 1)))
     robots_step(
-        xs, lam, farr.distances, template_tuple(farr), farr.adjacency, *law_args(spec, farr),
-        COINCIDE_TOL, block, direction, move, err, dmin, ndeg, bad, scratch,
+        xs,
+        lam,
+        farr.distances,
+        template_tuple(farr),
+        farr.adjacency,
+        *law_args(spec, farr),
+        COINCIDE_TOL,
+        block,
+        direction,
+        move,
+        err,
+        dmin,
+        ndeg,
+        bad,
+        scratch,
     )
     return KernelStep(
         direction=np.ascontiguousarray(np.moveaxis(direction[:dim], 0, 2)),
@@ -208,7 +221,11 @@ def kernel_step(spec: LawSpec, positions, step_sizes, formation) -> KernelStep:
 
 
 def newton_pairwise_step(
-    positions, step_sizes, formation, *, weighting: str = "error",
+    positions,
+    step_sizes,
+    formation,
+    *,
+    weighting: str = "error",
     singular_tol: float = DEFAULT_SINGULAR_TOL,
 ) -> KernelStep:
     """The pairwise Newton step (eq. 12-19) of a batch; see :func:`kernel_step`."""
@@ -226,7 +243,11 @@ def consensus_step(positions, step_sizes, formation, *, offset, gain: float) -> 
 
 
 def pairwise_directions(
-    positions, distances, adjacency, weighting: str, singular_tol: float = DEFAULT_SINGULAR_TOL,
+    positions,
+    distances,
+    adjacency,
+    weighting: str,
+    singular_tol: float = DEFAULT_SINGULAR_TOL,
 ):
     """Un-normalized ``A_i`` of every robot, compiled (same contract as the NumPy reference).
 
@@ -249,8 +270,12 @@ def pairwise_directions(
     n, dim = positions.shape[1:]
     d = readonly(distances)
     farr = FormationArrays(
-        distances=d, template=None, adjacency=readonly(adjacency, dtype=np.bool_),
-        n_robots=n, dim=dim, max_distance=float(d.max(initial=0.0)),
+        distances=d,
+        template=None,
+        adjacency=readonly(adjacency, dtype=np.bool_),
+        n_robots=n,
+        dim=dim,
+        max_distance=float(d.max(initial=0.0)),
     )
     out = kernel_step(LawSpec.newton(weighting, singular_tol), positions, np.ones(positions.shape[:2]), farr)
     return out.direction, out.max_error, out.min_distance, out.n_degenerate

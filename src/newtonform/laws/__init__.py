@@ -49,9 +49,7 @@ def make_law(method: str, formation: Formation, **options) -> Law:
     ``"error"``.
     """
     if method not in LAWS:
-        raise InputError(
-            f"unknown method {method!r}; choose one of: {', '.join(sorted(LAWS))}"
-        )
+        raise InputError(f"unknown method {method!r}; choose one of: {', '.join(sorted(LAWS))}")
     cls = LAWS[method]
     if "weighting" in options and "weighting" not in cls.options:
         if options["weighting"] not in (None, "error"):

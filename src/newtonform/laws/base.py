@@ -22,7 +22,6 @@ from ..formation import Formation
 __all__ = ["Law", "StepOutput"]
 
 
-
 @dataclass
 class StepOutput:
     """What one controller step produces for a batch.
@@ -69,8 +68,7 @@ class Law(ABC):
             raise InputError(f"{self.name} needs a Formation; got {type(formation).__name__}")
         if formation.dim < self.min_dim:
             raise InputError(
-                f"{self.name} needs dim >= {self.min_dim}; formation {formation.name!r} is "
-                f"{formation.dim}-D"
+                f"{self.name} needs dim >= {self.min_dim}; formation {formation.name!r} is {formation.dim}-D"
             )
         self.formation = formation
 
@@ -98,9 +96,7 @@ class Law(ABC):
                 f"positions must have shape (n_trials, {f.n_robots}, {f.dim}); got {positions.shape}"
             )
         if step_sizes.shape != positions.shape[:2]:
-            raise InputError(
-                f"step_sizes must have shape {positions.shape[:2]}; got {step_sizes.shape}"
-            )
+            raise InputError(f"step_sizes must have shape {positions.shape[:2]}; got {step_sizes.shape}")
         return self._step(positions, step_sizes)
 
     @abstractmethod

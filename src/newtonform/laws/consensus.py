@@ -43,8 +43,10 @@ class Consensus(Law):
     def __init__(self, formation: Formation, *, gain: float | None = None):
         super().__init__(formation)
         deg = int(formation.adjacency.sum(axis=1).max())
-        self.gain = 1.0 / (2.0 * deg) if gain is None else check_float(
-            gain, "gain", self.name, low=0.0, low_open=True
+        self.gain = (
+            1.0 / (2.0 * deg)
+            if gain is None
+            else check_float(gain, "gain", self.name, low=0.0, low_open=True)
         )
         adj = formation.adjacency.astype(float)
         self._laplacian = np.diag(adj.sum(axis=1)) - adj
@@ -55,9 +57,7 @@ class Consensus(Law):
         return {"gain": self.gain}
 
     def _step(self, positions, step_sizes) -> StepOutput:
-        out = consensus_step(
-            positions, step_sizes, self.formation, offset=self._offset, gain=self.gain
-        )
+        out = consensus_step(positions, step_sizes, self.formation, offset=self._offset, gain=self.gain)
         return StepOutput(out.displacement, out.max_error, out.min_distance, out.n_degenerate)
 
     def _step_numpy(self, positions, step_sizes) -> StepOutput:

@@ -42,8 +42,10 @@ class _GradientLaw(Law):
 
     def __init__(self, formation: Formation, *, gain: float | None = None):
         super().__init__(formation)
-        self.gain = self.default_gain(formation) if gain is None else check_float(
-            gain, "gain", self.name, low=0.0, low_open=True
+        self.gain = (
+            self.default_gain(formation)
+            if gain is None
+            else check_float(gain, "gain", self.name, low=0.0, low_open=True)
         )
 
     @staticmethod

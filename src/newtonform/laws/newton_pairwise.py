@@ -127,7 +127,10 @@ class NewtonPairwise(Law):
 
     def _step(self, positions, step_sizes) -> StepOutput:
         out = newton_pairwise_step(
-            positions, step_sizes, self.formation, weighting=self.weighting,
+            positions,
+            step_sizes,
+            self.formation,
+            weighting=self.weighting,
             singular_tol=self.singular_tol,
         )
         return StepOutput(out.displacement, out.max_error, out.min_distance, out.n_degenerate)

@@ -138,9 +138,7 @@ class NewtonSingle(Law):
         for i in range(n):
             nb = self._neighbours[i]
             targets = positions[:, i, None, :] + g.to_target[:, i, nb, :]  # (T, m, dim)
-            step, deg = batched_erkmen_step(
-                positions[:, i, :], targets, self.singular_tol, self.distinct_tol
-            )
+            step, deg = batched_erkmen_step(positions[:, i, :], targets, self.singular_tol, self.distinct_tol)
             a[:, i] = step
             n_deg = n_deg + deg
         max_err, min_dist = pair_summaries(g, f.adjacency)

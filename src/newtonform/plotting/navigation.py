@@ -34,10 +34,21 @@ def plot_navigation(result, ax=None, *, margin: float = 1.5, resolution: int = 4
     ]
     artists += ax.plot([], [], color="tab:blue", label="f1 = 0")
     artists += ax.plot([], [], color="tab:orange", label="f2 = 0")
-    artists.append(ax.scatter(tf.targets[:, 0], tf.targets[:, 1], marker="*", s=150, color="gold",
-                              edgecolors="k", zorder=4, label="targets"))
-    artists += ax.plot(result.path[:, 0], result.path[:, 1], "-o", color="tab:red", ms=3, lw=1,
-                       zorder=5, label="Newton path")
+    artists.append(
+        ax.scatter(
+            tf.targets[:, 0],
+            tf.targets[:, 1],
+            marker="*",
+            s=150,
+            color="gold",
+            edgecolors="k",
+            zorder=4,
+            label="targets",
+        )
+    )
+    artists += ax.plot(
+        result.path[:, 0], result.path[:, 1], "-o", color="tab:red", ms=3, lw=1, zorder=5, label="Newton path"
+    )
     artists.append(ax.scatter(*result.path[0], color="tab:red", marker="s", s=40, zorder=6, label="start"))
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])

@@ -84,8 +84,14 @@ def _axes(ax, figsize=(7.0, 4.5), projection=None):
 
 
 def _legend_outside(ax, title: str):
-    return ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small",
-                     title=title, title_fontsize="small", frameon=False)
+    return ax.legend(
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        fontsize="small",
+        title=title,
+        title_fontsize="small",
+        frameon=False,
+    )
 
 
 def plot_success_rates(summary, ax=None):
@@ -104,12 +110,13 @@ def plot_success_rates(summary, ax=None):
     list
         The bar containers (one per bar) and the ``k/n`` text labels.
     """
-    need = ("formation", "variant", "n", "successes", "success_rate", "success_low",
-            "success_high")
+    need = ("formation", "variant", "n", "successes", "success_rate", "success_low", "success_high")
     missing = [c for c in need if c not in summary.columns]
     if missing:
-        raise InputError(f"plot_success_rates needs summary column(s) {', '.join(missing)}; "
-                         "pass the output of newtonform.sweep.report.summarize")
+        raise InputError(
+            f"plot_success_rates needs summary column(s) {', '.join(missing)}; "
+            "pass the output of newtonform.sweep.report.summarize"
+        )
     if len(summary) == 0:
         raise InputError("plot_success_rates needs a summary with at least one row")
     ax = _axes(ax, figsize=success_rates_figsize(summary))
@@ -129,17 +136,28 @@ def plot_success_rates(summary, ax=None):
             rate, low, high = r["success_rate"], r["success_low"], r["success_high"]
             v = r["variant"]
             bar = ax.bar(
-                gx + dx, rate, width * 0.92, color=colors[v],
-                yerr=[[rate - low], [high - rate]], capsize=min(4.0, 60 * width),
+                gx + dx,
+                rate,
+                width * 0.92,
+                color=colors[v],
+                yerr=[[rate - low], [high - rate]],
+                capsize=min(4.0, 60 * width),
                 error_kw={"elinewidth": 1.0, "ecolor": "0.15"},
                 label=v if v not in labelled else None,
             )
             labelled.add(v)
             artists.append(bar)
-            artists.append(ax.text(
-                gx + dx, high + 0.02, f"{r['successes']}/{r['n']}", ha="center", va="bottom",
-                fontsize=7, rotation=90 if width < 0.2 else 0,
-            ))
+            artists.append(
+                ax.text(
+                    gx + dx,
+                    high + 0.02,
+                    f"{r['successes']}/{r['n']}",
+                    ha="center",
+                    va="bottom",
+                    fontsize=7,
+                    rotation=90 if width < 0.2 else 0,
+                )
+            )
     ax.set_xticks(range(len(formations)), formations)
     ax.set_xlim(-0.5, len(formations) - 0.5)
     ax.set_ylim(0.0, 1.22 if width < 0.2 else 1.12)
@@ -182,12 +200,14 @@ def plot_convergence_ecdf(df, ax=None, *, formation: str | None = None):
     forms = list(dict.fromkeys(df["formation"]))
     if formation is None:
         if len(forms) != 1:
-            raise InputError(f"the results hold {len(forms)} formations ({', '.join(map(str, forms))}); "
-                             "pass formation=")
+            raise InputError(
+                f"the results hold {len(forms)} formations ({', '.join(map(str, forms))}); pass formation="
+            )
         formation = forms[0]
     if formation not in forms:
-        raise InputError(f"formation {formation!r} is not in the results; they hold: "
-                         f"{', '.join(map(str, forms))}")
+        raise InputError(
+            f"formation {formation!r} is not in the results; they hold: {', '.join(map(str, forms))}"
+        )
     ax = _axes(ax, figsize=(8.0, 4.5))
     order = variant_order(df)
     colors = _palette(order)
@@ -208,8 +228,9 @@ def plot_convergence_ecdf(df, ax=None, *, formation: str | None = None):
         last = frac[-1] if frac.size else 0.0
         xs = np.concatenate([[0.0], x, [horizon]])
         ys = np.concatenate([[0.0], frac, [last]])
-        artists += ax.step(xs, ys, where="post", color=colors[v], lw=1.5,
-                           label=f"{v} ({int(conv.sum())}/{len(rows)})")
+        artists += ax.step(
+            xs, ys, where="post", color=colors[v], lw=1.5, label=f"{v} ({int(conv.sum())}/{len(rows)})"
+        )
     ax.set_xlim(0.0, horizon_all if horizon_all > 0 else 1.0)
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("step")
@@ -240,13 +261,15 @@ def _template_for(formation: str, n_robots: int, dim: int, template):
     if pts.shape != (n_robots, dim):
         if template is None:  # a file-based formation named like a built-in
             return None, []
-        raise InputError(f"the template has shape {pts.shape}; the trials of {formation!r} have "
-                         f"({n_robots}, {dim})")
+        raise InputError(
+            f"the template has shape {pts.shape}; the trials of {formation!r} have ({n_robots}, {dim})"
+        )
     return pts, edges
 
 
-def plot_failed_configurations(df, formation: str, *, max_configs: int = 4, axes=None,
-                               template=None, ncols: int = 4):
+def plot_failed_configurations(
+    df, formation: str, *, max_configs: int = 4, axes=None, template=None, ncols: int = 4
+):
     """Final configurations of a few failed trials, the desired shape fitted over each.
 
     The trials are chosen by :func:`newtonform.sweep.report.select_failed`
@@ -284,8 +307,7 @@ def plot_failed_configurations(df, formation: str, *, max_configs: int = 4, axes
         No failed trial of ``formation`` in ``df``, too few ``axes``, or a
         template of the wrong shape.
     """
-    missing = [c for c in ("final_positions", "n_robots", "dim", "final_max_error")
-               if c not in df.columns]
+    missing = [c for c in ("final_positions", "n_robots", "dim", "final_max_error") if c not in df.columns]
     if missing:
         raise InputError(f"plot_failed_configurations needs column(s) {', '.join(missing)}")
     rows = select_failed(df, formation, max_configs)
@@ -295,14 +317,16 @@ def plot_failed_configurations(df, formation: str, *, max_configs: int = 4, axes
     dims = {int(r["dim"]) for r in records}
     three = dims == {3} and axes is None
     if axes is None:
-        fig, axes = new_axes_grid(len(records), ncols=ncols, projection="3d" if three else None,
-                                  panel_size=4.0 if three else 3.4)
+        fig, axes = new_axes_grid(
+            len(records), ncols=ncols, projection="3d" if three else None, panel_size=4.0 if three else 3.4
+        )
         fig.suptitle(f"Failed final configurations: {formation}")
     else:
         axes = list(np.ravel(np.asarray(axes, dtype=object)))
         if len(axes) < len(records):
-            raise InputError(f"plot_failed_configurations draws {len(records)} trials but got "
-                             f"{len(axes)} axes")
+            raise InputError(
+                f"plot_failed_configurations draws {len(records)} trials but got {len(axes)} axes"
+            )
     artists = []
     for i, (ax, r) in enumerate(zip(axes, records, strict=False)):
         artists += _draw_configuration(ax, r, formation, template, legend=(i == 0))
@@ -331,8 +355,16 @@ def _draw_configuration(ax, row, formation, template, *, legend: bool):
             artists += ax.plot(*coords(fitted[[i, j]]), ls="--", lw=0.7, color="0.7")
         for i in range(n):
             artists += ax.plot(*coords(np.vstack([x[i], fitted[i]])), lw=0.8, color="0.45")
-        artists.append(ax.scatter(*coords(fitted), s=110, facecolors="none", edgecolors="0.25",
-                                  linewidths=1.0, label="desired shape (fitted)"))
+        artists.append(
+            ax.scatter(
+                *coords(fitted),
+                s=110,
+                facecolors="none",
+                edgecolors="0.25",
+                linewidths=1.0,
+                label="desired shape (fitted)",
+            )
+        )
         title += f", shape error {float(shape_error(x, pts)):.3g}"
     artists.append(ax.scatter(*coords(x), s=28, color="C3", zorder=3, label="robots (final)"))
     if n <= 20:
@@ -340,8 +372,7 @@ def _draw_configuration(ax, row, formation, template, *, legend: bool):
             if three:
                 artists.append(ax.text(*c, f" {i}", fontsize=7))
             else:
-                artists.append(ax.annotate(str(i), c, textcoords="offset points", xytext=(4, 4),
-                                           fontsize=7))
+                artists.append(ax.annotate(str(i), c, textcoords="offset points", xytext=(4, 4), fontsize=7))
     ax.set_title(title, fontsize="small")
     ax.set_xlabel("x1", fontsize="small")
     ax.set_ylabel("x2" if dim >= 2 else "", fontsize="small")

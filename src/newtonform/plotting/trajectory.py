@@ -24,8 +24,12 @@ __all__ = [
 ]
 
 #: The figures of one run and their default file names.
-RUN_FIGURES = {"paths": "paths.png", "final": "final.png", "distances": "distances.png",
-               "zoom": "distances_zoom.png"}
+RUN_FIGURES = {
+    "paths": "paths.png",
+    "final": "final.png",
+    "distances": "distances.png",
+    "zoom": "distances_zoom.png",
+}
 
 
 def new_axes(ax=None, *, figsize=(6.0, 5.0), projection=None):
@@ -93,8 +97,16 @@ def plot_final(traj, ax=None):
         edges = [(i, j) for i, j in edges if f.distances[i, j] <= dmin * (1 + 1e-9)]
     for i, j in edges:
         artists += ax.plot(fitted[[i, j], 0], fitted[[i, j], 1], ls="--", lw=0.8, color="0.6")
-    artists.append(ax.scatter(fitted[:, 0], fitted[:, 1], s=120, facecolors="none",
-                              edgecolors="0.3", label="desired shape (fitted)"))
+    artists.append(
+        ax.scatter(
+            fitted[:, 0],
+            fitted[:, 1],
+            s=120,
+            facecolors="none",
+            edgecolors="0.3",
+            label="desired shape (fitted)",
+        )
+    )
     artists.append(ax.scatter(final[:, 0], final[:, 1], c=cols, s=30, zorder=3, label="robots"))
     if traj.n_robots <= 20:
         for i, p in enumerate(final):
@@ -129,8 +141,9 @@ def plot_distances(traj, ax=None, *, steps: slice | None = None):
     return artists
 
 
-def plot_distances_zoom(traj, ax=None, *, around: float | None = None, span: float | None = None,
-                        last: int = 100):
+def plot_distances_zoom(
+    traj, ax=None, *, around: float | None = None, span: float | None = None, last: int = 100
+):
     """Zoom on the distances near one desired value over the last ``last`` steps (figs 6, 8).
 
     Parameters

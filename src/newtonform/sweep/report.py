@@ -93,16 +93,31 @@ def _fmt_pct(v) -> str:
 
 def _table(summary, varying: list[str], confidence: float) -> list[str]:
     level = f"{100 * confidence:g}%"
-    head = ["formation", "method", *[f"`{p}`" for p in varying], "trials", "success",
-            f"{level} Wilson interval", "steps: median", "steps: q25-q75", "final max error",
-            "oscillation", "path length", "min distance: median", "min distance: min"]
+    head = [
+        "formation",
+        "method",
+        *[f"`{p}`" for p in varying],
+        "trials",
+        "success",
+        f"{level} Wilson interval",
+        "steps: median",
+        "steps: q25-q75",
+        "final max error",
+        "oscillation",
+        "path length",
+        "min distance: median",
+        "min distance: min",
+    ]
     align = [":--", ":--", *[":--"] * len(varying)] + ["--:"] * (len(head) - 2 - len(varying))
     lines = ["| " + " | ".join(head) + " |", "| " + " | ".join(align) + " |"]
     for d in summary.to_dict("records"):
         cells = [_md_escape(d["formation"]), _md_escape(d["method"])]
         cells += [_md_escape(_fmt_value(d[p])) for p in varying]
-        quart = ("n/a" if math.isnan(d["steps_q25"])
-                 else f"{_fmt_steps(d['steps_q25'])}-{_fmt_steps(d['steps_q75'])}")
+        quart = (
+            "n/a"
+            if math.isnan(d["steps_q25"])
+            else f"{_fmt_steps(d['steps_q25'])}-{_fmt_steps(d['steps_q75'])}"
+        )
         cells += [
             str(d["n"]),
             f"{_fmt_pct(d['success_rate'])} ({d['successes']}/{d['n']})",
@@ -132,8 +147,11 @@ def _fixed_lines(fixed: dict, varying: list[str], df) -> list[str]:
     for p in varying:
         vals = ", ".join(_fmt_value(v) for v in _distinct(df[p]))
         text = _PARAM_TEXT.get(p, (p, "{}"))[0]
-        how = ("the table rows are split by it" if p in within
-               else "it follows the formation and is shown in the table")
+        how = (
+            "the table rows are split by it"
+            if p in within
+            else "it follows the formation and is shown in the table"
+        )
         lines.append(f"- {text} (`{p}`): varies ({vals}); {how}")
     return lines
 
@@ -167,8 +185,9 @@ def _definitions(fixed: dict, confidence: float) -> list[str]:
     ]
 
 
-def write_report(results, output_dir, *, confidence: float = 0.95,
-                 n_failed_examples: int = 4, dpi: int = 120) -> Path:
+def write_report(
+    results, output_dir, *, confidence: float = 0.95, n_failed_examples: int = 4, dpi: int = 120
+) -> Path:
     """Write ``report.md`` and its PNG figures into ``output_dir``.
 
     Parameters
@@ -230,8 +249,11 @@ def write_report(results, output_dir, *, confidence: float = 0.95,
     ]
     n_numeric = int(summary["n_failed"].sum())
     if n_numeric:
-        text += [f"{n_numeric} trial(s) were stopped by a non-finite move (column `failed`); "
-                 "they count as failures.", ""]
+        text += [
+            f"{n_numeric} trial(s) were stopped by a non-finite move (column `failed`); "
+            "they count as failures.",
+            "",
+        ]
     text += ["## Results", "", *_table(summary, varying, confidence), ""]
 
     fig, ax = psweep.new_figure(figsize=psweep.success_rates_figsize(summary))

@@ -87,9 +87,7 @@ def result_files(directory) -> list[Path]:
     sweep manifest and lock, temporary files, a report written inside).
     """
     root = Path(os.fspath(directory))
-    return sorted(
-        f for f in root.rglob("*.parquet") if f.is_file() and not _ignored(f.relative_to(root))
-    )
+    return sorted(f for f in root.rglob("*.parquet") if f.is_file() and not _ignored(f.relative_to(root)))
 
 
 def read_results(path, *, columns=None):

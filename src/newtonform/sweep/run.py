@@ -63,6 +63,8 @@ __all__ = [
     "sweep_status",
     "load_results",
 ]
+
+
 @dataclass(frozen=True)
 class SweepStatus:
     """How much of a sweep's results directory is filled."""
@@ -76,6 +78,7 @@ class SweepStatus:
     @property
     def complete(self) -> bool:
         return self.done_chunks == self.total_chunks
+
 
 # -- seeds and single chunks --------------------------------------------------------
 def seed_key(spec: SweepSpec, formation_index: int, trial: int) -> str:
@@ -133,9 +136,14 @@ def run_trials(spec: SweepSpec, cell: int | SweepCell, trials):
     batch = simulate_batch(
         spec.formation_objects()[cell.formation_index],
         initial_positions(spec, cell.formation_index, cell.box, trials),
-        n_steps=spec.n_steps, step_size=cell.step_size, adaptive=spec.adaptive,
-        method=cell.method, weighting=cell.weighting or None, tolerance=spec.tolerance,
-        record_every=None, tail=spec.oscillation_window,
+        n_steps=spec.n_steps,
+        step_size=cell.step_size,
+        adaptive=spec.adaptive,
+        method=cell.method,
+        weighting=cell.weighting or None,
+        tolerance=spec.tolerance,
+        record_every=None,
+        tail=spec.oscillation_window,
     )
     keys = [seed_key(spec, cell.formation_index, t) for t in trials]
     return rows_from_batch(batch, cell.params(spec), trials, keys)
@@ -201,9 +209,11 @@ def run_sweep(
     chunks = spec.chunks()
     with SweepStore.open(results_dir, _manifest(spec), [c.name for c in chunks]) as store:
         todo = [c for c in chunks if c.name not in store.done]
-        bar = _progress_bar(spec.n_trials_total, spec.n_trials_total - sum(c.n_trials for c in todo),
-                            progress)
+        bar = _progress_bar(
+            spec.n_trials_total, spec.n_trials_total - sum(c.n_trials for c in todo), progress
+        )
         try:
+
             def done(chunk: SweepChunk, table) -> None:
                 store.write_chunk(chunk.name, table)
                 if bar is not None:
@@ -230,7 +240,7 @@ def _manifest(spec: SweepSpec) -> dict:
         "n_trials": spec.n_trials_total,
         "columns": list(RESULT_COLUMNS),
         "seed_scheme": "SeedSequence(seed, spawn_key=(formation_index, trial)); "
-                       "x0 = random_initial_positions(formation, box=(0, L), rng=that)",
+        "x0 = random_initial_positions(formation, box=(0, L), rng=that)",
         "newtonform_version": __version__,
     }
 
@@ -240,8 +250,7 @@ def _progress_bar(total: int, initial: int, enabled: bool):
         return None
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, initial=initial, unit="trial", desc="sweep", file=sys.stderr,
-                dynamic_ncols=True)
+    return tqdm(total=total, initial=initial, unit="trial", desc="sweep", file=sys.stderr, dynamic_ncols=True)
 
 
 # -- reading results ----------------------------------------------------------------
@@ -263,8 +272,7 @@ def sweep_status(results_dir, spec: SweepSpec | None = None) -> SweepStatus:
     present = set(os.listdir(path)) if path.is_dir() else set()
     chunks = spec.chunks()
     done = [c for c in chunks if c.name in present]
-    return SweepStatus(spec, len(chunks), len(done), spec.n_trials_total,
-                       sum(c.n_trials for c in done))
+    return SweepStatus(spec, len(chunks), len(done), spec.n_trials_total, sum(c.n_trials for c in done))
 
 
 def load_results(results_dir, *, columns: list[str] | None = None):
@@ -291,8 +299,13 @@ def load_results(results_dir, *, columns: list[str] | None = None):
     if doc is None or not set(keys) | {"trial"} <= set(df.columns):
         return df
     s = doc["spec"]
-    cells = cells_of(doc.get("formation_names", s["formations"]), s["boxes"], s["methods"],
-                   s["weightings"], s["step_sizes"])
+    cells = cells_of(
+        doc.get("formation_names", s["formations"]),
+        s["boxes"],
+        s["methods"],
+        s["weightings"],
+        s["step_sizes"],
+    )
     order = pd.MultiIndex.from_tuples(
         [(c.formation, c.box, c.method, c.weighting, c.step_size) for c in cells], names=keys
     )

@@ -137,8 +137,10 @@ class SweepSpec:
         Errors name ``source`` (a file name) and the offending key.
         """
         if not isinstance(data, dict):
-            raise InputError(f"{source}: a sweep spec must be a mapping of field names to values; "
-                             f"got {type(data).__name__}")
+            raise InputError(
+                f"{source}: a sweep spec must be a mapping of field names to values; "
+                f"got {type(data).__name__}"
+            )
         fields = [f.name for f in dataclasses.fields(cls)]
         unknown = [k for k in data if k not in fields]
         if unknown:
@@ -193,14 +195,16 @@ class SweepSpec:
 
     def cells(self) -> tuple[SweepCell, ...]:
         """The grid's cells, numbered in order (formation, box, method, weighting, step size)."""
-        return tuple(cells_of(self.formation_names, self.boxes, self.methods, self.weightings,
-                            self.step_sizes))
+        return tuple(
+            cells_of(self.formation_names, self.boxes, self.methods, self.weightings, self.step_sizes)
+        )
 
     def chunks(self) -> tuple[SweepChunk, ...]:
         """Every chunk: each cell's trials ``0 .. trials - 1`` in runs of ``chunk_size``."""
         return tuple(
             SweepChunk(cell.index, start, min(start + self.chunk_size, self.trials))
-            for cell in self.cells() for start in range(0, self.trials, self.chunk_size)
+            for cell in self.cells()
+            for start in range(0, self.trials, self.chunk_size)
         )
 
     @property
@@ -224,9 +228,14 @@ class SweepCell:
     def params(self, spec: SweepSpec) -> dict:
         """The :data:`newtonform.sweep.results.PARAM_COLUMNS` values of this cell (but n_robots, dim)."""
         return {
-            "method": self.method, "weighting": self.weighting, "formation": self.formation,
-            "step_size": self.step_size, "adaptive": spec.adaptive, "box": self.box,
-            "n_steps": spec.n_steps, "tolerance": spec.tolerance,
+            "method": self.method,
+            "weighting": self.weighting,
+            "formation": self.formation,
+            "step_size": self.step_size,
+            "adaptive": spec.adaptive,
+            "box": self.box,
+            "n_steps": spec.n_steps,
+            "tolerance": spec.tolerance,
         }
 
 
@@ -255,7 +264,7 @@ def cells_of(formations, boxes, methods, weightings, step_sizes):
         for box in boxes:
             for method in methods:
                 weighted = "weighting" in LAWS[method].options
-                for w in (weightings if weighted else ("",)):
+                for w in weightings if weighted else ("",):
                     for lam in step_sizes:
                         out.append(SweepCell(len(out), fi, name, float(box), method, w, float(lam)))
     return out
@@ -271,8 +280,9 @@ def _items(value, key: str, *, allow_empty: bool = False) -> list:
     try:
         items = list(value)
     except TypeError:
-        raise InputError(f"The '{key}' parameter of {_WHERE} must be a value or a list of values. "
-                         f"Got {value!r} instead.") from None
+        raise InputError(
+            f"The '{key}' parameter of {_WHERE} must be a value or a list of values. Got {value!r} instead."
+        ) from None
     if not items and not allow_empty:
         raise InputError(f"The '{key}' parameter of {_WHERE} must list at least one value.")
     return items
@@ -291,11 +301,12 @@ def _names(value, key: str, choices=None) -> tuple[str, ...]:
     items = _items(value, key)
     for v in items:
         if not isinstance(v, str) or not v.strip():
-            raise InputError(f"The '{key}' parameter of {_WHERE} must list non-empty names. "
-                             f"Got {v!r}.")
+            raise InputError(f"The '{key}' parameter of {_WHERE} must list non-empty names. Got {v!r}.")
         if choices is not None and v not in choices:
-            raise InputError(f"The '{key}' parameter of {_WHERE}: unknown value {v!r}; choose from "
-                             f"{', '.join(sorted(choices))}.")
+            raise InputError(
+                f"The '{key}' parameter of {_WHERE}: unknown value {v!r}; choose from "
+                f"{', '.join(sorted(choices))}."
+            )
     return _distinct([v.strip() for v in items], key)
 
 
@@ -307,8 +318,10 @@ def _sizes(value, key: str) -> tuple[str, ...]:
         elif isinstance(v, str) and re.fullmatch(r"[1-9]\d*(x[1-9]\d*)?", v.strip()):
             out.append(v.strip())
         else:
-            raise InputError(f"The '{key}' parameter of {_WHERE} must list positive ints (or "
-                             f"'RxC' strings for grid-RxC). Got {v!r}.")
+            raise InputError(
+                f"The '{key}' parameter of {_WHERE} must list positive ints (or "
+                f"'RxC' strings for grid-RxC). Got {v!r}."
+            )
     return _distinct(out, key)
 
 
@@ -355,8 +368,11 @@ def _expand_formations(formations, sizes) -> list[str]:
     families = _families()
     used = [f for f in formations if f in families]
     if sizes and not used:
-        raise SpecError("sizes", f"The 'sizes' parameter of {_WHERE} applies to family patterns "
-                        f"({', '.join(families)}), and none is among the formations.")
+        raise SpecError(
+            "sizes",
+            f"The 'sizes' parameter of {_WHERE} applies to family patterns "
+            f"({', '.join(families)}), and none is among the formations.",
+        )
     names = []
     for f in formations:
         if f in families:
@@ -372,8 +388,11 @@ def _check_distinct_names(names) -> None:
     seen = set()
     for n in names:
         if n in seen:
-            raise SpecError("formations", f"The 'formations' parameter of {_WHERE} gives the "
-                            f"formation {n!r} twice (after expanding sizes and file names).")
+            raise SpecError(
+                "formations",
+                f"The 'formations' parameter of {_WHERE} gives the "
+                f"formation {n!r} twice (after expanding sizes and file names).",
+            )
         seen.add(n)
 
 

@@ -192,8 +192,15 @@ class SweepStore:
         Chunk file names already present when the store was opened.
     """
 
-    def __init__(self, path: Path, lock_file, done: set[str], names: frozenset[str],
-                 manifest_text: str | None, created: bool):
+    def __init__(
+        self,
+        path: Path,
+        lock_file,
+        done: set[str],
+        names: frozenset[str],
+        manifest_text: str | None,
+        created: bool,
+    ):
         self.path = path
         self.done = done
         self._names = names
@@ -252,10 +259,7 @@ class SweepStore:
                     f"run it into a new results directory, or repeat the sweep recorded in "
                     f"{path / MANIFEST} to finish it"
                 )
-            foreign = sorted(
-                e for e in entries
-                if not e.startswith((".", "_")) and e not in names
-            )
+            foreign = sorted(e for e in entries if not e.startswith((".", "_")) and e not in names)
             if foreign:
                 raise ResultsDirectoryError(
                     f"results directory {path} holds files that are not chunks of this sweep: "
@@ -387,8 +391,12 @@ def run_chunks(
     environ.pop("MALLOC_TRIM_THRESHOLD_", None)
     with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
         cluster = LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-            dashboard_address=None, silence_logs=logging.ERROR,
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
             # no dashboard; the scheduler's remaining HTTP routes on a free local port
             scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
         )
@@ -408,9 +416,7 @@ def _run_on(client, task, chunks, numba_threads, done) -> None:
             except NewtonformError:
                 raise
             except Exception as exc:
-                raise SweepError(
-                    f"{chunk!r} failed on a Dask worker: {type(exc).__name__}: {exc}"
-                ) from exc
+                raise SweepError(f"{chunk!r} failed on a Dask worker: {type(exc).__name__}: {exc}") from exc
             finally:
                 fut.release()
             done(chunk, result)

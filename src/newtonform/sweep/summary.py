@@ -126,15 +126,13 @@ def _check_types(df, source: str) -> None:
             f"column 'converged' of {source} must be boolean; got dtype {df['converged'].dtype} "
             "(missing values?)"
         )
-    for col in ("convergence_step", "final_max_error", "oscillation", "path_length_mean",
-                "min_distance"):
+    for col in ("convergence_step", "final_max_error", "oscillation", "path_length_mean", "min_distance"):
         if col in df.columns and not pd.api.types.is_numeric_dtype(df[col]):
             raise InputError(f"column {col!r} of {source} must be numeric; got dtype {df[col].dtype}")
     bad = df["converged"].to_numpy(dtype=bool) & (df["convergence_step"].to_numpy() < 0)
     if bad.any():
         raise InputError(
-            f"{source}: {int(bad.sum())} row(s) are marked converged but have a negative "
-            "convergence_step"
+            f"{source}: {int(bad.sum())} row(s) are marked converged but have a negative convergence_step"
         )
 
 
@@ -287,21 +285,23 @@ def summarize(df, *, confidence: float = 0.95) -> pd.DataFrame:
         steps = median_iqr(g["convergence_step"].to_numpy(dtype=float), where=conv)
         md = g["min_distance"].to_numpy(dtype=float)
         md = md[~np.isnan(md)]
-        rows.append({
-            **dict(zip(keys, key, strict=True)),
-            "n": len(g),
-            "successes": int(conv.sum()),
-            "steps_median": steps.median,
-            "steps_q25": steps.q25,
-            "steps_q75": steps.q75,
-            "steps_iqr": steps.iqr,
-            "final_max_error_median": median_iqr(g["final_max_error"].to_numpy(dtype=float)).median,
-            "oscillation_median": median_iqr(g["oscillation"].to_numpy(dtype=float)).median,
-            "path_length_median": median_iqr(g["path_length_mean"].to_numpy(dtype=float)).median,
-            "min_distance_median": median_iqr(md).median,
-            "min_distance_min": float(md.min()) if md.size else math.nan,
-            "n_failed": int(g["failed"].to_numpy(dtype=bool).sum()),
-        })
+        rows.append(
+            {
+                **dict(zip(keys, key, strict=True)),
+                "n": len(g),
+                "successes": int(conv.sum()),
+                "steps_median": steps.median,
+                "steps_q25": steps.q25,
+                "steps_q75": steps.q75,
+                "steps_iqr": steps.iqr,
+                "final_max_error_median": median_iqr(g["final_max_error"].to_numpy(dtype=float)).median,
+                "oscillation_median": median_iqr(g["oscillation"].to_numpy(dtype=float)).median,
+                "path_length_median": median_iqr(g["path_length_mean"].to_numpy(dtype=float)).median,
+                "min_distance_median": median_iqr(md).median,
+                "min_distance_min": float(md.min()) if md.size else math.nan,
+                "n_failed": int(g["failed"].to_numpy(dtype=bool).sum()),
+            }
+        )
     out = pd.DataFrame(rows)
     out["n"] = out["n"].astype(np.int64)
     out["successes"] = out["successes"].astype(np.int64)
@@ -313,8 +313,7 @@ def summarize(df, *, confidence: float = 0.95) -> pd.DataFrame:
         out["method"].tolist(), {p: out[p].tolist() for p in label_params}, label_params
     )
     out = out[[*keys, *SUMMARY_STAT_COLUMNS, "variant"]].reset_index(drop=True)
-    out.attrs = {"confidence": float(confidence), "varying": list(varying),
-                 "fixed": fixed_parameters(df)}
+    out.attrs = {"confidence": float(confidence), "varying": list(varying), "fixed": fixed_parameters(df)}
     return out
 
 
