@@ -312,7 +312,7 @@ SWEEP_SNIPPET = """
 import json, sys, tempfile, time
 t0 = time.perf_counter()
 from newtonform.sweep.run import SweepSpec, run_sweep, load_results
-spec = SweepSpec(methods=["newton-pairwise"], formations=["paper-triangle"], adaptive=True,
+spec = SweepSpec(methods=["newton-pairwise"], formations=["paper-triangle"], step_rule="adaptive",
                  trials={trials}, n_steps={steps}, chunk_size={chunk})
 with tempfile.TemporaryDirectory() as d:
     run_sweep(spec, d, workers=2, progress=False)
@@ -327,7 +327,7 @@ import newtonform as nf
 f = nf.get_formation("paper-triangle")
 x0 = nf.random_initial_positions(f, n_trials={trials}, rng=0)
 t1 = time.perf_counter()
-b = nf.simulate_batch(f, x0, n_steps={steps}, adaptive=True, record_every=None, tail=100)
+b = nf.simulate_batch(f, x0, n_steps={steps}, step_rule="adaptive", record_every=None, tail=100)
 t2 = time.perf_counter()
 print(json.dumps({{"wall": t2 - t0, "simulate": t2 - t1, "converged": float(b.converged.mean())}}))
 """

@@ -2,11 +2,11 @@
 # 1000 random starts each in [0, 10]^2, lambda = 0.01, 3000 steps, fixed step.
 # Run with:  newtonform sweep --config examples/sweep-paper.yaml --results results/sweep-paper
 methods: [newton-pairwise, newton-single, gradient-squared, gradient-distance, consensus]
-weightings: [error, inverse, sum]
+weighting: [error, inverse, sum]
 formations: [paper-triangle, paper-parallelogram]
 step_sizes: [0.01]
 boxes: [10.0]
-adaptive: false
+step_rule: fixed
 trials: 1000
 n_steps: 3000
 tolerance: 0.05

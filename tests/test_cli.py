@@ -16,7 +16,7 @@ SUMMARY_KEYS = {
     "method",
     "weighting",
     "step_size",
-    "adaptive",
+    "step_rule",
     "n_steps",
     "seed",
     "converged",
@@ -86,7 +86,8 @@ def test_simulate_with_init_file_and_options(tmp_path):
             "newton-pairwise",
             "--weighting",
             "inverse",
-            "--adaptive-step",
+            "--step-rule",
+            "adaptive",
             "--step-size",
             "0.02",
             "--steps",
@@ -98,7 +99,7 @@ def test_simulate_with_init_file_and_options(tmp_path):
     )
     assert code == 0
     s = json.loads((out / "summary.json").read_text())
-    assert s["weighting"] == "inverse" and s["adaptive"] is True and s["seed"] is None
+    assert s["weighting"] == "inverse" and s["step_rule"] == "adaptive" and s["init"] == str(init)
     _, pos = read_trajectory_csv(out / "trajectory.csv")
     np.testing.assert_array_equal(pos[0], [[i, i * i % 7] for i in range(6)])
 
@@ -139,7 +140,7 @@ def test_simulate_formation_file(tmp_path):
         (["--formation", "paper-triangle", "--seed", "x"], "--seed: must be a whole number"),
         (
             ["--formation", "paper-triangle", "--method", "consensus", "--weighting", "sum"],
-            "applies to newton-pairwise only",
+            "takes no option 'weighting'",
         ),
         (["--formation", "missing.yaml"], "does not exist"),
     ],

@@ -167,7 +167,7 @@ def test_contract(method, rng):
 def test_every_method_reaches_the_triangle_from_near_it(method, rng):
     f = TRI
     x0 = f.template + rng.normal(scale=0.3, size=f.template.shape)
-    traj = nf.simulate(f, x0, n_steps=600, method=method, step_size=0.01, adaptive=True)
+    traj = nf.simulate(f, x0, n_steps=600, method=method, step_size=0.01, step_rule="adaptive")
     if method == "newton-single":
         # NOTES.md 3: approach 1 drives robots to one of their targets, not to the formation
         assert not traj.converged
@@ -186,9 +186,9 @@ def test_newton_steps_have_length_exactly_lambda(rng):
 def test_bad_controller_options():
     with pytest.raises(nf.InputError, match="unknown method 'magic'"):
         make_law("magic", TRI)
-    with pytest.raises(nf.InputError, match="'weighting' parameter of newton-pairwise must be one of"):
+    with pytest.raises(nf.InputError, match="'weighting' option of law 'newton-pairwise' must be one of"):
         make_law("newton-pairwise", TRI, weighting="heavy")
-    with pytest.raises(nf.InputError, match="takes no weighting"):
+    with pytest.raises(nf.InputError, match="takes no option 'weighting'"):
         make_law("consensus", TRI, weighting="sum")
     with pytest.raises(nf.InputError, match="needs dim >= 2"):
         make_law("newton-pairwise", nf.Formation.from_points([[0.0], [1.0]]))

@@ -124,7 +124,7 @@ def test_edges():
 def test_every_builtin_runs_to_completion(entry):
     name = entry.pattern.replace("RxC", "2x2").replace("-N", "-4")
     f = nf.get_formation(name)
-    traj = nf.simulate(f, f.template * 1.2 + 0.1, n_steps=30, adaptive=True)
+    traj = nf.simulate(f, f.template * 1.2 + 0.1, n_steps=30, step_rule="adaptive")
     assert np.all(np.isfinite(traj.positions))
     assert traj.max_error[-1] < traj.max_error[0]
 

@@ -249,7 +249,9 @@ def test_fused_engine_matches_python_loop(adaptive, python_cls):
     f = nf.get_formation("paper-parallelogram")
     x0 = nf.random_initial_positions(f, n_trials=12, rng=8)
     x0[3, 1] = x0[3, 4]  # coincident start
-    kw = dict(n_steps=150, adaptive=adaptive, record_every=7, tail=20, step_size=0.02)
+    kw = dict(
+        n_steps=150, step_rule="adaptive" if adaptive else "fixed", record_every=7, tail=20, step_size=0.02
+    )
     fused = nf.simulate_batch(f, x0, method=python_cls.name, **kw)
     loop = nf.simulate_batch(f, x0, method=python_cls(f), **kw)
     for field in (
@@ -283,7 +285,7 @@ def test_engine_record_every_none_and_zero_steps():
 def test_a_trial_is_the_same_in_any_batch_and_with_any_thread_count():
     f = nf.get_formation("paper-triangle")
     x0 = nf.random_initial_positions(f, n_trials=40, rng=9)
-    kw = dict(n_steps=120, adaptive=True, tail=5)
+    kw = dict(n_steps=120, step_rule="adaptive", tail=5)
     full = nf.simulate_batch(f, x0, **kw)
     for t in (0, 17, 39):
         one = nf.simulate_batch(f, x0[t : t + 1], **kw)
@@ -304,7 +306,7 @@ def test_many_robot_trial_same_split_across_threads_or_whole():
     rng = np.random.default_rng(4)
     f = random_formation(rng, 40, 2)
     x0 = rng.uniform(0.0, 6.0, (64, 40, 2))
-    kw = dict(n_steps=25, adaptive=True, record_every=5)
+    kw = dict(n_steps=25, step_rule="adaptive", record_every=5)
     full = nf.simulate_batch(f, x0, **kw)
     one = nf.simulate_batch(f, x0[5:6], **kw)
     np.testing.assert_array_equal(one.positions[0], full.positions[5])
@@ -314,7 +316,7 @@ def test_many_robot_trial_same_split_across_threads_or_whole():
     for _ in range(25):
         out = ctrl.step(manual, lam)
         manual = manual + out.displacement
-        lam = nf.make_step_rule(True).update(lam, out.max_error)
+        lam = nf.make_step_rule("adaptive").update(lam, out.max_error)
     np.testing.assert_array_equal(manual[0], full.final_positions[5])
 
 
@@ -353,8 +355,8 @@ def test_template_storage_reads_like_the_matrix_and_gives_the_same_steps():
         b = nf.make_law(method, lazy).step(x, lam)
         np.testing.assert_allclose(b.displacement, a.displacement, rtol=0, atol=1e-13)
         np.testing.assert_allclose(b.max_error, a.max_error, rtol=0, atol=1e-13)
-    run = nf.simulate_batch(lazy, x[:4], n_steps=30, adaptive=True)
-    ref = nf.simulate_batch(dense, x[:4], n_steps=30, adaptive=True)
+    run = nf.simulate_batch(lazy, x[:4], n_steps=30, step_rule="adaptive")
+    ref = nf.simulate_batch(dense, x[:4], n_steps=30, step_rule="adaptive")
     np.testing.assert_allclose(run.positions, ref.positions, rtol=0, atol=1e-9)
 
 

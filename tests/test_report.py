@@ -54,18 +54,16 @@ def _simulate() -> pd.DataFrame:
                 x0,
                 n_steps=N_STEPS,
                 step_size=STEP,
-                adaptive=adaptive,
+                step_rule="adaptive" if adaptive else "fixed",
                 method=method,
-                weighting=weighting or None,
+                **({"weighting": weighting} if weighting else {}),
                 record_every=None,
                 tail=50,
             )
             params = {
                 "method": method,
-                "weighting": weighting,
                 "formation": name,
                 "step_size": STEP,
-                "adaptive": adaptive,
                 "box": 10.0,
                 "n_steps": N_STEPS,
                 "tolerance": batch.tolerance,
@@ -125,7 +123,7 @@ def _hand_table() -> pd.DataFrame:
                 **base,
                 "method": "newton-pairwise",
                 "weighting": "error",
-                "adaptive": True,
+                "step_rule": "adaptive",
                 "converged": conv,
                 "convergence_step": step,
                 "final_max_error": err,
@@ -141,7 +139,7 @@ def _hand_table() -> pd.DataFrame:
                 **base,
                 "method": "newton-pairwise",
                 "weighting": "error",
-                "adaptive": False,
+                "step_rule": "fixed",
                 "converged": False,
                 "convergence_step": -1,
                 "final_max_error": 3.0,
@@ -158,7 +156,7 @@ def _hand_table() -> pd.DataFrame:
                 **base,
                 "method": "consensus",
                 "weighting": "",
-                "adaptive": True,
+                "step_rule": "adaptive",
                 "converged": True,
                 "convergence_step": step,
                 "final_max_error": 0.001,
@@ -177,7 +175,7 @@ def test_method_labels_append_weighting_only_when_present():
 
 def test_varying_and_fixed_parameters():
     df = _hand_table()
-    assert varying_parameters(df) == ["adaptive"]
+    assert varying_parameters(df) == ["step_rule"]
     assert fixed_parameters(df) == {
         "n_robots": 6,
         "dim": 2,
@@ -191,14 +189,14 @@ def test_varying_and_fixed_parameters():
 def test_summarize_hand_made_table():
     s = summarize(_hand_table())
     assert list(s["method"]) == ["consensus", "newton-pairwise/error", "newton-pairwise/error"]
-    assert list(s["adaptive"]) == [True, False, True]
+    assert list(s["step_rule"]) == ["adaptive", "adaptive", "fixed"]
     assert list(s["variant"]) == [
-        "consensus, adaptive=True",
-        "newton-pairwise/error, adaptive=False",
-        "newton-pairwise/error, adaptive=True",
+        "consensus, step_rule=adaptive",
+        "newton-pairwise/error, step_rule=adaptive",
+        "newton-pairwise/error, step_rule=fixed",
     ]
-    assert s.attrs["varying"] == ["adaptive"] and s.attrs["fixed"]["tolerance"] == 0.05
-    cons, fixed, adap = (s.iloc[i] for i in range(3))
+    assert s.attrs["varying"] == ["step_rule"] and s.attrs["fixed"]["tolerance"] == 0.05
+    cons, adap, fixed = (s.iloc[i] for i in range(3))
 
     # 3 of 4: Wilson limits worked by hand in tests/test_stats.py (0.300642, 0.954413)
     assert (adap["n"], adap["successes"]) == (4, 3)
@@ -230,7 +228,7 @@ def test_summarize_hand_made_table():
 
 
 def test_summarize_confidence_level_changes_interval():
-    s90 = summarize(_hand_table(), confidence=0.90).iloc[2]
+    s90 = summarize(_hand_table(), confidence=0.90).iloc[1]
     lo, hi = wilson_interval(3, 4, confidence=0.90)
     assert s90["success_low"] == pytest.approx(float(lo))
     assert s90["success_high"] == pytest.approx(float(hi))
@@ -253,18 +251,18 @@ def test_summarize_rejects_inconsistent_rows():
 def test_summarize_real_results_agree_with_groupby(results_df):
     s = summarize(results_df)
     # polygon-3 has 3 robots, paper-triangle 6: n_robots varies with the formation only
-    assert varying_parameters(results_df) == ["n_robots", "adaptive"]
+    assert varying_parameters(results_df) == ["n_robots", "step_rule"]
     assert len(s) == len(FORMATIONS) * len(CASES)
     assert s["n"].sum() == len(results_df) and (s["n"] == N_TRIALS).all()
     # the variant label carries adaptive (it varies within a formation), not n_robots
-    assert "newton-pairwise/error, adaptive=False" in set(s["variant"])
+    assert "newton-pairwise/error, step_rule=fixed" in set(s["variant"])
     assert not any("n_robots" in v for v in s["variant"])
     labels = method_labels(results_df)
     for r in s.to_dict("records"):
         g = results_df[
             (results_df["formation"] == r["formation"])
             & (labels == r["method"])
-            & (results_df["adaptive"] == r["adaptive"])
+            & (results_df["step_rule"] == r["step_rule"])
         ]
         conv = g["converged"].to_numpy()
         assert r["successes"] == conv.sum()
@@ -455,18 +453,18 @@ def test_write_report_files_and_markdown(results_dir, tmp_path):
     # the table: header, alignment row, one line per summary row
     s = summarize(load_results(results_dir))
     table = [ln for ln in text.splitlines() if ln.startswith("| ")]
-    assert table[0].startswith("| formation | method | `n_robots` | `adaptive` | trials | success")
+    assert table[0].startswith("| formation | method | `n_robots` | `step_rule` | trials | success")
     assert len(table) == 2 + len(s)
     first = s.iloc[0]
     assert (
-        f"| {first['formation']} | {first['method']} | {first['n_robots']} | True | {first['n']} | "
+        f"| {first['formation']} | {first['method']} | {first['n_robots']} | {first['step_rule']} | {first['n']} | "
         f"{100 * first['success_rate']:.1f}% ({first['successes']}/{first['n']}) |"
     ) in text
     # definitions and fixed parameters from the data
     assert "below the tolerance 0.05" in text
     assert "Wilson interval" in text and "z = 1.9600" in text
     assert "(`step_size`): 0.05" in text and "(`n_steps`): 400" in text
-    assert "(`adaptive`): varies (False, True); the table rows are split by it" in text
+    assert "(`step_rule`): varies (adaptive, fixed); the table rows are split by it" in text
     assert "(`n_robots`): varies (3, 6); it follows the formation" in text
 
 
@@ -549,9 +547,8 @@ def test_sweep_then_report_end_to_end(tmp_path, capsys):
     spec = SweepSpec(
         methods=["newton-pairwise", "gradient-squared"],
         formations=["polygon-3", "paper-triangle"],
-        weightings=["error", "inverse"],
+        grid={"weighting": ["error", "inverse"], "step_rule": ["adaptive"]},
         step_sizes=[0.05],
-        adaptive=True,
         trials=4,
         n_steps=300,
         chunk_size=2,

@@ -60,7 +60,7 @@ def test_adaptive_rule_hand_worked():
 
 def test_adaptive_halving_in_simulation_follows_the_rule(rng):
     x0 = TRI.template + rng.normal(scale=0.02, size=(6, 2))
-    traj = nf.simulate(TRI, x0, n_steps=60, adaptive=True, step_size=0.01)
+    traj = nf.simulate(TRI, x0, n_steps=60, step_rule="adaptive", step_size=0.01)
     lam = traj.step_sizes
     errs = traj.pair_errors()
     for k in range(60):
@@ -90,7 +90,7 @@ def test_seeded_triangle_run_converges_and_oscillates_about_lambda():
 
     osc = trajectory_metrics(fixed, window=200)["oscillation"]
     assert 0.002 < osc < 0.03  # "a deviation that almost equals the step size"
-    adaptive = nf.simulate(TRI, x0, n_steps=1400, adaptive=True)
+    adaptive = nf.simulate(TRI, x0, n_steps=1400, step_rule="adaptive")
     assert adaptive.converged
     assert trajectory_metrics(adaptive, window=200)["oscillation"] < 1e-4
     assert adaptive.final_max_error < 1e-3
@@ -135,7 +135,7 @@ def test_status_messages():
 
 def test_save_load_roundtrip(tmp_path):
     x0 = nf.random_initial_positions(TRI, rng=4)
-    traj = nf.simulate(TRI, x0, n_steps=20, adaptive=True, meta={"seed": 4})
+    traj = nf.simulate(TRI, x0, n_steps=20, step_rule="adaptive", meta={"seed": 4})
     path = traj.save(tmp_path / "run.npz")
     back = nf.Trajectory.load(path)
     np.testing.assert_array_equal(back.positions, traj.positions)
@@ -149,7 +149,7 @@ def test_save_load_roundtrip(tmp_path):
 def test_3d_formation_runs(rng):
     f = nf.get_formation("tetrahedron")
     x0 = f.template + rng.normal(scale=0.1, size=(4, 3))
-    traj = nf.simulate(f, x0, n_steps=300, adaptive=True, step_size=0.01)
+    traj = nf.simulate(f, x0, n_steps=300, step_rule="adaptive", step_size=0.01)
     assert traj.converged, traj.message
 
 

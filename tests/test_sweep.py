@@ -39,7 +39,7 @@ from newtonform.sweep.store import LOCK, MANIFEST, limit_numba_threads
 #: of 10 trials in chunks of 4: 18 chunks.
 SMALL = dict(
     methods=("newton-pairwise", "gradient-squared"),
-    weightings=("error", "inverse"),
+    grid={"weighting": ("error", "inverse")},
     formations=("paper-triangle",),
     step_sizes=(0.01, 0.05),
     trials=10,
@@ -54,7 +54,7 @@ SMALL_ARGS = [
     "sweep",
     "--methods",
     "newton-pairwise,gradient-squared",
-    "--weightings",
+    "--weighting",
     "error,inverse",
     "--formations",
     "paper-triangle",
@@ -70,7 +70,8 @@ SMALL_ARGS = [
     "7",
     "--oscillation-window",
     "20",
-    "--fixed-step",
+    "--step-rule",
+    "fixed",
     "--tolerance",
     "0.05",
 ]
@@ -79,7 +80,7 @@ SMALL_ARGS = [
 def comparable(df: pd.DataFrame) -> pd.DataFrame:
     """Rows in (method, weighting, formation, step_size, box, trial) order, arrays as tuples."""
     keys = ["method", "weighting", "formation", "step_size", "box", "trial"]
-    df = df.sort_values(keys, kind="stable").reset_index(drop=True)
+    df = df.drop(columns=["cell"]).sort_values(keys, kind="stable").reset_index(drop=True)
     return df.assign(final_positions=df["final_positions"].map(lambda a: tuple(map(float, a))))
 
 
@@ -185,7 +186,7 @@ def dask_cluster(tmp_path_factory):
 def test_spec_normalizes_and_orders_cells():
     spec = SweepSpec(
         methods=["newton-pairwise", "consensus"],
-        weightings=["error", "sum"],
+        grid={"weighting": ["error", "sum"]},
         formations="paper-triangle",
         step_sizes=0.02,
         boxes=[5, 10],
@@ -194,7 +195,7 @@ def test_spec_normalizes_and_orders_cells():
     assert spec.methods == ("newton-pairwise", "consensus")
     assert spec.formations == ("paper-triangle",) and spec.step_sizes == (0.02,)
     assert spec.boxes == (5.0, 10.0)
-    cells = [(c.box, c.method, c.weighting) for c in spec.cells()]
+    cells = [(c.box, c.method, c.options.get("weighting", "")) for c in spec.cells()]
     # the weighting is crossed with newton-pairwise only; consensus appears once per box
     assert cells == [
         (5.0, "newton-pairwise", "error"),
@@ -222,8 +223,12 @@ def test_family_sizes_expand():
         ({"methods": ["newton-foo"]}, "methods", "unknown value 'newton-foo'"),
         ({"methods": []}, "methods", "at least one"),
         ({"methods": ["consensus", "consensus"]}, "methods", "'consensus' twice"),
-        ({"weightings": ["squared"]}, "weightings", "unknown value 'squared'"),
-        ({"methods": ["consensus"], "weightings": ["sum"]}, "weightings", "newton-pairwise"),
+        ({"grid": {"weighting": ["squared"]}}, "weighting", "one of 'error', 'inverse', 'sum'"),
+        ({"methods": ["consensus"], "grid": {"weighting": ["sum"]}}, "weighting", "newton-pairwise"),
+        ({"grid": {"noise_std": [-1]}}, "noise_std", "Got -1"),
+        ({"grid": {"loss_prob": [1.5]}}, "loss_prob", "in [0, 1]"),
+        ({"grid": {"step_rule": ["halving"]}}, "step_rule", "unknown value 'halving'"),
+        ({"grid": {"speed": [1]}}, "speed", "no axis 'speed'"),
         ({"formations": ["paper-square"]}, "formations", "unknown formation 'paper-square'"),
         ({"formations": ["polygon-N"]}, "sizes", "give its sizes"),
         ({"sizes": [4]}, "sizes", "family patterns"),
@@ -231,7 +236,6 @@ def test_family_sizes_expand():
         ({"formations": ["polygon-N", "polygon-4"], "sizes": [4]}, "formations", "twice"),
         ({"step_sizes": [0.01, -0.1]}, "step_sizes", "Got -0.1"),
         ({"boxes": [0]}, "boxes", "range (0.0, inf)"),
-        ({"adaptive": "yes"}, "adaptive", "true or false"),
         ({"trials": 0}, "trials", "Got 0"),
         ({"trials": 2.5}, "trials", "must be an int"),
         ({"n_steps": 0}, "n_steps", "Got 0"),
@@ -253,7 +257,7 @@ def test_from_yaml_equals_constructor(tmp_path):
     path = tmp_path / "sweep.yaml"
     path.write_text(
         "methods: [newton-pairwise, gradient-squared]\n"
-        "weightings: [error, inverse]\n"
+        "weighting: [error, inverse]\n"
         "formations: paper-triangle\n"
         "step_sizes: [1e-2, 0.05]\n"  # PyYAML reads 1e-2 as a string
         "trials: 10\nn_steps: 60\nchunk_size: 4\nseed: 7\noscillation_window: 20\n"
@@ -312,9 +316,11 @@ def test_boxes_scale_the_same_start_and_trials_differ():
 
 
 def test_trial_rows_do_not_depend_on_trial_count_or_grid(reference, small_spec):
-    fewer = SweepSpec(**{**SMALL, "trials": 4, "step_sizes": (0.05,), "weightings": ("inverse",)})
+    fewer = SweepSpec(**{**SMALL, "trials": 4, "step_sizes": (0.05,), "grid": {"weighting": ("inverse",)}})
     rows = pd.concat([run_trials(fewer, c, range(4)) for c in fewer.cells()])
-    ref = reference[(reference.trial < 4) & (reference.step_size == 0.05) & (reference.weighting != "error")]
+    ref = reference[
+        (reference.trial < 4) & (reference.step_size == 0.05) & (reference.weighting.fillna("") != "error")
+    ]
     assert_same_rows(rows, ref)
 
 
@@ -348,9 +354,9 @@ def test_numba_thread_limit_is_per_thread():
 def test_results_table_is_one_row_per_trial(reference, small_spec, tmp_path):
     assert list(reference.columns) == list(RESULT_COLUMNS)
     assert len(reference) == small_spec.n_trials_total == 60
-    per_cell = reference.groupby(["method", "weighting", "step_size"])["trial"]
+    per_cell = reference.groupby(["method", "weighting", "step_size"], dropna=False)["trial"]
     assert (per_cell.apply(lambda t: sorted(t) == list(range(10)))).all()
-    assert set(zip(reference.method, reference.weighting, strict=True)) == {
+    assert set(zip(reference.method, reference.weighting.fillna(""), strict=True)) == {
         ("newton-pairwise", "error"),
         ("newton-pairwise", "inverse"),
         ("gradient-squared", ""),

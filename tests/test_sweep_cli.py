@@ -57,7 +57,8 @@ def test_cli_config_file_and_overrides(tmp_path, capsys):
             str(cfg),
             "--trials",
             "3",
-            "--adaptive-step",
+            "--step-rule",
+            "adaptive",
             "--results",
             str(res),
             "--workers",
@@ -67,7 +68,7 @@ def test_cli_config_file_and_overrides(tmp_path, capsys):
     assert code == 0
     assert counts(capsys.readouterr().out) == (2 * 2 * 2 * 3, 0, 24)
     spec = json.loads((res / MANIFEST).read_text())["spec"]
-    assert spec["trials"] == 3 and spec["adaptive"] is True  # the flags win
+    assert spec["trials"] == 3 and spec["step_rule"] == ["adaptive"]  # the flags win
     assert spec["sizes"] == ["4", "5"] and spec["boxes"] == [4.0, 8.0] and spec["seed"] == 3
     df = load_results(res)
     assert set(df.formation) == {"polygon-4", "polygon-5"} and set(df.box) == {4.0, 8.0}
@@ -108,8 +109,8 @@ def test_cli_config_file_and_overrides(tmp_path, capsys):
             "not allowed with",
         ),
         (
-            ["--methods", "consensus", "--formations", "paper-triangle", "--fixed-step", "--adaptive-step"],
-            "not allowed with",
+            ["--methods", "consensus", "--formations", "paper-triangle", "--step-rule", "halving"],
+            "--step-rule: The 'step_rule' parameter of SweepSpec: unknown value 'halving'",
         ),
         (["--formations", "paper-triangle"], "needs --methods"),
         (["--methods", "consensus", "--formations", "paper-triangle", "--workers", "-2"], "'workers'"),

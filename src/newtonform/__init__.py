@@ -18,9 +18,12 @@ from .exceptions import (
 from .formation import Formation
 from .laws import LAWS, WEIGHTINGS, Law, make_law
 from .navigation import NavigationResult, navigate
+from .pipeline import Pipeline, build_pipeline
+from .schedule import Bernoulli
+from .sensing import Sensing
 from .shapes import get_formation, list_formations
 from .simulation import DEFAULT_BOX, random_initial_positions, simulate, simulate_batch
-from .step_size import AdaptiveHalving, FixedStep, make_step_rule
+from .step_size import AdaptiveHalving, FixedStep, StepSizeRule, make_step_rule
 from .target_function import TargetFunction, pairwise_newton_step
 from .trajectory import BatchResult, Trajectory
 
@@ -31,6 +34,11 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 
 __all__ = [
     "AdaptiveHalving",
+    "Bernoulli",
+    "Pipeline",
+    "Sensing",
+    "StepSizeRule",
+    "build_pipeline",
     "BatchResult",
     "LAWS",
     "Law",

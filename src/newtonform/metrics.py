@@ -9,13 +9,14 @@ from __future__ import annotations
 import numpy as np
 
 from .formation import Formation
-from .trajectory import BatchResult, Trajectory, _pair_distances, convergence_steps
 
 __all__ = [
     "pair_distances",
     "pair_errors",
     "error_stats",
     "convergence_steps",
+    "edge_errors",
+    "steady_state_error",
     "oscillation_amplitude",
     "shape_error",
     "fit_template",
@@ -37,6 +38,8 @@ METRIC_COLUMNS = (
     "shape_error",
     "path_length_mean",
     "path_length_max",
+    "steady_error_mean",
+    "steady_error_p95",
     "min_distance",
     "n_degenerate",
     "failed",
@@ -46,9 +49,67 @@ METRIC_COLUMNS = (
 def pair_distances(positions: np.ndarray) -> np.ndarray:
     """``||X_i - X_j||`` for positions ``(..., n, dim)`` -> ``(..., n, n)``.
 
-    No ``(..., n, n, dim)`` temporary is formed.
+    Summed coordinate by coordinate, so the largest temporary is ``(..., n, n)``,
+    not ``(..., n, n, dim)``.
     """
-    return _pair_distances(positions)
+    positions = np.asarray(positions, dtype=float)
+    sq = np.zeros(positions.shape[:-1] + positions.shape[-2:-1])
+    for k in range(positions.shape[-1]):
+        c = positions[..., :, None, k] - positions[..., None, :, k]
+        c *= c
+        sq += c
+    return np.sqrt(sq, out=sq)
+
+
+def edge_errors(positions: np.ndarray, formation: Formation) -> np.ndarray:
+    """Pair errors ``xi_ij`` (eq. 18) for positions ``(..., n, dim)`` -> ``(..., n, n)``."""
+    delta = pair_distances(positions)
+    delta -= formation.distances
+    return np.abs(delta, out=delta)
+
+
+def convergence_steps(max_error: np.ndarray, tolerance: float, window: int = 1) -> np.ndarray:
+    """First step from which ``max_error`` stays below ``tolerance``, else -1.
+
+    Parameters
+    ----------
+    max_error : (..., n_steps + 1)
+        Maximum pair error at each step.
+    tolerance : float
+    window : int, default 1
+        Also -1 unless the error stays below tolerance for at least the last
+        ``window`` steps (the convergence step is ``<= n_steps + 1 - window``); the
+        criterion for runs with noisy observations.
+
+    Returns
+    -------
+    ndarray of int, shape (...)
+    """
+    below = max_error < tolerance
+    n = below.shape[-1]
+    # index of the last step that is not below, +1
+    last_bad = n - 1 - np.argmax(~below[..., ::-1], axis=-1)
+    any_bad = (~below).any(axis=-1)
+    k = np.where(any_bad, last_bad + 1, 0)
+    ok = below[..., -1] & (k <= n - min(int(window), n))
+    return np.where(ok, k, -1).astype(np.int64)
+
+
+def steady_state_error(max_error: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and 95th percentile of the max pair error over the last ``window`` steps.
+
+    Parameters
+    ----------
+    max_error : (..., n_steps + 1)
+    window : int
+        The whole run when it is longer than the run.
+
+    Returns
+    -------
+    mean, p95 : ndarray, shape (...)
+    """
+    w = np.ascontiguousarray(max_error[..., -int(window) :])
+    return w.mean(axis=-1), np.percentile(w, 95.0, axis=-1)
 
 
 def pair_errors(positions: np.ndarray, formation: Formation) -> np.ndarray:
@@ -134,7 +195,7 @@ def closest_approach(history: np.ndarray) -> np.ndarray:
     return d[..., off].min(axis=-1).min(axis=-1)
 
 
-def batch_metrics(batch: BatchResult) -> dict[str, np.ndarray]:
+def batch_metrics(batch) -> dict[str, np.ndarray]:
     """Per-trial metrics of a batch, one array of shape ``(n_trials,)`` per column.
 
     Columns are :data:`METRIC_COLUMNS`. ``convergence_step`` is -1 for trials
@@ -151,6 +212,7 @@ def batch_metrics(batch: BatchResult) -> dict[str, np.ndarray]:
         osc = oscillation_amplitude(half, batch.formation)
     else:
         osc = np.full(batch.n_trials, np.nan)
+    steady = steady_state_error(batch.max_error, batch.window)
     return {
         "converged": batch.converged,
         "convergence_step": batch.convergence_step,
@@ -161,13 +223,15 @@ def batch_metrics(batch: BatchResult) -> dict[str, np.ndarray]:
         "shape_error": shape_error(final, batch.formation.template),
         "path_length_mean": batch.path_length.mean(axis=1),
         "path_length_max": batch.path_length.max(axis=1),
+        "steady_error_mean": steady[0],
+        "steady_error_p95": steady[1],
         "min_distance": batch.min_distance,
         "n_degenerate": batch.n_degenerate,
         "failed": batch.failed,
     }
 
 
-def trajectory_metrics(traj: Trajectory, *, window: int = 100) -> dict[str, float]:
+def trajectory_metrics(traj, *, window: int = 100) -> dict[str, float]:
     """The :data:`METRIC_COLUMNS` of one trajectory; oscillation over its last ``window`` records."""
     stats = error_stats(traj.final_positions, traj.formation)
     w = traj.positions[-(window + 1) :]
@@ -182,6 +246,8 @@ def trajectory_metrics(traj: Trajectory, *, window: int = 100) -> dict[str, floa
         "shape_error": float(shape_error(traj.final_positions, traj.formation.template)),
         "path_length_mean": float(traj.path_length.mean()),
         "path_length_max": float(traj.path_length.max()),
+        "steady_error_mean": traj.steady_error[0],
+        "steady_error_p95": traj.steady_error[1],
         "min_distance": traj.min_distance,
         "n_degenerate": traj.n_degenerate,
         "failed": traj.failed,

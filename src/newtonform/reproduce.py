@@ -122,7 +122,7 @@ def _batch(run: PaperRun, x0: np.ndarray, n_steps: int, step_size, progress: boo
         x0,
         n_steps=n_steps,
         step_size=step_size,
-        adaptive=run.adaptive,
+        step_rule="adaptive" if run.adaptive else "fixed",
         weighting="error",
         record_every=None,
         tail=min(OSC_WINDOW, n_steps),
@@ -163,7 +163,7 @@ def run_paper_scenario(
         random_initial_positions(f, rng=shown_seed),
         n_steps=run.n_steps,
         step_size=STEP_SIZE,
-        adaptive=run.adaptive,
+        step_rule="adaptive" if run.adaptive else "fixed",
         weighting="error",
         meta={"seed": shown_seed, "box": [0.0, 10.0], "version": __version__},
     )

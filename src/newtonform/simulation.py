@@ -1,58 +1,58 @@
-"""The simulation loop: synchronous steps of a controller over a batch of trials.
+"""The simulation loop: steps of a pipeline over a batch of trials.
 
 :func:`simulate_batch` is the one engine; :func:`simulate` runs a single trial
-through it. Each step ``k``:
+through it. A step is a pipeline of stages (:mod:`newtonform.pipeline`); step ``k``:
 
-1. the controller computes every robot's move from the step-``k`` positions
-   (NOTES.md section 2) with the step sizes ``lambda_i(k)``;
-2. all robots move at once: ``X_i(k+1) = X_i(k) + move_i`` (eq. 15);
-3. the step-size rule gives ``lambda_i(k+1)`` from ``lambda_i(k)`` and
-   ``xi_ij(k)`` (the adaptive rule halves it, section II).
+1. sensing: what each robot knows of the others at step ``k`` (exact current
+   positions in the paper; delayed, lossy, noisy or range-limited otherwise);
+2. law: every robot's move from its own position and that knowledge, with the
+   step sizes ``lambda_i(k)`` (NOTES.md section 2, eq. 15);
+3. safety: a filter between the moves and the vehicles (none by default);
+4. vehicle: the robots follow their moves (single integrators:
+   ``X_i(k+1) = X_i(k) + move_i``);
+5. schedule: only the robots that update this step move (all, in the paper);
+6. step rule: ``lambda_i(k+1)`` from ``lambda_i(k)`` and ``xi_ij(k)`` (the
+   adaptive rule halves it, section II).
 
 The driving loop is short on purpose, so that users can write their own::
 
-    ctrl = make_law("newton-pairwise", formation)
-    rule = make_step_rule(adaptive=True)
+    p = build_pipeline(formation, method="newton-pairwise", step_rule="adaptive")
     for k in range(n_steps):
-        out = ctrl.step(x, lam)         # x: (n_trials, n_robots, dim)
+        out = p.law.step(x, lam)         # x: (n_trials, n_robots, dim)
         x = x + out.displacement
-        lam = rule.update(lam, out.max_error)
+        lam = p.step_rule.update(lam, out.max_error)
 
-For the compiled laws (``newton-pairwise``, ``gradient-squared``,
-``gradient-distance``, ``consensus``, bound by :func:`make_law` or passed
-as instances of exactly those classes) :func:`simulate_batch` runs this loop
-inside the compiled engine (:func:`newtonform.kernels.run_batch`), which uses
-the same per-robot kernels as ``ctrl.step`` and gives the same numbers; other
-controllers (``newton-single``, subclasses) run the loop above in Python.
+When every stage of the pipeline has a compiled implementation (each stage's
+``kernel()``), :func:`simulate_batch` runs the loop inside the compiled engine
+(:func:`newtonform.kernels.run_batch`), which uses the same per-robot kernels
+as ``law.step`` and gives the same numbers; otherwise (``newton-single``, laws
+written in Python) it runs the loop above in NumPy, with the NumPy reference
+of each stage.
+
+Recorded errors and distances are those of the true positions; the laws and
+the step rule see what the robots measure.
 """
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
+from ._rng import trial_keys
 from ._tolerances import DEFAULT_TOLERANCE
 from ._validation import check_array, check_float, check_int
 from .exceptions import InputError
 from .formation import Formation
-from .kernels import LawSpec, run_batch
-from .kernels.step import check_magnitude
-from .laws import (
-    Consensus,
-    GradientDistance,
-    GradientSquared,
-    Law,
-    NewtonPairwise,
-    make_law,
-)
-from .step_size import make_step_rule
+from .pipeline import Pipeline, build_pipeline
 from .trajectory import BatchResult, Trajectory
 
-__all__ = ["simulate", "simulate_batch", "random_initial_positions", "DEFAULT_BOX"]
+__all__ = ["simulate", "simulate_batch", "random_initial_positions", "DEFAULT_BOX", "DEFAULT_WINDOW"]
 
 #: Default region of random initial positions: uniform in ``[0, 10]^dim``.
 DEFAULT_BOX = (0.0, 10.0)
+
+#: Default number of final steps over which steady-state errors are measured
+#: (and over which a noisy run must stay below tolerance to count as converged).
+DEFAULT_WINDOW = 100
 
 
 def _resolve_formation(formation) -> Formation:
@@ -111,10 +111,15 @@ def simulate_batch(
     *,
     n_steps: int,
     step_size=0.01,
-    adaptive: bool = False,
-    method: str | Law = "newton-pairwise",
-    weighting: str | None = None,
+    method="newton-pairwise",
+    sensing=None,
+    safety=None,
+    vehicle=None,
+    schedule=None,
+    step_rule=None,
+    seed=None,
     tolerance: float = DEFAULT_TOLERANCE,
+    window: int = DEFAULT_WINDOW,
     record_every: int | None = 1,
     tail: int = 0,
     progress: bool = False,
@@ -132,15 +137,25 @@ def simulate_batch(
         Number of steps, ``>= 0``.
     step_size : float or array_like, shape (n_robots,) or (n_trials, n_robots)
         Initial ``lambda_i > 0`` (eq. 15), default 0.01 as in the paper.
-    adaptive : bool, default False
-        Use the paper's adaptive halving rule.
     method : str or Law
-        A registered method name (``newton-pairwise``, ``newton-single``, ...) or
-        a controller already bound to ``formation``.
-    weighting : {"error", "inverse", "sum"}, optional
-        For ``newton-pairwise``; default ``"error"`` (eq. 19).
+        A registered law (``newton-pairwise``, ``newton-single``, ``gradient-squared``,
+        ...; ``newtonform.LAWS``) or a law already bound to ``formation``.
+    sensing, safety, vehicle, schedule, step_rule : str or Stage, optional
+        The other stages, by registered name or as objects; defaults: ``standard``
+        sensing (exact unless its options say otherwise), no safety filter,
+        single integrators, the synchronous ``bernoulli`` schedule and the
+        ``fixed`` step (``"adaptive"`` is the paper's halving rule).
+    seed : None, int, numpy.random.SeedSequence or array of uint64, optional
+        The run's seed for the random conditions (noise, lost messages,
+        asynchronous updates): trial ``t`` draws from
+        ``SeedSequence(seed, spawn_key=(t,))``; an array gives each trial's key
+        (:func:`newtonform._rng.trial_keys`). None: fresh entropy.
     tolerance : float, default 0.05
         Convergence tolerance on the max pair error.
+    window : int, default 100
+        Final steps of the steady-state error statistics; with sensing noise a
+        run converges only if the max pair error stays below ``tolerance`` for
+        all of them.
     record_every : int or None, default 1
         Record positions every this many steps (the initial and final steps
         always); ``None`` records only those two.
@@ -153,7 +168,10 @@ def simulate_batch(
     meta : list of dict, optional
         Per-trial metadata stored with the result.
     **options
-        Further controller options (e.g. ``singular_tol``).
+        Options of any stage, each sent to the stage that declares it:
+        ``weighting`` (newton-pairwise), ``gain`` (baselines), ``noise_std``,
+        ``range_noise_std``, ``delay_steps``, ``loss_prob``, ``sensing_radius``
+        (sensing), ``update_prob`` (schedule), ...
 
     Returns
     -------
@@ -163,6 +181,7 @@ def simulate_batch(
     f = _resolve_formation(formation)
     n_steps = check_int(n_steps, "n_steps", where, low=0)
     tolerance = check_float(tolerance, "tolerance", where, low=0.0, low_open=True)
+    window = check_int(window, "window", where, low=1)
     if record_every is not None:
         record_every = check_int(record_every, "record_every", where, low=1)
     tail = min(check_int(tail, "tail", where, low=0), n_steps)
@@ -171,59 +190,90 @@ def simulate_batch(
     if n_trials < 1:
         raise InputError(f"The 'initial_positions' parameter of {where} needs at least one trial.")
     lam = _step_sizes(step_size, n_trials, f.n_robots, where)
-    if isinstance(method, Law):
-        if not _same_formation(method.formation, f):
-            raise InputError("the controller passed as method is bound to a different formation")
-        ctrl = method
-    else:
-        if weighting is not None:
-            options["weighting"] = weighting
-        ctrl = make_law(method, f, **options)
-    rule = make_step_rule(bool(adaptive))
+    pipe = build_pipeline(
+        f,
+        method=method,
+        sensing=sensing,
+        safety=safety,
+        vehicle=vehicle,
+        schedule=schedule,
+        step_rule=step_rule,
+        **options,
+    )
+    random = pipe.sensing.needs_knowledge or not pipe.schedule.is_synchronous
+    keys = trial_keys(seed, n_trials) if random else np.zeros(n_trials, dtype=np.uint64)
 
     every = record_every or max(n_steps, 1)
     n_records = n_steps // every + 1 + (n_steps % every != 0)
-    _check_memory(n_trials, n_records, n_steps, tail, f.n_robots, f.dim)
+    _check_memory(
+        n_trials,
+        n_records,
+        n_steps,
+        tail,
+        f.n_robots,
+        f.dim,
+        pipe.sensing.memory_bytes(n_trials, f.n_robots, f.dim),
+    )
     rec_steps = sorted(set(range(0, n_steps + 1, every)) | {0, n_steps})
-    spec = _kernel_spec(ctrl)
-    if spec is not None:
+    compiled = pipe.compiled()
+    if compiled is not None:
+        from .kernels import check_magnitude
+
         check_magnitude(
             float(np.abs(x).max(initial=0.0)) + n_steps * float(lam.max(initial=0.0)),
             "positions (initial ones plus n_steps times the step size)",
         )
-        bar = _progress(n_steps, progress, f"{ctrl.name} {f.name}")
-        try:
+    bar = _progress(n_steps, progress, f"{pipe.law.name} {f.name}")
+    try:
+        if compiled is not None:
+            from .kernels import run_batch
+
             run = run_batch(
-                spec,
-                ctrl.formation,
+                compiled["law"],
+                f,
                 x,
                 lam,
                 n_steps=n_steps,
-                adaptive=bool(adaptive),
+                rule=compiled["step_rule"],
                 record_steps=rec_steps,
                 tail=tail,
                 progress=None if bar is None else bar.update,
+                sensing=compiled["sensing"],
+                update_prob=compiled["schedule"],
+                keys=keys,
             )
-        finally:
-            if bar is not None:
-                bar.close()
-        return BatchResult(
-            formation=f,
-            method=ctrl.name,
-            config=ctrl.config,
-            tolerance=tolerance,
-            adaptive=bool(adaptive),
-            steps=np.array(rec_steps),
-            positions=run.positions,
-            step_sizes=run.step_sizes,
-            max_error=run.max_error,
-            min_distance=run.min_distance,
-            path_length=run.path_length,
-            n_degenerate=run.n_degenerate,
-            failed=run.failed,
-            meta=list(meta) if meta is not None else [{} for _ in range(n_trials)],
-            tail_positions=run.tail_positions,
-        )
+            arrays = dict(
+                positions=run.positions,
+                step_sizes=run.step_sizes,
+                max_error=run.max_error,
+                min_distance=run.min_distance,
+                path_length=run.path_length,
+                n_degenerate=run.n_degenerate,
+                failed=run.failed,
+                tail_positions=run.tail_positions,
+            )
+        else:
+            arrays = _run_numpy(pipe, f, x, lam, keys, n_steps, rec_steps, tail, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    return BatchResult(
+        formation=f,
+        method=pipe.law.name,
+        config=pipe.law.config,
+        params=pipe.params(),
+        tolerance=tolerance,
+        window=window,
+        stochastic=pipe.is_stochastic,
+        steps=np.array(rec_steps),
+        meta=list(meta) if meta is not None else [{} for _ in range(n_trials)],
+        **arrays,
+    )
+
+
+def _run_numpy(pipe: Pipeline, f: Formation, x, lam, keys, n_steps: int, rec_steps, tail: int, bar) -> dict:
+    """The step loop in NumPy, with each stage's NumPy reference (see the module docstring)."""
+    n_trials = x.shape[0]
     rec_index = {s: r for r, s in enumerate(rec_steps)}
     positions = np.empty((n_trials, len(rec_steps), f.n_robots, f.dim))
     sizes = np.empty((n_trials, len(rec_steps), f.n_robots))
@@ -236,41 +286,46 @@ def simulate_batch(
     tail_positions = np.empty((n_trials, tail + 1, f.n_robots, f.dim)) if tail else None
     if tail_positions is not None and n_steps == tail:
         tail_positions[:, 0] = x
-
-    bar = _progress(n_steps, progress, f"{ctrl.name} {f.name}")
-    try:
-        for k in range(n_steps + 1):
-            out = ctrl.step(x, lam)
+    sensed = None if pipe.sensing.is_ideal else pipe.sensing.start(x, keys, f.adjacency)
+    for k in range(n_steps + 1):
+        observed = visible = None
+        if sensed is not None:
+            observed, visible = sensed.observe(k, x)
+        out = pipe.law.step(x, lam, observed=observed, visible=visible)
+        if sensed is None:
             max_error[:, k] = out.max_error.max(axis=1)
             np.minimum(min_distance, out.min_distance, out=min_distance)
-            if k == n_steps:
-                break
-            n_degenerate += out.n_degenerate
-            disp = out.displacement
-            bad = ~np.isfinite(disp).all(axis=(1, 2))
-            if bad.any():
-                disp[bad] = 0.0
-                failed |= bad
-            path_length += np.sqrt(np.einsum("tik,tik->ti", disp, disp))
+        else:
+            err, dmin = _true_stats(x, f)
+            max_error[:, k] = err
+            np.minimum(min_distance, dmin, out=min_distance)
+        if k == n_steps:
+            break
+        n_degenerate += out.n_degenerate
+        disp = pipe.safety.filter(x, out.displacement, lam)
+        bad = ~np.isfinite(disp).all(axis=(1, 2))
+        if bad.any():
+            disp[bad] = 0.0
+            failed |= bad
+        new_lam = pipe.step_rule.update(lam, out.max_error)
+        if not pipe.schedule.is_synchronous:
+            active = pipe.schedule.active(k, keys, f.n_robots)
+            disp = np.where(active[..., None], disp, 0.0)
+            new_lam = np.where(active, new_lam, lam)
+        path_length += np.sqrt(np.einsum("tik,tik->ti", disp, disp))
+        if pipe.vehicle.name == "single-integrator":
             x += disp
-            lam = rule.update(lam, out.max_error)
-            r = rec_index.get(k + 1)
-            if r is not None:
-                positions[:, r], sizes[:, r] = x, lam
-            if tail_positions is not None and k + 1 >= n_steps - tail:
-                tail_positions[:, k + 1 - (n_steps - tail)] = x
-            if bar is not None:
-                bar.update(1)
-    finally:
+        else:
+            x = pipe.vehicle.move(x, disp)
+        lam = new_lam
+        r = rec_index.get(k + 1)
+        if r is not None:
+            positions[:, r], sizes[:, r] = x, lam
+        if tail_positions is not None and k + 1 >= n_steps - tail:
+            tail_positions[:, k + 1 - (n_steps - tail)] = x
         if bar is not None:
-            bar.close()
-    return BatchResult(
-        formation=f,
-        method=ctrl.name,
-        config=ctrl.config,
-        tolerance=tolerance,
-        adaptive=bool(adaptive),
-        steps=np.array(rec_steps),
+            bar.update(1)
+    return dict(
         positions=positions,
         step_sizes=sizes,
         max_error=max_error,
@@ -278,9 +333,20 @@ def simulate_batch(
         path_length=path_length,
         n_degenerate=n_degenerate,
         failed=failed,
-        meta=list(meta) if meta is not None else [{} for _ in range(n_trials)],
         tail_positions=tail_positions,
     )
+
+
+def _true_stats(x: np.ndarray, f: Formation) -> tuple[np.ndarray, np.ndarray]:
+    """Max pair error over the controlled pairs and min distance of true positions ``(n_trials, n, dim)``."""
+    from .metrics import pair_distances
+
+    d = pair_distances(x)
+    n = f.n_robots
+    err = np.abs(d - np.asarray(f.distances))
+    err = np.where(f.adjacency[None], err, 0.0).max(axis=(1, 2))
+    off = ~np.eye(n, dtype=bool)
+    return err, d[:, off].min(axis=1)
 
 
 def simulate(
@@ -289,25 +355,30 @@ def simulate(
     *,
     n_steps: int,
     step_size=0.01,
-    adaptive: bool = False,
-    method: str | Law = "newton-pairwise",
-    weighting: str | None = None,
+    method="newton-pairwise",
+    seed=None,
     tolerance: float = DEFAULT_TOLERANCE,
     record_every: int | None = 1,
     progress: bool = False,
     meta: dict | None = None,
     **options,
 ) -> Trajectory:
-    """Simulate one run of a formation controller (paper section II-III).
+    """Simulate one run of a formation law (paper section II-III).
 
     Parameters
     ----------
     formation : Formation or str
     initial_positions : array_like, shape (n_robots, dim)
-    n_steps, step_size, adaptive, method, weighting, tolerance, record_every, progress
+    n_steps, step_size, method, tolerance, record_every, progress
         As in :func:`simulate_batch`; ``step_size`` is a float or ``(n_robots,)``.
+    seed : None, int or numpy.random.SeedSequence
+        The seed of the random conditions; the run is trial 0 of
+        ``simulate_batch(..., seed=seed)``.
     meta : dict, optional
         Metadata stored with the trajectory (seed, ...).
+    **options
+        The other stages (``sensing``, ``safety``, ``vehicle``, ``schedule``,
+        ``step_rule``, ``window``) and options of any stage, as in :func:`simulate_batch`.
 
     Returns
     -------
@@ -320,21 +391,21 @@ def simulate(
     >>> import newtonform as nf
     >>> f = nf.get_formation("paper-triangle")
     >>> x0 = nf.random_initial_positions(f, rng=0)
-    >>> traj = nf.simulate(f, x0, n_steps=1400, adaptive=True)
+    >>> traj = nf.simulate(f, x0, n_steps=1400, step_rule="adaptive")
     >>> traj.positions.shape
     (1401, 6, 2)
     """
     f = _resolve_formation(formation)
     x0 = check_array(initial_positions, "initial_positions", "simulate", shape=(f.n_robots, f.dim))
     lam = np.asarray(step_size, dtype=float) if not np.isscalar(step_size) else step_size
+    keys = None if seed is None else trial_keys(seed, 1)
     batch = simulate_batch(
         f,
         x0[None],
         n_steps=n_steps,
         step_size=lam if np.isscalar(lam) else lam[None],
-        adaptive=adaptive,
         method=method,
-        weighting=weighting,
+        seed=keys,
         tolerance=tolerance,
         record_every=record_every,
         progress=progress,
@@ -342,37 +413,6 @@ def simulate(
         **options,
     )
     return batch.trajectory(0)
-
-
-def _same_formation(a: Formation, b: Formation) -> bool:
-    """Whether two formations have the same desired distances.
-
-    Two template-storage formations compare their templates, which keeps the
-    check free of ``(n, n)`` arrays.
-    """
-    if a is b:
-        return True
-    if a.n_robots != b.n_robots:
-        return False
-    if a.distance_storage == b.distance_storage == "template":
-        return np.array_equal(a.template, b.template)
-    return np.array_equal(np.asarray(a.distances), np.asarray(b.distances))
-
-
-def _kernel_spec(ctrl: Law) -> LawSpec | None:
-    """The compiled law that ``ctrl.step`` runs, or None for controllers stepped in Python.
-
-    Only instances of exactly the compiled classes qualify: a subclass may
-    override ``_step``, and then only its own ``step`` has its semantics.
-    """
-    cls = type(ctrl)
-    if cls is NewtonPairwise:
-        return LawSpec.newton(ctrl.weighting, ctrl.singular_tol)
-    if cls in (GradientSquared, GradientDistance):
-        return LawSpec.gradient(ctrl.name, ctrl.gain)
-    if cls is Consensus:
-        return LawSpec.consensus(ctrl._offset, ctrl.gain)
-    return None
 
 
 def _step_sizes(step_size, n_trials: int, n_robots: int, where: str) -> np.ndarray:
@@ -403,21 +443,38 @@ def _progress(total: int, enabled: bool, desc: str):
     return tqdm(total=total, desc=desc, unit="step", leave=False)
 
 
-def _check_memory(n_trials: int, n_records: int, n_steps: int, tail: int, n_robots: int, dim: int) -> None:
-    """Refuse a run whose recorded arrays would not fit in this machine's memory."""
-    need = (
-        8
-        * n_trials
-        * (n_records * n_robots * (dim + 1) + (n_steps + 1) + (tail + 1 if tail else 0) * n_robots * dim)
-    )
+def _available_memory() -> int | None:
+    """Bytes of memory available to this process now (``MemAvailable``), else the physical memory."""
     try:
-        have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        import os
+
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (AttributeError, OSError, ValueError):  # pragma: no cover - non-POSIX
+        return None
+
+
+def _check_memory(
+    n_trials: int, n_records: int, n_steps: int, tail: int, n_robots: int, dim: int, extra: int = 0
+) -> None:
+    """Refuse a run whose recorded arrays and sensing state would not fit in the available memory."""
+    need = extra + 8 * n_trials * (
+        n_records * n_robots * (dim + 1) + (n_steps + 1) + (tail + 1 if tail else 0) * n_robots * dim
+    )
+    have = _available_memory()
+    if have is None:  # pragma: no cover
         return
     if need > have:
         raise InputError(
-            f"this run would record {need / 1e9:.3g} GB ({n_trials} trial(s) x {n_records} "
-            f"recorded step(s) x {n_robots} robots, plus the error of each of {n_steps + 1} steps) "
-            f"but the machine has {have / 1e9:.3g} GB: record fewer steps (record_every) or "
-            "simulate fewer steps or trials"
+            f"this run needs {need / 1e9:.3g} GB ({n_trials} trial(s) x {n_records} recorded step(s) x "
+            f"{n_robots} robots, plus the error of each of {n_steps + 1} steps"
+            f"{f' and {extra / 1e9:.3g} GB of sensing state' if extra else ''}) but "
+            f"{have / 1e9:.3g} GB are available: record fewer steps (record_every) or simulate fewer "
+            "steps, trials or robots"
         )

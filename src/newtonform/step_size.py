@@ -1,22 +1,26 @@
-"""Step-size rules: the ``lambda_i`` of eq. 15.
+"""Step-size rules: the ``lambda_i`` of eq. 15 (the ``step_rule`` stage).
 
 A rule maps the step sizes used at step ``k`` and the robots' errors at step
-``k`` to the step sizes of step ``k + 1``.
+``k`` to the step sizes of step ``k + 1``. ``fixed`` keeps them (the paper's figs
+3-6); ``adaptive`` is the paper's halving rule (section II, figs 7-11).
 """
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+from abc import abstractmethod
+from typing import ClassVar
 
 import numpy as np
 
-__all__ = ["StepSizeRule", "FixedStep", "AdaptiveHalving", "make_step_rule"]
+from .options import Registry, Stage
+
+__all__ = ["StepSizeRule", "FixedStep", "AdaptiveHalving", "STEP_RULES", "make_step_rule"]
 
 
-class StepSizeRule(ABC):
-    """Base class of step-size rules."""
+class StepSizeRule(Stage):
+    """Base class of step-size rules; :meth:`kernel` is the compiled engine's rule code."""
 
-    name: str = ""
+    kind: ClassVar[str] = "step_rule"
 
     @abstractmethod
     def update(self, step_sizes: np.ndarray, max_error: np.ndarray) -> np.ndarray:
@@ -25,7 +29,7 @@ class StepSizeRule(ABC):
         Parameters
         ----------
         step_sizes : (n_trials, n_robots)   ``lambda_i`` used at step ``k``
-        max_error : (n_trials, n_robots)   ``max_j xi_ij(k)`` over neighbours
+        max_error : (n_trials, n_robots)   ``max_j xi_ij(k)`` over the neighbours robot ``i`` uses
 
         Returns
         -------
@@ -36,7 +40,10 @@ class StepSizeRule(ABC):
 class FixedStep(StepSizeRule):
     """``lambda_i`` never changes (the paper's figs 3-6)."""
 
-    name = "fixed"
+    name: ClassVar[str] = "fixed"
+
+    def kernel(self):
+        return 0
 
     def update(self, step_sizes, max_error):
         return step_sizes
@@ -49,12 +56,21 @@ class AdaptiveHalving(StepSizeRule):
     ``j``, ``lambda_i`` is halved for the following steps; it may halve again.
     """
 
-    name = "adaptive"
+    name: ClassVar[str] = "adaptive"
+
+    def kernel(self):
+        return 1
 
     def update(self, step_sizes, max_error):
         return np.where(max_error < 2.0 * step_sizes, 0.5 * step_sizes, step_sizes)
 
 
-def make_step_rule(adaptive: bool) -> StepSizeRule:
-    """The rule for ``adaptive`` (``AdaptiveHalving``) or not (``FixedStep``)."""
-    return AdaptiveHalving() if adaptive else FixedStep()
+#: The registered step-size rules.
+STEP_RULES = Registry("step_rule", default="fixed")
+STEP_RULES.register(FixedStep)
+STEP_RULES.register(AdaptiveHalving)
+
+
+def make_step_rule(rule="fixed") -> StepSizeRule:
+    """The rule registered as ``rule`` (``"fixed"``, ``"adaptive"``), or ``rule`` itself."""
+    return STEP_RULES.make(rule)

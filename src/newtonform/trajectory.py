@@ -1,11 +1,18 @@
 """Simulation results: one trial (:class:`Trajectory`) or a batch (:class:`BatchResult`).
 
 Convergence is defined on the maximum pair error ``max_ij xi_ij(k)`` over the
-formation's controlled pairs (eq. 18): a run has converged when that maximum is
-below ``tolerance`` at the final step, and its convergence step is the first
-step ``K`` from which it stays below ``tolerance`` to the end. The default
-tolerance is :data:`DEFAULT_TOLERANCE` = 0.05 (five times the paper's
-``lambda = 0.01``, above the fixed-step oscillation of about ``lambda``).
+formation's controlled pairs (eq. 18), from the true positions: a run has
+converged when that maximum is below ``tolerance`` at the final step, and its
+convergence step is the first step ``K`` from which it stays below
+``tolerance`` to the end. With sensing noise the error never settles at zero,
+so a noisy run converges only if it stays below ``tolerance`` for the whole of
+the last ``window`` steps (``K <= n_steps - window + 1``). The default
+tolerance is :data:`~newtonform._tolerances.DEFAULT_TOLERANCE` = 0.05 (five
+times the paper's ``lambda = 0.01``, above the fixed-step oscillation of about
+``lambda``).
+
+Steady-state error: the mean and the 95th percentile of the max pair error over
+the last ``window`` steps (:func:`newtonform.metrics.steady_state_error`).
 """
 
 from __future__ import annotations
@@ -19,61 +26,18 @@ import numpy as np
 
 from .exceptions import InputError
 from .formation import Formation
+from .metrics import convergence_steps, edge_errors, pair_distances, steady_state_error
 
-__all__ = ["Trajectory", "BatchResult", "convergence_steps", "STATUS_MESSAGES"]
+__all__ = ["Trajectory", "BatchResult", "STATUS_MESSAGES"]
 
 
 STATUS_MESSAGES = {
     "converged": "converged: the max pair error stayed below {tol:g} from step {step} on (final {err:.3g})",
     "not_converged": "not converged: the max pair error is {err:.3g} > tolerance {tol:g} after "
-    "{n_steps} steps; run more steps, try the adaptive step size or another start "
-    "(the method converges only locally, paper section II)",
+    "{n_steps} steps{advice}",
     "failed": "failed: a non-finite move appeared and the trial was frozen; please report the "
     "initial positions",
 }
-
-
-def convergence_steps(max_error: np.ndarray, tolerance: float) -> np.ndarray:
-    """First step from which ``max_error`` stays below ``tolerance``, else -1.
-
-    Parameters
-    ----------
-    max_error : (..., n_steps + 1)
-        Maximum pair error at each step.
-
-    Returns
-    -------
-    ndarray of int, shape (...)
-    """
-    below = max_error < tolerance
-    n = below.shape[-1]
-    # index of the last step that is not below, +1
-    last_bad = n - 1 - np.argmax(~below[..., ::-1], axis=-1)
-    any_bad = (~below).any(axis=-1)
-    k = np.where(any_bad, last_bad + 1, 0)
-    return np.where(below[..., -1], k, -1).astype(np.int64)
-
-
-def _pair_distances(positions: np.ndarray) -> np.ndarray:
-    """``||X_i - X_j||`` for positions ``(..., n, dim)`` -> ``(..., n, n)``.
-
-    Summed coordinate by coordinate, so the largest temporary is ``(..., n, n)``,
-    not ``(..., n, n, dim)``.
-    """
-    positions = np.asarray(positions, dtype=float)
-    sq = np.zeros(positions.shape[:-1] + positions.shape[-2:-1])
-    for k in range(positions.shape[-1]):
-        c = positions[..., :, None, k] - positions[..., None, :, k]
-        c *= c
-        sq += c
-    return np.sqrt(sq, out=sq)
-
-
-def _edge_xi(positions: np.ndarray, formation: Formation) -> np.ndarray:
-    """Pair errors ``xi_ij`` for positions ``(..., n, dim)`` -> ``(..., n, n)``."""
-    delta = _pair_distances(positions)
-    delta -= formation.distances
-    return np.abs(delta, out=delta)
 
 
 @dataclass
@@ -95,7 +59,10 @@ class Trajectory:
     max_error : ndarray, shape (n_steps + 1,)
         ``max_ij xi_ij(k)`` over controlled pairs, every step.
     tolerance : float
-    adaptive : bool
+    params : dict
+        The pipeline that ran: stage names (``method``, ``sensing``, ``safety``,
+        ``vehicle``, ``schedule``, ``step_rule``) and every option's value
+        (:meth:`newtonform.pipeline.Pipeline.params`).
     min_distance : float
         Closest approach of any two robots over the run.
     path_length : ndarray, shape (n_robots,)
@@ -105,6 +72,10 @@ class Trajectory:
     failed : bool
     meta : dict
         Free metadata (seed, initial box, ...), saved with the trajectory.
+    window : int
+        Final steps of the steady-state statistics (and of the noisy convergence test).
+    stochastic : bool
+        Whether the observations were noisy (see the module docstring).
     """
 
     formation: Formation
@@ -115,12 +86,14 @@ class Trajectory:
     step_sizes: np.ndarray
     max_error: np.ndarray
     tolerance: float
-    adaptive: bool
+    params: dict
     min_distance: float
     path_length: np.ndarray
     n_degenerate: int = 0
     failed: bool = False
     meta: dict = field(default_factory=dict)
+    window: int = 100
+    stochastic: bool = False
 
     # -- derived ------------------------------------------------------------------
     @property
@@ -142,9 +115,24 @@ class Trajectory:
 
     @property
     def convergence_step(self) -> int | None:
-        """First step from which the max error stays below tolerance, or None."""
-        k = int(convergence_steps(self.max_error, self.tolerance))
+        """First step from which the max error stays below tolerance, or None.
+
+        With noisy observations, None unless that step is at most
+        ``n_steps - window + 1`` (below tolerance for the whole last window).
+        """
+        k = int(convergence_steps(self.max_error, self.tolerance, self.window if self.stochastic else 1))
         return None if k < 0 else k
+
+    @property
+    def adaptive(self) -> bool:
+        """Whether the paper's adaptive step-size rule ran."""
+        return self.params.get("step_rule") == "adaptive"
+
+    @property
+    def steady_error(self) -> tuple[float, float]:
+        """Mean and 95th percentile of the max pair error over the last ``window`` steps."""
+        m, p95 = steady_state_error(self.max_error, self.window)
+        return float(m), float(p95)
 
     @property
     def converged(self) -> bool:
@@ -161,6 +149,7 @@ class Trajectory:
     def message(self) -> str:
         """A sentence on the status and what to do about it."""
         return STATUS_MESSAGES[self.status].format(
+            advice=_advice(self),
             tol=self.tolerance,
             step=self.convergence_step,
             err=self.final_max_error,
@@ -169,7 +158,7 @@ class Trajectory:
 
     def distances(self) -> np.ndarray:
         """Inter-robot distances at the recorded steps, shape ``(n_records, n, n)``."""
-        return _pair_distances(self.positions)
+        return pair_distances(self.positions)
 
     def pair_errors(self) -> np.ndarray:
         """``xi_ij(k)`` (eq. 18) at the recorded steps, shape ``(n_records, n, n)``.
@@ -178,12 +167,12 @@ class Trajectory:
         desired distances are defined for every pair); use ``formation.adjacency``
         to select the controlled ones.
         """
-        return _edge_xi(self.positions, self.formation)
+        return edge_errors(self.positions, self.formation)
 
     @property
     def final_errors(self) -> np.ndarray:
         """``xi_ij`` at the final step, shape ``(n_robots, n_robots)``."""
-        return _edge_xi(self.final_positions, self.formation)
+        return edge_errors(self.final_positions, self.formation)
 
     @property
     def final_max_error(self) -> float:
@@ -201,19 +190,22 @@ class Trajectory:
             "formation": self.formation.name,
             "n_robots": self.n_robots,
             "dim": self.dim,
-            "method": self.method,
+            **self.params,
             **self.config,
-            "adaptive": self.adaptive,
             "n_steps": self.n_steps,
             "tolerance": self.tolerance,
+            "window": self.window,
             "status": self.status,
             "converged": self.converged,
             "convergence_step": self.convergence_step,
             "final_max_error": self.final_max_error,
             "final_mean_error": self.final_mean_error,
+            "steady_error_mean": self.steady_error[0],
+            "steady_error_p95": self.steady_error[1],
             "min_distance": self.min_distance,
             "path_length_mean": float(self.path_length.mean()),
             "n_degenerate": self.n_degenerate,
+            "message": self.message,
             **self.meta,
         }
 
@@ -225,7 +217,9 @@ class Trajectory:
             "method": self.method,
             "config": self.config,
             "tolerance": self.tolerance,
-            "adaptive": self.adaptive,
+            "params": self.params,
+            "window": self.window,
+            "stochastic": self.stochastic,
             "min_distance": self.min_distance,
             "n_degenerate": self.n_degenerate,
             "failed": self.failed,
@@ -268,7 +262,9 @@ class Trajectory:
                     step_sizes=z["step_sizes"],
                     max_error=z["max_error"],
                     tolerance=h["tolerance"],
-                    adaptive=h["adaptive"],
+                    params=h["params"],
+                    window=h["window"],
+                    stochastic=h["stochastic"],
                     min_distance=h["min_distance"],
                     path_length=z["path_length"],
                     n_degenerate=h["n_degenerate"],
@@ -303,7 +299,7 @@ class BatchResult:
 
     Attributes
     ----------
-    formation, method, config, tolerance, adaptive : as in :class:`Trajectory`
+    formation, method, config, params, tolerance, window, stochastic : as in :class:`Trajectory`
     steps : ndarray of int, shape (n_records,)
     positions : ndarray, shape (n_trials, n_records, n_robots, dim)
     step_sizes : ndarray, shape (n_trials, n_records, n_robots)
@@ -320,8 +316,8 @@ class BatchResult:
     formation: Formation
     method: str
     config: dict
+    params: dict
     tolerance: float
-    adaptive: bool
     steps: np.ndarray
     positions: np.ndarray
     step_sizes: np.ndarray
@@ -332,6 +328,13 @@ class BatchResult:
     failed: np.ndarray
     meta: list = field(default_factory=list)
     tail_positions: np.ndarray | None = None
+    window: int = 100
+    stochastic: bool = False
+
+    @property
+    def adaptive(self) -> bool:
+        """Whether the paper's adaptive step-size rule ran."""
+        return self.params.get("step_rule") == "adaptive"
 
     @property
     def n_trials(self) -> int:
@@ -349,7 +352,7 @@ class BatchResult:
     @property
     def convergence_step(self) -> np.ndarray:
         """Shape ``(n_trials,)``; -1 where the trial did not converge."""
-        k = convergence_steps(self.max_error, self.tolerance)
+        k = convergence_steps(self.max_error, self.tolerance, self.window if self.stochastic else 1)
         return np.where(self.failed, -1, k)
 
     @property
@@ -363,7 +366,7 @@ class BatchResult:
     @property
     def final_mean_error(self) -> np.ndarray:
         mask = np.triu(self.formation.adjacency)
-        return np.ascontiguousarray(_edge_xi(self.final_positions, self.formation)[:, mask]).mean(axis=1)
+        return np.ascontiguousarray(edge_errors(self.final_positions, self.formation)[:, mask]).mean(axis=1)
 
     def trajectory(self, trial: int) -> Trajectory:
         """Trial ``trial`` as a :class:`Trajectory`."""
@@ -379,7 +382,9 @@ class BatchResult:
             step_sizes=self.step_sizes[t],
             max_error=self.max_error[t],
             tolerance=self.tolerance,
-            adaptive=self.adaptive,
+            params=dict(self.params),
+            window=self.window,
+            stochastic=self.stochastic,
             min_distance=float(self.min_distance[t]),
             path_length=self.path_length[t],
             n_degenerate=int(self.n_degenerate[t]),
@@ -389,3 +394,15 @@ class BatchResult:
 
     def with_tolerance(self, tolerance: float) -> BatchResult:
         return dataclasses.replace(self, tolerance=float(tolerance))
+
+
+def _advice(traj: Trajectory) -> str:
+    """What to try after a run that did not converge, given what it already used."""
+    tips = ["run more steps"]
+    if traj.params.get("step_rule") != "adaptive":
+        tips.append("try the adaptive step size")
+    tips.append("another start")
+    text = "; " + ", ".join(tips[:-1]) + " or " + tips[-1]
+    if traj.method == "newton-pairwise":
+        text += " (the paper's method converges only locally, section II)"
+    return text

@@ -12,7 +12,16 @@ from ..exceptions import InputError
 from ..formation import Formation
 from ..shapes import get_formation
 
-__all__ = ["positive_float", "nonneg_int", "int_arg", "formation_arg", "prepare_output_dir"]
+__all__ = [
+    "positive_float",
+    "positive_int",
+    "nonneg_int",
+    "int_arg",
+    "formation_arg",
+    "prepare_output_dir",
+    "add_stage_arguments",
+    "stage_arguments",
+]
 
 
 def positive_float(text: str) -> float:
@@ -23,6 +32,17 @@ def positive_float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"must be a number > 0; got {text!r}") from None
     if not math.isfinite(v) or v <= 0:
         raise argparse.ArgumentTypeError(f"must be a finite number > 0; got {text!r}")
+    return v
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an int >= 1."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1; got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1; got {text!r}")
     return v
 
 
@@ -63,4 +83,67 @@ def prepare_output_dir(path: str) -> Path:
         os.unlink(probe)
     except OSError as exc:
         raise InputError(f"output directory {str(out)!r} is not writable: {exc.strerror or exc}") from None
+    return out
+
+
+def add_stage_arguments(parser, *, lists: bool) -> None:
+    """Add a flag for every stage choice and every option of every registered stage.
+
+    The flags come from the registries (:func:`newtonform.options.option_table`):
+    ``--sensing``, ``--safety``, ``--vehicle``, ``--schedule``, ``--step-rule`` and
+    one per option (``--weighting``, ``--gain``, ``--noise-std``, ...). With
+    ``lists`` each takes a comma-separated list (a sweep axis).
+    """
+    from ..options import option_table, registries
+    from ..pipeline import STAGE_KEYWORDS
+
+    regs = registries()
+    g = parser.add_argument_group(
+        "pipeline stages and their options" + (" (comma-separated lists: grid axes)" if lists else "")
+    )
+    for kind, keyword in STAGE_KEYWORDS.items():
+        if kind == "law":
+            continue
+        reg = regs[kind]
+        g.add_argument(
+            "--" + keyword.replace("_", "-"),
+            dest=keyword,
+            default=None,
+            metavar="LIST" if lists else "NAME",
+            help=f"{kind.replace('_', ' ')} stage: {', '.join(reg.names())} (default: {reg.default})",
+        )
+    for name, (kind, opt) in option_table().items():
+        takers = [n for n, cls in regs[kind].items() if any(o.name == name for o in cls.options)]
+        default = "computed" if opt.default is None else opt.default
+        g.add_argument(
+            opt.flag,
+            dest=name,
+            default=None,
+            metavar="LIST" if lists else "X",
+            help=f"{opt.help} ({', '.join(takers)}; {opt.describe_range()}; default: {default})",
+        )
+
+
+def stage_arguments(args, *, lists: bool) -> dict:
+    """The stage choices and options given on the command line, parsed (lists split at commas)."""
+    from ..options import option_table, parse_option_text
+    from ..pipeline import STAGE_KEYWORDS
+
+    out = {}
+    for kind, keyword in STAGE_KEYWORDS.items():
+        text = getattr(args, keyword, None) if kind != "law" else None
+        if text is not None:
+            items = [s.strip() for s in text.split(",")] if lists else [text.strip()]
+            if not all(items):
+                raise InputError(
+                    f"--{keyword.replace('_', '-')}: expected a comma-separated list; got {text!r}"
+                )
+            out[keyword] = items if lists else items[0]
+    for name, (_, opt) in option_table().items():
+        text = getattr(args, name, None)
+        if text is None:
+            continue
+        items = [s for s in text.split(",")] if lists else [text]
+        values = [parse_option_text(opt, s) for s in items]
+        out[name] = values if lists else values[0]
     return out

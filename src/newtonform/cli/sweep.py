@@ -11,18 +11,17 @@ import argparse
 import sys
 
 from ..exceptions import InputError
-from ..laws import LAWS, WEIGHTINGS
+from ..laws import LAWS
 from ..sweep.run import SpecError, SweepSpec, run_sweep, sweep_status
+from ._common import add_stage_arguments, stage_arguments
 
 #: Command-line option -> SweepSpec field.
 _FIELDS = {
     "methods": "methods",
-    "weightings": "weightings",
     "formations": "formations",
     "sizes": "sizes",
     "step_sizes": "step_sizes",
     "boxes": "boxes",
-    "adaptive": "adaptive",
     "trials": "trials",
     "steps": "n_steps",
     "tolerance": "tolerance",
@@ -57,19 +56,14 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         "sweep",
         help="run many random trials over a grid of methods and settings",
-        description="Run a sweep: methods x weightings x formations (x sizes) x step sizes x "
+        description="Run a sweep: methods x formations (x sizes) x step sizes x boxes x any stage and "
+        "option of the pipeline (law options, sensing conditions, schedule, step rule) x "
         "boxes, TRIALS random starts per cell, in parallel through Dask. One row per trial is "
         "written to a Parquet dataset in --results as chunks complete; running the same command "
         "again finishes an interrupted sweep. See docs/sweep.md.",
     )
     g = p.add_argument_group("grid (comma-separated lists; override --config)")
     g.add_argument("--methods", type=_names, metavar="LIST", help=f"methods: {', '.join(sorted(LAWS))}")
-    g.add_argument(
-        "--weightings",
-        type=_names,
-        metavar="LIST",
-        help=f"weightings of newton-pairwise: {', '.join(WEIGHTINGS)} (default error)",
-    )
     g.add_argument(
         "--formations",
         type=_names,
@@ -97,21 +91,6 @@ def add_parser(sub) -> None:
         metavar="LIST",
         help="box sizes L: initial positions uniform in [0, L]^dim (default 10)",
     )
-    step = g.add_mutually_exclusive_group()
-    step.add_argument(
-        "--adaptive-step",
-        dest="adaptive",
-        action="store_const",
-        const=True,
-        help="the paper's adaptive step-size halving",
-    )
-    step.add_argument(
-        "--fixed-step",
-        dest="adaptive",
-        action="store_const",
-        const=False,
-        help="fixed step size (the default)",
-    )
     g.add_argument("--trials", type=int, metavar="N", help="random starts per cell (default 100)")
     g.add_argument("--steps", type=int, metavar="N", help="steps per trial (default 3000)")
     g.add_argument(
@@ -130,6 +109,7 @@ def add_parser(sub) -> None:
         metavar="N",
         help="final steps over which oscillation is measured (default 100)",
     )
+    add_stage_arguments(p, lists=True)
     p.add_argument("--config", metavar="FILE.yaml", help="read the sweep from a YAML file")
     p.add_argument("--results", required=True, metavar="DIR", help="results directory")
     where = p.add_mutually_exclusive_group()
@@ -154,6 +134,7 @@ def add_parser(sub) -> None:
 def spec_from_args(args) -> SweepSpec:
     """The :class:`SweepSpec` that the command-line options describe."""
     given = {field: getattr(args, opt) for opt, field in _FIELDS.items() if getattr(args, opt) is not None}
+    axes = stage_arguments(args, lists=True)
     data = {}
     if args.config is not None:
         data = SweepSpec.from_yaml(args.config).to_dict()
@@ -162,10 +143,10 @@ def spec_from_args(args) -> SweepSpec:
         if missing:
             raise InputError(f"sweep needs {' and '.join(missing)} (or --config FILE.yaml)")
     try:
-        return SweepSpec(**{**data, **given})
+        return SweepSpec(**SweepSpec.split({**data, **given, **axes}))
     except SpecError as exc:
-        if exc.key in given:  # name the option the user typed
-            flag = next(o for o, f in _FIELDS.items() if f == exc.key).replace("_", "-")
+        if exc.key in given or exc.key in axes:  # name the option the user typed
+            flag = next((o for o, f in _FIELDS.items() if f == exc.key), exc.key).replace("_", "-")
             raise InputError(f"--{flag}: {exc}") from None
         raise
 

@@ -56,6 +56,8 @@ __all__ = [
     "robots_step",
     "run_trials",
     "run_blocks",
+    "rng_uniform",
+    "rng_normal",
 ]
 
 #: Options of every serial kernel.
@@ -95,6 +97,14 @@ def bits_f64(typingctx, x):
 W_ERROR, W_INVERSE, W_SUM = 0, 1, 2
 
 
+@njit(inline="always", **JIT)
+def _other(xs, obs, k, t, i, j):
+    """Coordinate ``k`` of robot ``j`` as robot ``i`` knows it (its true one when ``obs`` is None)."""
+    if obs is None:
+        return xs[k][t, j]
+    return obs[k][t, i, j]
+
+
 @njit(**JIT)
 def _template_distance(cs, i, j):
     """``||c_i - c_j||`` for the template tuple ``cs`` (exact differences)."""
@@ -106,7 +116,7 @@ def _template_distance(cs, i, j):
 
 
 @njit(**JIT)
-def newton_robot(t, i, xs, dist, cs, adjrow, weighting, singular_tol, on_target_tol, coincide_tol, hi):
+def newton_robot(t, i, xs, dist, cs, adjrow, weighting, singular_tol, on_target_tol, coincide_tol, hi, obs):
     """``A_i`` of eq. 12/17/19 for robot ``i`` of trial ``t``, and its pair statistics.
 
     With ``delta = ||X_i - X_j||``, ``gap = d_ij - delta`` and ``u`` the difference
@@ -143,8 +153,12 @@ def newton_robot(t, i, xs, dist, cs, adjrow, weighting, singular_tol, on_target_
     werr = weighting == W_ERROR
     wsum = weighting == W_SUM
     dim = len(xs)
-    x0 = xs[0][t]
-    x1 = xs[1][t]
+    if obs is None:
+        x0 = xs[0][t]
+        x1 = xs[1][t]
+    else:  # robot i's knowledge of the others; its own position on the diagonal
+        x0 = obs[0][t, i]
+        x1 = obs[1][t, i]
     n = x0.shape[0]
     xi0 = x0[i]
     xi1 = x1[i]
@@ -162,7 +176,7 @@ def newton_robot(t, i, xs, dist, cs, adjrow, weighting, singular_tol, on_target_
         dx1 = xi1 - x1[j]
         s = dx1 * dx1
         for k in range(2, dim):
-            dk = xs[k][t, i] - xs[k][t, j]
+            dk = xs[k][t, i] - _other(xs, obs, k, t, i, j)
             s += dk * dk
         r2 = dx0 * dx0 + s
         delta = np.sqrt(r2)
@@ -177,13 +191,13 @@ def newton_robot(t, i, xs, dist, cs, adjrow, weighting, singular_tol, on_target_
         acc0 += c0
         acc1 += ck * dx1
         for k in range(2, dim):
-            hi[k - 2] += ck * (xs[k][t, i] - xs[k][t, j])
+            hi[k - 2] += ck * (xs[k][t, i] - _other(xs, obs, k, t, i, j))
         err_bits = max(err_bits, f64_bits(abs(gap)) if nb else 0)
         dmin_bits = min(dmin_bits, f64_bits(delta) if j != i else BITS_INF)
         n_deg += np.int64(nb and singular)
     if bits_f64(dmin_bits) < coincide_tol:
         return _newton_robot_coincident(
-            t, i, xs, dist, cs, adjrow, werr, wsum, singular_tol, tol2, coincide_tol, hi
+            t, i, xs, dist, cs, adjrow, werr, wsum, singular_tol, tol2, coincide_tol, hi, obs
         )
     return acc0, acc1, bits_f64(err_bits), bits_f64(dmin_bits), n_deg
 
@@ -216,11 +230,17 @@ def _newton_pair(gap, u0, u1, se, de, r2e, nb, werr, wsum, singular_tol, tol2):
 
 
 @njit(**JIT)
-def _newton_robot_coincident(t, i, xs, dist, cs, adjrow, werr, wsum, singular_tol, tol2, coincide_tol, hi):
+def _newton_robot_coincident(
+    t, i, xs, dist, cs, adjrow, werr, wsum, singular_tol, tol2, coincide_tol, hi, obs
+):
     """:func:`newton_robot` with the coincident-robot rule, for robots that need it."""
     dim = len(xs)
-    x0 = xs[0][t]
-    x1 = xs[1][t]
+    if obs is None:
+        x0 = xs[0][t]
+        x1 = xs[1][t]
+    else:  # robot i's knowledge of the others; its own position on the diagonal
+        x0 = obs[0][t, i]
+        x1 = obs[1][t, i]
     n = x0.shape[0]
     xi0 = x0[i]
     xi1 = x1[i]
@@ -238,7 +258,7 @@ def _newton_robot_coincident(t, i, xs, dist, cs, adjrow, werr, wsum, singular_to
         dx1 = xi1 - x1[j]
         s = dx1 * dx1
         for k in range(2, dim):
-            dk = xs[k][t, i] - xs[k][t, j]
+            dk = xs[k][t, i] - _other(xs, obs, k, t, i, j)
             s += dk * dk
         r2 = dx0 * dx0 + s
         delta = np.sqrt(r2)
@@ -268,7 +288,7 @@ def _newton_robot_coincident(t, i, xs, dist, cs, adjrow, werr, wsum, singular_to
         acc0 += c0
         acc1 += ck * u1
         for k in range(2, dim):
-            hi[k - 2] += ck * (0.0 if coinc else xs[k][t, i] - xs[k][t, j])
+            hi[k - 2] += ck * (0.0 if coinc else xs[k][t, i] - _other(xs, obs, k, t, i, j))
         err_bits = max(err_bits, f64_bits(abs(gap)) if nb else 0)
         dmin_bits = min(dmin_bits, f64_bits(delta) if j != i else BITS_INF)
         n_deg += np.int64(nb and (singular or coinc))
@@ -276,7 +296,7 @@ def _newton_robot_coincident(t, i, xs, dist, cs, adjrow, werr, wsum, singular_to
 
 
 @njit(**JIT)
-def gradient_robot(t, i, xs, dist, cs, adjrow, squared, coincide_tol, hi):
+def gradient_robot(t, i, xs, dist, cs, adjrow, squared, coincide_tol, hi, obs):
     """``u_i`` of the gradient laws for robot ``i`` of trial ``t``.
 
     ``squared``: ``u_i = -sum_j (delta^2 - d^2) (X_i - X_j)``; otherwise
@@ -288,8 +308,12 @@ def gradient_robot(t, i, xs, dist, cs, adjrow, squared, coincide_tol, hi):
     coincident neighbours.
     """
     dim = len(xs)
-    x0 = xs[0][t]
-    x1 = xs[1][t]
+    if obs is None:
+        x0 = xs[0][t]
+        x1 = xs[1][t]
+    else:  # robot i's knowledge of the others; its own position on the diagonal
+        x0 = obs[0][t, i]
+        x1 = obs[1][t, i]
     n = x0.shape[0]
     xi0 = x0[i]
     xi1 = x1[i]
@@ -307,7 +331,7 @@ def gradient_robot(t, i, xs, dist, cs, adjrow, squared, coincide_tol, hi):
         dx1 = xi1 - x1[j]
         s = dx1 * dx1
         for k in range(2, dim):
-            dk = xs[k][t, i] - xs[k][t, j]
+            dk = xs[k][t, i] - _other(xs, obs, k, t, i, j)
             s += dk * dk
         delta = np.sqrt(dx0 * dx0 + s)
         d = 0.0
@@ -325,7 +349,7 @@ def gradient_robot(t, i, xs, dist, cs, adjrow, squared, coincide_tol, hi):
         acc0 += c * u0
         acc1 += c * u1
         for k in range(2, dim):
-            hi[k - 2] += c * (0.0 if coinc else xs[k][t, i] - xs[k][t, j])
+            hi[k - 2] += c * (0.0 if coinc else xs[k][t, i] - _other(xs, obs, k, t, i, j))
         err_bits = max(err_bits, f64_bits(abs(d - delta)) if nb else 0)
         dmin_bits = min(dmin_bits, f64_bits(delta) if j != i else BITS_INF)
         n_deg += np.int64(nb and coinc)
@@ -333,7 +357,7 @@ def gradient_robot(t, i, xs, dist, cs, adjrow, squared, coincide_tol, hi):
 
 
 @njit(**JIT)
-def consensus_robot(t, i, xs, dist, cs, adjrow, offset, hi):
+def consensus_robot(t, i, xs, dist, cs, adjrow, offset, hi, obs):
     """``u_i = offset_i - sum_j a_ij (X_i - X_j)`` for robot ``i`` of trial ``t``.
 
     ``offset`` (shape ``(n_robots, dim)``) is ``sum_j a_ij (c_i - c_j)`` of the
@@ -341,8 +365,12 @@ def consensus_robot(t, i, xs, dist, cs, adjrow, offset, hi):
     :func:`newton_robot`, components 2.. in ``hi``.
     """
     dim = len(xs)
-    x0 = xs[0][t]
-    x1 = xs[1][t]
+    if obs is None:
+        x0 = xs[0][t]
+        x1 = xs[1][t]
+    else:  # robot i's knowledge of the others; its own position on the diagonal
+        x0 = obs[0][t, i]
+        x1 = obs[1][t, i]
     n = x0.shape[0]
     xi0 = x0[i]
     xi1 = x1[i]
@@ -359,7 +387,7 @@ def consensus_robot(t, i, xs, dist, cs, adjrow, offset, hi):
         dx1 = xi1 - x1[j]
         s = dx1 * dx1
         for k in range(2, dim):
-            dk = xs[k][t, i] - xs[k][t, j]
+            dk = xs[k][t, i] - _other(xs, obs, k, t, i, j)
             s += dk * dk
         delta = np.sqrt(dx0 * dx0 + s)
         d = 0.0
@@ -372,7 +400,7 @@ def consensus_robot(t, i, xs, dist, cs, adjrow, offset, hi):
         acc0 += dx0 * m
         acc1 += dx1 * m
         for k in range(2, dim):
-            hi[k - 2] += (xs[k][t, i] - xs[k][t, j]) * m
+            hi[k - 2] += (xs[k][t, i] - _other(xs, obs, k, t, i, j)) * m
         err_bits = max(err_bits, f64_bits(abs(d - delta)) if nb else 0)
         dmin_bits = min(dmin_bits, f64_bits(delta) if j != i else BITS_INF)
     for k in range(dim - 2):
@@ -401,8 +429,15 @@ def _robot_block(
     n_degenerate,
     bad,
     scratch,
+    obs,
+    vis,
 ):
-    """Work item ``item`` of :func:`robots_step`: robots ``lo..hi-1`` of one trial."""
+    """Work item ``item`` of :func:`robots_step`: robots ``lo..hi-1`` of one trial.
+
+    ``obs`` (what each robot knows of the others) and ``vis`` (the pairs each
+    robot uses this step) come from the sensing pass; None for the paper's
+    ideal sensing (every robot sees the others' exact current positions).
+    """
     dim = len(xs)
     n = xs[0].shape[1]
     t = item // per_trial
@@ -413,6 +448,7 @@ def _robot_block(
         a0 = a1 = emax = dmin = 0.0
         ndeg = 0
         scale = 1.0
+        adjrow = adj[i] if vis is None else vis[t, i]
         if newton is not None:
             a0, a1, emax, dmin, ndeg = newton_robot(
                 t,
@@ -420,28 +456,21 @@ def _robot_block(
                 xs,
                 dist,
                 cs,
-                adj[i],
+                adjrow,
                 newton[0],
                 newton[1],
                 newton[2],
                 coincide_tol,
                 acc,
+                obs,
             )
         if gradient is not None:
             a0, a1, emax, dmin, ndeg = gradient_robot(
-                t,
-                i,
-                xs,
-                dist,
-                cs,
-                adj[i],
-                gradient[0],
-                coincide_tol,
-                acc,
+                t, i, xs, dist, cs, adjrow, gradient[0], coincide_tol, acc, obs
             )
             scale = gradient[1]
         if consensus is not None:
-            a0, a1, emax, dmin, ndeg = consensus_robot(t, i, xs, dist, cs, adj[i], consensus[0], acc)
+            a0, a1, emax, dmin, ndeg = consensus_robot(t, i, xs, dist, cs, adjrow, consensus[0], acc, obs)
             scale = consensus[1]
         v0 = scale * a0
         v1 = scale * a1
@@ -495,8 +524,10 @@ def robots_step(
     n_degenerate,
     bad,
     scratch,
+    obs,
+    vis,
 ):
-    """One synchronous step of every robot of every trial (no state is changed).
+    """One step of every robot of every trial (no state is changed).
 
     Parameters
     ----------
@@ -522,13 +553,18 @@ def robots_step(
         ``lambda_i A_i / ||A_i||`` (eq. 15-16) for Newton, ``gain u_i``
         shortened to ``lambda_i`` for the baselines.
     max_error, min_distance : (n_trials, n_robots)
-        Out: ``max_j xi_ij`` over neighbours and ``min_j delta_ij`` over ``j != i``.
+        Out: ``max_j xi_ij`` over the pairs used and ``min_j delta_ij`` over ``j != i``
+        (from what each robot knows).
     n_degenerate : (n_trials, n_robots) int64
         Out: degenerate pairs of each robot.
     bad : (n_trials, n_robots) bool
         Out: the robot's direction overflowed (its move is set to zero).
     scratch : (n_items, max(dim - 2, 1))
         Work space, ``n_items = n_trials * ceil(n_robots / block)``.
+    obs : tuple of dim arrays (n_trials, n_robots, n_robots), or None
+        ``obs[c][t, i, j]``: coordinate ``c`` of robot ``j`` as robot ``i`` knows it.
+    vis : (n_trials, n_robots, n_robots) bool, or None
+        Pairs used this step (neighbours in range); None: ``adj``.
     """
     n_trials, n = xs[0].shape
     per_trial = (n + block - 1) // block
@@ -553,7 +589,152 @@ def robots_step(
             n_degenerate,
             bad,
             scratch,
+            obs,
+            vis,
         )
+
+
+# -- random numbers (the same functions as newtonform._rng, for numba) --------------------
+_G1 = np.uint64(0x9E3779B97F4A7C15)
+_G2 = np.uint64(0xD1B54A32D192ED03)
+_G3 = np.uint64(0xAEF17502108EF2D9)
+_G4 = np.uint64(0xF1357AEA2E62A9C5)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_S30 = np.uint64(30)
+_S27 = np.uint64(27)
+_S31 = np.uint64(31)
+_S11 = np.uint64(11)
+_U8 = np.uint64(8)
+#: Streams, as in newtonform._rng.
+STREAM_NOISE, STREAM_LOSS, STREAM_SCHEDULE, STREAM_RANGE = 1, 2, 3, 4
+
+
+@njit(inline="always", **JIT)
+def _mix(z):
+    z = (z ^ (z >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    return z ^ (z >> _S31)
+
+
+@njit(inline="always", **JIT)
+def _bits(key, k, i, j, c, stream):
+    h = _mix(key ^ (np.uint64(k) * _G1))
+    return _mix(
+        h ^ (np.uint64(i) * _G2 + np.uint64(j) * _G3 + (np.uint64(c) * _U8 + np.uint64(stream)) * _G4)
+    )
+
+
+@njit(inline="always", **JIT)
+def rng_uniform(key, k, i, j, c, stream):
+    """A uniform number in ``[0, 1)`` for the counter ``(k, i, j, c, stream)`` of ``key``."""
+    return np.float64(_bits(key, k, i, j, c, stream) >> _S11) * 2.0**-53
+
+
+@njit(inline="always", **JIT)
+def rng_normal(key, k, i, j, c, stream):
+    """A standard normal number (Box-Muller, component ``c`` of the pair ``2 (c // 2)``)."""
+    q = 2 * (c // 2)
+    u1 = (np.float64(_bits(key, k, i, j, q, stream) >> _S11) + 1.0) * 2.0**-53
+    u2 = np.float64(_bits(key, k, i, j, q + 1, stream) >> _S11) * 2.0**-53
+    r = np.sqrt(-2.0 * np.log(u1))
+    ang = 2.0 * np.pi * u2
+    return r * np.cos(ang) if c % 2 == 0 else r * np.sin(ang)
+
+
+# -- the conditions: sensing, true statistics, schedule ------------------------------------
+@njit(**JIT)
+def _sense_history(t, k, xs, hist, delay):
+    """Store the step-``k`` positions of trial ``t`` in the delay ring buffer (slot ``k % (D + 1)``)."""
+    if delay == 0:
+        return
+    slot = k % (delay + 1)
+    for c in range(len(xs)):
+        for j in range(xs[c].shape[1]):
+            hist[slot, c, t, j] = xs[c][t, j]
+
+
+@njit(**JIT)
+def _sense_rows(t, k, lo, hi, xs, adj, sens, key, hist, x_init, obs, vis):
+    """What robots ``lo..hi-1`` of trial ``t`` know of the others at step ``k`` (see newtonform.sensing).
+
+    ``sens = (noise_std, range_noise_std, delay_steps, loss_prob, sensing_radius^2)``.
+    Fills ``obs[c][t, i, :]`` (kept where an update is lost) and ``vis[t, i, :]``.
+    """
+    noise, rnoise, delay, loss, r2max = sens
+    dim = len(xs)
+    n = xs[0].shape[1]
+    slot = (k - delay) % (delay + 1)
+    for i in range(lo, hi):
+        for j in range(n):
+            if j == i:
+                for c in range(dim):
+                    obs[c][t, i, i] = xs[c][t, i]
+                vis[t, i, i] = False
+                continue
+            if loss == 0.0 or k == 0 or rng_uniform(key, k, i, j, 0, STREAM_LOSS) >= loss:
+                s = 1.0
+                if rnoise > 0.0:
+                    r2 = 0.0
+                    for c in range(dim):
+                        b = _delayed(xs, hist, x_init, delay, slot, k, c, t, j) - xs[c][t, i]
+                        r2 += b * b
+                    r = np.sqrt(r2)
+                    if r > 0.0:
+                        s = (r + rnoise * rng_normal(key, k, i, j, 0, STREAM_RANGE)) / r
+                for c in range(dim):
+                    b = _delayed(xs, hist, x_init, delay, slot, k, c, t, j)
+                    if noise > 0.0:
+                        b += noise * rng_normal(key, k, i, j, c, STREAM_NOISE)
+                    if rnoise > 0.0:
+                        b = xs[c][t, i] + s * (b - xs[c][t, i])
+                    obs[c][t, i, j] = b
+            inrange = True
+            if r2max < np.inf:
+                d2 = 0.0
+                for c in range(dim):
+                    e = xs[c][t, i] - xs[c][t, j]
+                    d2 += e * e
+                inrange = d2 <= r2max
+            vis[t, i, j] = adj[i, j] and inrange
+
+
+@njit(inline="always", **JIT)
+def _delayed(xs, hist, x_init, delay, slot, k, c, t, j):
+    """``X_j(k - D)`` (``X_j(0)`` while ``k < D``), coordinate ``c`` of trial ``t``."""
+    if delay == 0:
+        return xs[c][t, j]
+    if k < delay:
+        return x_init[c, t, j]
+    return hist[slot, c, t, j]
+
+
+@njit(**JIT)
+def _true_rows(t, lo, hi, xs, dist, cs, adj, err_out, dmin_out):
+    """True ``max_j xi_ij`` over neighbours and ``min_j delta_ij`` of robots ``lo..hi-1`` of trial ``t``."""
+    dim = len(xs)
+    n = xs[0].shape[1]
+    for i in range(lo, hi):
+        emax = 0.0
+        dmin = np.inf
+        for j in range(n):
+            if j == i:
+                continue
+            s = 0.0
+            for c in range(dim):
+                e = xs[c][t, i] - xs[c][t, j]
+                s += e * e
+            delta = np.sqrt(s)
+            d = 0.0
+            if dist is not None:
+                d = dist[i, j]
+            if cs is not None:
+                d = _template_distance(cs, i, j)
+            if adj[i, j]:
+                emax = max(emax, abs(d - delta))
+            dmin = min(dmin, delta)
+        err_out[t, i] = emax
+        dmin_out[t, i] = dmin
 
 
 @njit(**PJIT)
@@ -568,7 +749,7 @@ def run_trials(
     consensus,
     coincide_tol,
     block,
-    adaptive,
+    rule,
     k_start,
     k_stop,
     n_steps,
@@ -589,6 +770,15 @@ def run_trials(
     ndeg_i,
     bad_i,
     scratch,
+    sens,
+    async_p,
+    keys,
+    hist,
+    x_init,
+    obs,
+    vis,
+    terr_i,
+    tdmin_i,
 ):
     """Steps ``k_start .. k_stop - 1`` of :func:`newtonform.simulate_batch`, in place.
 
@@ -596,20 +786,23 @@ def run_trials(
     ``block >= n_robots``); :func:`run_blocks` is the same for few trials of many
     robots. Both make each robot's step the same call of :func:`_robot_block`.
 
-    Step ``k`` evaluates the controller at the step-``k`` positions, records
-    ``max_error[:, k]`` and the running ``min_distance``; unless ``k == n_steps``
-    it then moves every robot (a trial with an overflowing direction does not
-    move and is marked ``failed``), adds the path lengths and degenerate
-    counts, applies the step-size rule (``adaptive``: ``lambda_i`` halves when
-    ``max_j xi_ij(k) < 2 lambda_i``) and records the step-``k + 1`` positions
-    in slot ``rec_index[k + 1]`` (if ``>= 0``) and in the tail (steps
-    ``>= tail_start``). ``xs`` and ``lam`` carry the state between calls.
+    Step ``k``: the sensing pass (when ``sens`` is given) gives what each
+    robot knows; the law gives every robot's move from it; ``max_error[:, k]``
+    and the running ``min_distance`` are recorded from the true positions;
+    unless ``k == n_steps`` the robots that update this step (the schedule)
+    move (a trial with an overflowing direction does not move and is marked
+    ``failed``), path lengths and degenerate counts grow, the step-size rule
+    (``rule`` 1: ``lambda_i`` halves when robot ``i``'s ``max_j xi_ij(k) < 2
+    lambda_i``) applies to them, and the step-``k + 1`` positions are recorded in
+    slot ``rec_index[k + 1]`` (if ``>= 0``) and in the tail (steps
+    ``>= tail_start``). ``xs``, ``lam`` and the conditions' state carry over between calls.
 
     Parameters
     ----------
     xs ... block
         As in :func:`robots_step`; ``block`` must be ``>= n_robots`` here.
-    adaptive : bool
+    rule : int
+        0 fixed step, 1 the paper's adaptive halving.
     k_start, k_stop, n_steps : int
     rec_index : (n_steps + 1,) int64
     tail_start : int
@@ -625,15 +818,183 @@ def run_trials(
     failed : (n_trials,) bool
     direction, move, err_i, dmin_i, ndeg_i, bad_i, scratch
         Work arrays of :func:`robots_step`.
+    sens : tuple or None
+        The sensing conditions as in :func:`_sense_rows`; None: the paper's ideal
+        sensing (exact current positions).
+    async_p : float or None
+        The update probability of the asynchronous schedule; None: synchronous.
+    keys, hist, x_init, obs, vis, terr_i, tdmin_i
+        The state of the conditions: the trials' random keys (uint64), the delay
+        history ``(D + 1, dim, n_trials, n)``, the initial positions ``(dim,
+        n_trials, n)``, the knowledge ``obs`` and pairs ``vis`` of
+        :func:`robots_step`, and the true per-robot statistics (placeholders
+        where a condition is off).
     """
     n_trials = xs[0].shape[0]
+    n = xs[0].shape[1]
     has_tail = tail_positions.shape[1] > 0
     for t in prange(n_trials):
         t = np.int64(t)
         for k in range(k_start, k_stop):
-            _robot_block(
+            if sens is None:
+                _robot_block(
+                    t,
+                    np.int64(1),
+                    xs,
+                    lam,
+                    dist,
+                    cs,
+                    adj,
+                    newton,
+                    gradient,
+                    consensus,
+                    coincide_tol,
+                    block,
+                    direction,
+                    move,
+                    err_i,
+                    dmin_i,
+                    ndeg_i,
+                    bad_i,
+                    scratch,
+                    None,
+                    None,
+                )
+                terr, tdmin = err_i, dmin_i
+            else:
+                _sense_history(t, k, xs, hist, sens[2])
+                _sense_rows(t, k, 0, n, xs, adj, sens, keys[t], hist, x_init, obs, vis)
+                _robot_block(
+                    t,
+                    np.int64(1),
+                    xs,
+                    lam,
+                    dist,
+                    cs,
+                    adj,
+                    newton,
+                    gradient,
+                    consensus,
+                    coincide_tol,
+                    block,
+                    direction,
+                    move,
+                    err_i,
+                    dmin_i,
+                    ndeg_i,
+                    bad_i,
+                    scratch,
+                    obs,
+                    vis,
+                )
+                _true_rows(t, 0, n, xs, dist, cs, adj, terr_i, tdmin_i)
+                terr, tdmin = terr_i, tdmin_i
+            last = k == n_steps
+            _advance_trial(
                 t,
-                np.int64(1),
+                k,
+                last,
+                -1 if last else rec_index[k + 1],
+                k + 1 - tail_start if has_tail else -1,
+                rule,
+                xs,
+                lam,
+                positions,
+                sizes,
+                tail_positions,
+                max_error,
+                min_distance,
+                path_length,
+                n_degenerate,
+                failed,
+                move,
+                err_i,
+                terr,
+                tdmin,
+                ndeg_i,
+                bad_i,
+                async_p,
+                keys,
+            )
+
+
+@njit(**PJIT)
+def _sense_blocks(k, block, xs, adj, sens, keys, hist, x_init, obs, vis):
+    """The sensing pass of every trial, in parallel over blocks of robots."""
+    n_trials, n = xs[0].shape
+    for t in range(n_trials):
+        _sense_history(t, k, xs, hist, sens[2])
+    per_trial = (n + block - 1) // block
+    for item in prange(n_trials * per_trial):
+        t = item // per_trial
+        lo = (item % per_trial) * block
+        _sense_rows(t, k, lo, min(n, lo + block), xs, adj, sens, keys[t], hist, x_init, obs, vis)
+
+
+@njit(**PJIT)
+def _true_blocks(block, xs, dist, cs, adj, err_out, dmin_out):
+    """:func:`_true_rows` of every trial, in parallel over blocks of robots."""
+    n_trials, n = xs[0].shape
+    per_trial = (n + block - 1) // block
+    for item in prange(n_trials * per_trial):
+        t = item // per_trial
+        lo = (item % per_trial) * block
+        _true_rows(t, lo, min(n, lo + block), xs, dist, cs, adj, err_out, dmin_out)
+
+
+@njit(**JIT)
+def run_blocks(
+    xs,
+    lam,
+    dist,
+    cs,
+    adj,
+    newton,
+    gradient,
+    consensus,
+    coincide_tol,
+    block,
+    rule,
+    k_start,
+    k_stop,
+    n_steps,
+    rec_index,
+    tail_start,
+    positions,
+    sizes,
+    tail_positions,
+    max_error,
+    min_distance,
+    path_length,
+    n_degenerate,
+    failed,
+    direction,
+    move,
+    err_i,
+    dmin_i,
+    ndeg_i,
+    bad_i,
+    scratch,
+    sens,
+    async_p,
+    keys,
+    hist,
+    x_init,
+    obs,
+    vis,
+    terr_i,
+    tdmin_i,
+):
+    """:func:`run_trials` for few trials of many robots (any ``block``).
+
+    Every step is a parallel pass over the robot blocks (:func:`robots_step`,
+    after the sensing pass when there is one), then the trials' bookkeeping.
+    """
+    n_trials = xs[0].shape[0]
+    has_tail = tail_positions.shape[1] > 0
+    for k in range(k_start, k_stop):
+        if sens is None:
+            robots_step(
                 xs,
                 lam,
                 dist,
@@ -651,94 +1012,35 @@ def run_trials(
                 ndeg_i,
                 bad_i,
                 scratch,
+                None,
+                None,
             )
-            last = k == n_steps
-            _advance_trial(
-                t,
-                k,
-                last,
-                -1 if last else rec_index[k + 1],
-                k + 1 - tail_start if has_tail else -1,
-                adaptive,
+            terr, tdmin = err_i, dmin_i
+        else:
+            _sense_blocks(k, block, xs, adj, sens, keys, hist, x_init, obs, vis)
+            robots_step(
                 xs,
                 lam,
-                positions,
-                sizes,
-                tail_positions,
-                max_error,
-                min_distance,
-                path_length,
-                n_degenerate,
-                failed,
+                dist,
+                cs,
+                adj,
+                newton,
+                gradient,
+                consensus,
+                coincide_tol,
+                block,
+                direction,
                 move,
                 err_i,
                 dmin_i,
                 ndeg_i,
                 bad_i,
+                scratch,
+                obs,
+                vis,
             )
-
-
-@njit(**JIT)
-def run_blocks(
-    xs,
-    lam,
-    dist,
-    cs,
-    adj,
-    newton,
-    gradient,
-    consensus,
-    coincide_tol,
-    block,
-    adaptive,
-    k_start,
-    k_stop,
-    n_steps,
-    rec_index,
-    tail_start,
-    positions,
-    sizes,
-    tail_positions,
-    max_error,
-    min_distance,
-    path_length,
-    n_degenerate,
-    failed,
-    direction,
-    move,
-    err_i,
-    dmin_i,
-    ndeg_i,
-    bad_i,
-    scratch,
-):
-    """:func:`run_trials` for few trials of many robots (any ``block``).
-
-    Every step is a parallel pass over the robot blocks (:func:`robots_step`),
-    then the trials' bookkeeping.
-    """
-    n_trials = xs[0].shape[0]
-    has_tail = tail_positions.shape[1] > 0
-    for k in range(k_start, k_stop):
-        robots_step(
-            xs,
-            lam,
-            dist,
-            cs,
-            adj,
-            newton,
-            gradient,
-            consensus,
-            coincide_tol,
-            block,
-            direction,
-            move,
-            err_i,
-            dmin_i,
-            ndeg_i,
-            bad_i,
-            scratch,
-        )
+            _true_blocks(block, xs, dist, cs, adj, terr_i, tdmin_i)
+            terr, tdmin = terr_i, tdmin_i
         last = k == n_steps
         for t in range(n_trials):
             _advance_trial(
@@ -747,7 +1049,7 @@ def run_blocks(
                 last,
                 -1 if last else rec_index[k + 1],
                 k + 1 - tail_start if has_tail else -1,
-                adaptive,
+                rule,
                 xs,
                 lam,
                 positions,
@@ -760,9 +1062,12 @@ def run_blocks(
                 failed,
                 move,
                 err_i,
-                dmin_i,
+                terr,
+                tdmin,
                 ndeg_i,
                 bad_i,
+                async_p,
+                keys,
             )
 
 
@@ -773,7 +1078,7 @@ def _advance_trial(
     last,
     rec,
     tail_slot,
-    adaptive,
+    rule,
     xs,
     lam,
     positions,
@@ -786,11 +1091,18 @@ def _advance_trial(
     failed,
     move,
     err_i,
-    dmin_i,
+    terr_i,
+    tdmin_i,
     ndeg_i,
     bad_i,
+    async_p,
+    keys,
 ):
-    """Trial ``t``'s bookkeeping after step ``k`` of :func:`run_trials`."""
+    """Trial ``t``'s bookkeeping after step ``k`` of :func:`run_trials`.
+
+    ``terr_i``, ``tdmin_i``: the true per-robot statistics (recorded);
+    ``err_i``: what each robot measured (the step-size rule's input).
+    """
     dim = positions.shape[3]
     n = xs[0].shape[1]
     emax = 0.0
@@ -798,8 +1110,8 @@ def _advance_trial(
     ndeg = 0
     frozen = False
     for i in range(n):
-        emax = max(emax, err_i[t, i])
-        dmin = min(dmin, dmin_i[t, i])
+        emax = max(emax, terr_i[t, i])
+        dmin = min(dmin, tdmin_i[t, i])
         ndeg += ndeg_i[t, i]
         frozen = frozen or bad_i[t, i]
     max_error[t, k] = emax
@@ -810,14 +1122,18 @@ def _advance_trial(
     if frozen:
         failed[t] = True
     for i in range(n):
+        active = True
+        if async_p is not None:
+            active = rng_uniform(keys[t], k, i, 0, 0, STREAM_SCHEDULE) < async_p
         step2 = 0.0
-        for c in range(dim):
-            mv = 0.0 if frozen else move[c, t, i]
-            step2 += mv * mv
-            xs[c][t, i] += mv
-        path_length[t, i] += np.sqrt(step2)
-        if adaptive and err_i[t, i] < 2.0 * lam[t, i]:
-            lam[t, i] = 0.5 * lam[t, i]
+        if active:
+            for c in range(dim):
+                mv = 0.0 if frozen else move[c, t, i]
+                step2 += mv * mv
+                xs[c][t, i] += mv
+            path_length[t, i] += np.sqrt(step2)
+            if rule == 1 and err_i[t, i] < 2.0 * lam[t, i]:
+                lam[t, i] = 0.5 * lam[t, i]
         if rec >= 0:
             sizes[t, rec, i] = lam[t, i]
             for c in range(dim):

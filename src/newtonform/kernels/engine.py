@@ -63,10 +63,13 @@ def run_batch(
     step_sizes: np.ndarray,
     *,
     n_steps: int,
-    adaptive: bool,
+    rule: int = 0,
     record_steps,
     tail: int = 0,
     progress: Callable[[int], None] | None = None,
+    sensing=None,
+    update_prob: float | None = None,
+    keys: np.ndarray | None = None,
 ) -> EngineResult:
     """Simulate a batch with a compiled law.
 
@@ -78,8 +81,8 @@ def run_batch(
     step_sizes : (n_trials, n_robots)
         Initial ``lambda_i``.
     n_steps : int
-    adaptive : bool
-        The paper's halving rule (else fixed step sizes).
+    rule : int
+        The step-size rule's code: 0 fixed, 1 the paper's halving (``StepSizeRule.kernel``).
     record_steps : sorted sequence of int
         Steps whose positions and step sizes are recorded; must start with 0.
     tail : int
@@ -87,6 +90,14 @@ def run_batch(
     progress : callable, optional
         Called with the number of steps completed since the last call; when
         given, the steps run in about 100 chunks.
+    sensing : tuple, optional
+        ``Sensing.kernel()``: ``(noise_std, range_noise_std, delay_steps,
+        loss_prob, sensing_radius^2)``; None for the ideal sensing.
+    update_prob : float, optional
+        Each robot updates in a step with this probability; None: every robot.
+    keys : (n_trials,) uint64, optional
+        The trials' random keys (:func:`newtonform._rng.trial_keys`); needed
+        with noise, loss or ``update_prob``.
 
     Returns
     -------
@@ -136,6 +147,7 @@ def run_batch(
     laws = law_args(spec, farr)
     cs = template_tuple(farr)
     run = run_trials if block >= n else run_blocks
+    sens, sched, state = _conditions(sensing, update_prob, keys, p, n_trials, n)
     for k0 in range(0, n_steps + 1, chunk):
         k1 = min(n_steps + 1, k0 + chunk)
         run(
@@ -147,7 +159,7 @@ def run_batch(
             *laws,
             COINCIDE_TOL,
             block,
-            bool(adaptive),
+            int(rule),
             k0,
             k1,
             n_steps,
@@ -162,6 +174,9 @@ def run_batch(
             n_degenerate,
             failed,
             *work,
+            sens,
+            sched,
+            *state,
         )
         if progress is not None:
             progress(min(k1, n_steps) - min(k0, n_steps))
@@ -175,6 +190,37 @@ def run_batch(
         failed=failed,
         tail_positions=tail_positions if tail else None,
     )
+
+
+def _conditions(sensing, update_prob, keys, p, n_trials: int, n: int):
+    """The ``sens, sched, state`` arguments of the compiled loops (see :func:`._loops.run_trials`)."""
+    dimp = p.shape[0]
+    keys = np.zeros(n_trials, dtype=np.uint64) if keys is None else np.ascontiguousarray(keys, np.uint64)
+    sched = None if update_prob is None or update_prob >= 1.0 else float(update_prob)
+    if sensing is None:
+        one = np.empty((1, 1))
+        state = (
+            keys,
+            np.empty((1, dimp, 1, 1)),
+            np.empty((dimp, 1, 1)),
+            tuple(np.empty((1, 1, 1)) for _ in range(dimp)),
+            np.empty((1, 1, 1), dtype=np.bool_),
+            one,
+            one,
+        )
+        return None, sched, state
+    delay = int(sensing[2])
+    sens = (float(sensing[0]), float(sensing[1]), delay, float(sensing[3]), float(sensing[4]))
+    state = (
+        keys,
+        np.empty((delay + 1, dimp, n_trials, n)) if delay else np.empty((1, dimp, 1, 1)),
+        np.ascontiguousarray(p, dtype=np.float64).copy(),
+        tuple(np.empty((n_trials, n, n)) for _ in range(dimp)),
+        np.empty((n_trials, n, n), dtype=np.bool_),
+        np.empty((n_trials, n)),
+        np.empty((n_trials, n)),
+    )
+    return sens, sched, state
 
 
 def warmup(dims=(2, 3)) -> float:
@@ -196,5 +242,5 @@ def warmup(dims=(2, 3)) -> float:
             f = Formation.from_points(pts, distance_storage=storage)
             spec = LawSpec.newton()
             kernel_step(spec, x0, lam, f)
-            run_batch(spec, f, x0, lam, n_steps=2, adaptive=True, record_steps=[0, 2], tail=1)
+            run_batch(spec, f, x0, lam, n_steps=2, rule=1, record_steps=[0, 2], tail=1)
     return time.perf_counter() - t0

@@ -159,7 +159,9 @@ def law_args(spec: LawSpec, farr: FormationArrays) -> tuple:
     return None, (spec.law == LAW_GRADIENT_SQUARED, spec.gain), None
 
 
-def kernel_step(spec: LawSpec, positions, step_sizes, formation) -> KernelStep:
+def kernel_step(
+    spec: LawSpec, positions, step_sizes, formation, *, observed=None, visible=None
+) -> KernelStep:
     """One step of ``spec``'s law for a batch.
 
     Parameters
@@ -168,6 +170,10 @@ def kernel_step(spec: LawSpec, positions, step_sizes, formation) -> KernelStep:
     positions : ndarray, shape (n_trials, n_robots, dim)
     step_sizes : ndarray, shape (n_trials, n_robots)
     formation : Formation or FormationArrays
+    observed : ndarray, shape (n_trials, n_robots, n_robots, dim), optional
+        What each robot knows of the others (:meth:`newtonform.laws.Law.step`).
+    visible : ndarray of bool, shape (n_trials, n_robots, n_robots), optional
+        The pairs each robot uses (default the formation's adjacency).
 
     Returns
     -------
@@ -194,6 +200,17 @@ def kernel_step(spec: LawSpec, positions, step_sizes, formation) -> KernelStep:
     ndeg = np.empty((n_trials, n), dtype=np.int64)
     bad = np.empty((n_trials, n), dtype=np.bool_)
     scratch = np.empty((n_items, max(len(p) - 2, 1)))
+    obs = vis = None
+    if observed is not None:
+        o = np.zeros((len(p), n_trials, n, n))
+        o[:dim] = np.moveaxis(np.asarray(observed, dtype=np.float64), 3, 0)
+        idx = np.arange(n)
+        o[:, :, idx, idx] = p[:, :, idx]  # a robot's own position is exact
+        obs = tuple(o[k] for k in range(len(o)))
+    if visible is not None:
+        vis = np.ascontiguousarray(visible, dtype=np.bool_)
+    elif obs is not None:
+        vis = np.ascontiguousarray(np.broadcast_to(farr.adjacency[None], (n_trials, n, n)))
     robots_step(
         xs,
         lam,
@@ -210,6 +227,8 @@ def kernel_step(spec: LawSpec, positions, step_sizes, formation) -> KernelStep:
         ndeg,
         bad,
         scratch,
+        obs,
+        vis,
     )
     return KernelStep(
         direction=np.ascontiguousarray(np.moveaxis(direction[:dim], 0, 2)),

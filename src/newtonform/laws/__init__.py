@@ -1,4 +1,4 @@
-"""Formation controllers and their registry.
+"""Formation laws (the law stage of the pipeline) and their registry.
 
 ``LAWS`` maps each method name (as used by the CLI and stored in results)
 to its class; :func:`make_law` builds one by name.
@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from ..exceptions import InputError
 from ..formation import Formation
+from ..options import Registry
 from .base import Law, StepOutput
 from .consensus import Consensus
 from .gradient import GradientDistance, GradientSquared
@@ -28,34 +29,23 @@ __all__ = [
     "register",
 ]
 
-LAWS: dict[str, type[Law]] = {}
+#: The registered laws (``method`` names); the default is the paper's.
+LAWS = Registry("law", default="newton-pairwise", label="method")
 
-
-def register(cls: type[Law]) -> type[Law]:
-    """Add a controller class to :data:`LAWS` under ``cls.name``."""
-    LAWS[cls.name] = cls
-    return cls
-
+#: Register a law class under its ``name`` (a class decorator).
+register = LAWS.register
 
 for _cls in (NewtonPairwise, NewtonSingle, GradientSquared, GradientDistance, Consensus):
     register(_cls)
 
 
-def make_law(method: str, formation: Formation, **options) -> Law:
-    """Build the controller registered as ``method`` for ``formation``.
+def make_law(method, formation: Formation, **options) -> Law:
+    """The law registered as ``method`` (or ``method`` itself, a :class:`Law`) for ``formation``.
 
-    Options the method does not take are rejected, except ``weighting``, which
-    only the weighted methods use and the others ignore when it is the default
-    ``"error"``.
+    ``options`` must be options the law declares (``LAWS[method].options``).
     """
-    if method not in LAWS:
-        raise InputError(f"unknown method {method!r}; choose one of: {', '.join(sorted(LAWS))}")
-    cls = LAWS[method]
-    if "weighting" in options and "weighting" not in cls.options:
-        if options["weighting"] not in (None, "error"):
-            raise InputError(f"method {method!r} takes no weighting; got {options['weighting']!r}")
-        options = {k: v for k, v in options.items() if k != "weighting"}
-    unknown = set(options) - set(cls.options)
-    if unknown:
-        raise InputError(f"method {method!r} takes no option(s) {', '.join(sorted(unknown))}")
-    return cls(formation, **{k: v for k, v in options.items() if v is not None})
+    if isinstance(method, Law):
+        if options:
+            raise InputError(f"options {', '.join(sorted(options))} were given with a law object")
+        return method
+    return LAWS.make(method, build=lambda cls, opts: cls(formation, **opts), **options)

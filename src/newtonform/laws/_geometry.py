@@ -62,15 +62,23 @@ def unit_directions(diff: np.ndarray, delta: np.ndarray) -> tuple[np.ndarray, np
     return unit, coincident
 
 
-def pair_geometry(positions: np.ndarray, distances: np.ndarray) -> PairGeometry:
+def pair_geometry(
+    positions: np.ndarray, distances: np.ndarray, observed: np.ndarray | None = None
+) -> PairGeometry:
     """Moving targets of every pair (NOTES.md section 2).
 
     Parameters
     ----------
     positions : (n_trials, n, dim)
+        True positions (each robot knows its own).
     distances : (n, n)   desired ``d_ij``
+    observed : (n_trials, n, n, dim), optional
+        ``observed[t, i, j]``: robot ``i``'s knowledge of robot ``j`` (the sensing
+        stage); default the true positions. The geometry of pair ``(i, j)`` is
+        then that of ``X_i`` and ``observed[t, i, j]``.
     """
-    diff = positions[:, :, None, :] - positions[:, None, :, :]
+    other = positions[:, None, :, :] if observed is None else observed
+    diff = positions[:, :, None, :] - other
     delta = np.sqrt(np.einsum("tijk,tijk->tij", diff, diff))
     unit, coincident = unit_directions(diff, delta)
     gap = distances[None] - delta
@@ -86,9 +94,13 @@ def pair_geometry(positions: np.ndarray, distances: np.ndarray) -> PairGeometry:
 
 
 def pair_summaries(geom: PairGeometry, adjacency: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-robot max error over neighbours ``(n_trials, n)`` and min distance ``(n_trials,)``."""
-    n = adjacency.shape[0]
-    max_err = np.where(adjacency[None], geom.xi, 0.0).max(axis=2)
+    """Per-robot max error over neighbours ``(n_trials, n)`` and min distance ``(n_trials,)``.
+
+    ``adjacency`` is ``(n, n)`` or per trial ``(n_trials, n, n)``.
+    """
+    n = adjacency.shape[-1]
+    adj = adjacency if adjacency.ndim == 3 else adjacency[None]
+    max_err = np.where(adj, geom.xi, 0.0).max(axis=2)
     off = ~np.eye(n, dtype=bool)
     min_dist = geom.delta[:, off].min(axis=1)
     return max_err, min_dist

@@ -1,6 +1,6 @@
-"""The controller interface shared by every formation law.
+"""The interface shared by every formation law.
 
-A controller is bound to one :class:`~newtonform.formation.Formation` and maps a
+A law is bound to one :class:`~newtonform.formation.Formation` and maps a
 batch of positions to the moves of one synchronous step (every robot moves from
 the step-``k`` positions, NOTES.md section 2).
 
@@ -10,7 +10,7 @@ Shapes: positions ``(n_trials, n_robots, dim)``; step sizes
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+from abc import abstractmethod
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -18,13 +18,14 @@ import numpy as np
 
 from ..exceptions import InputError
 from ..formation import Formation
+from ..options import Stage
 
 __all__ = ["Law", "StepOutput"]
 
 
 @dataclass
 class StepOutput:
-    """What one controller step produces for a batch.
+    """What one law step produces for a batch.
 
     Attributes
     ----------
@@ -46,24 +47,28 @@ class StepOutput:
     n_degenerate: np.ndarray
 
 
-class Law(ABC):
-    """Base class of formation controllers.
+class Law(Stage):
+    """Base class of formation laws (the ``law`` stage of the pipeline).
 
     Subclasses set ``name`` (the registry and CLI name), may set ``min_dim``,
-    and implement :meth:`_step`. :meth:`step` validates its input first.
+    declare their ``options`` (:class:`~newtonform.options.Option`) and
+    implement :meth:`_step`. A law that has a compiled implementation returns
+    its arguments from :meth:`kernel`; a subclass that overrides ``_step``
+    without overriding ``kernel`` runs in Python (the override is honoured).
 
     Parameters
     ----------
     formation : Formation
         The formation to reach.
+    **options
+        The options the class declares (validated).
     """
 
-    name: ClassVar[str] = ""
+    kind: ClassVar[str] = "law"
     min_dim: ClassVar[int] = 1
-    #: Option names the controller accepts, with their allowed values (or None).
-    options: ClassVar[dict[str, tuple | None]] = {}
 
-    def __init__(self, formation: Formation):
+    def __init__(self, formation: Formation, **options):
+        super().__init__(**options)
         if not isinstance(formation, Formation):
             raise InputError(f"{self.name} needs a Formation; got {type(formation).__name__}")
         if formation.dim < self.min_dim:
@@ -72,23 +77,44 @@ class Law(ABC):
             )
         self.formation = formation
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if "_step" in cls.__dict__ and "kernel" not in cls.__dict__:
+            cls.kernel = Law.kernel  # a new Python step is not what an inherited kernel computes
+
     @property
     def config(self) -> dict:
-        """The controller's options, as recorded in results."""
-        return {}
+        """The law's options as used (computed defaults filled in), as recorded in results."""
+        return dict(self.values)
 
-    def step(self, positions: np.ndarray, step_sizes: np.ndarray) -> StepOutput:
-        """One synchronous step of every robot in every trial.
+    def step(
+        self,
+        positions: np.ndarray,
+        step_sizes: np.ndarray,
+        *,
+        observed: np.ndarray | None = None,
+        visible: np.ndarray | None = None,
+    ) -> StepOutput:
+        """One step of every robot in every trial.
 
         Parameters
         ----------
         positions : ndarray, shape (n_trials, n_robots, dim)
+            True positions; each robot knows its own exactly.
         step_sizes : ndarray, shape (n_trials, n_robots)
             ``lambda_i`` of each robot.
+        observed : ndarray, shape (n_trials, n_robots, n_robots, dim), optional
+            ``observed[t, i, j]``: what robot ``i`` knows of robot ``j``'s position
+            (the sensing stage); default the true positions.
+        visible : ndarray of bool, shape (n_trials, n_robots, n_robots), optional
+            ``visible[t, i, j]``: robot ``i`` uses robot ``j`` this step (it is a
+            neighbour in the formation's graph and within sensing range);
+            default the formation's adjacency.
 
         Returns
         -------
         StepOutput
+            ``max_error`` is what each robot measures from its observations.
         """
         f = self.formation
         if positions.ndim != 3 or positions.shape[1:] != (f.n_robots, f.dim):
@@ -97,11 +123,16 @@ class Law(ABC):
             )
         if step_sizes.shape != positions.shape[:2]:
             raise InputError(f"step_sizes must have shape {positions.shape[:2]}; got {step_sizes.shape}")
-        return self._step(positions, step_sizes)
+        t, n, dim = positions.shape
+        if observed is not None and observed.shape != (t, n, n, dim):
+            raise InputError(f"observed must have shape {(t, n, n, dim)}; got {observed.shape}")
+        if visible is not None and (visible.shape != (t, n, n) or visible.dtype != bool):
+            raise InputError(f"visible must be a bool array of shape {(t, n, n)}")
+        return self._step(positions, step_sizes, observed, visible)
 
     @abstractmethod
-    def _step(self, positions: np.ndarray, step_sizes: np.ndarray) -> StepOutput:
-        """Compute the step; inputs are already validated."""
+    def _step(self, positions, step_sizes, observed, visible) -> StepOutput:
+        """Compute the step; inputs are already validated (``observed``, ``visible`` may be None)."""
 
     def __repr__(self) -> str:
         opts = "".join(f", {k}={v!r}" for k, v in self.config.items())

@@ -18,9 +18,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from .._validation import check_float
 from ..formation import Formation
-from ..kernels import consensus_step
+from ..options import Option
 from ._geometry import clipped_moves, pair_geometry, pair_summaries
 from .base import Law, StepOutput
 
@@ -38,34 +37,56 @@ class Consensus(Law):
     """
 
     name: ClassVar[str] = "consensus"
-    options: ClassVar[dict] = {"gain": None}
+    options: ClassVar[tuple] = (
+        Option(
+            "gain",
+            float,
+            None,
+            "gain of the baseline laws (default: 1 / a Gershgorin bound on the Hessian at the formation)",
+            low=0.0,
+            low_open=True,
+        ),
+    )
 
-    def __init__(self, formation: Formation, *, gain: float | None = None):
-        super().__init__(formation)
+    def __init__(self, formation: Formation, **options):
+        super().__init__(formation, **options)
         deg = int(formation.adjacency.sum(axis=1).max())
-        self.gain = (
-            1.0 / (2.0 * deg)
-            if gain is None
-            else check_float(gain, "gain", self.name, low=0.0, low_open=True)
-        )
+        if self.values["gain"] is None:
+            self.values["gain"] = 1.0 / (2.0 * deg)
         adj = formation.adjacency.astype(float)
         self._laplacian = np.diag(adj.sum(axis=1)) - adj
-        self._offset = self._laplacian @ formation.template  # sum_j (c_i - c_j)
+        self.offset = self._laplacian @ formation.template  # sum_j (c_i - c_j), (n_robots, dim)
 
     @property
-    def config(self) -> dict:
-        return {"gain": self.gain}
+    def gain(self) -> float:
+        return self.values["gain"]
 
-    def _step(self, positions, step_sizes) -> StepOutput:
-        out = consensus_step(positions, step_sizes, self.formation, offset=self._offset, gain=self.gain)
+    def kernel(self):
+        from ..kernels.step import LawSpec
+
+        return LawSpec.consensus(self.offset, self.gain)
+
+    def _step(self, positions, step_sizes, observed, visible) -> StepOutput:
+        from ..kernels.step import kernel_step
+
+        out = kernel_step(
+            self.kernel(), positions, step_sizes, self.formation, observed=observed, visible=visible
+        )
         return StepOutput(out.displacement, out.max_error, out.min_distance, out.n_degenerate)
 
-    def _step_numpy(self, positions, step_sizes) -> StepOutput:
+    def _step_numpy(self, positions, step_sizes, observed=None, visible=None) -> StepOutput:
         """The NumPy-vectorized step, the reference for tests and benchmarks of :meth:`_step`."""
         f = self.formation
-        # u_i = sum_j (p_j - p_i) - sum_j (c_j - c_i) = -(L p)_i + (L c)_i
-        u = -np.einsum("ij,tjk->tik", self._laplacian, positions) + self._offset[None]
-        g = pair_geometry(positions, f.distances)
-        max_err, min_dist = pair_summaries(g, f.adjacency)
+        g = pair_geometry(positions, f.distances, observed)
+        if observed is None and visible is None:
+            # u_i = sum_j (p_j - p_i) - sum_j (c_j - c_i) = -(L p)_i + (L c)_i
+            u = -np.einsum("ij,tjk->tik", self._laplacian, positions) + self.offset[None]
+        else:
+            adj = f.adjacency[None] if visible is None else visible
+            other = positions[:, None] if observed is None else observed
+            diff = positions[:, :, None, :] - other  # X_i - (what i knows of) X_j
+            tdiff = f.template[:, None, :] - f.template[None, :, :]  # c_i - c_j
+            u = np.einsum("tij,tijk->tik", adj.astype(float), tdiff[None] - diff)
+        max_err, min_dist = pair_summaries(g, f.adjacency if visible is None else visible)
         n_deg = np.zeros(positions.shape[0], dtype=np.int64)
         return StepOutput(clipped_moves(u, self.gain, step_sizes), max_err, min_dist, n_deg)

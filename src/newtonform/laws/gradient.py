@@ -28,9 +28,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from .._validation import check_float
 from ..formation import Formation
-from ..kernels import gradient_step
+from ..options import Option
 from ._geometry import clipped_moves, pair_geometry, pair_summaries
 from .base import Law, StepOutput
 
@@ -38,39 +37,55 @@ __all__ = ["GradientSquared", "GradientDistance"]
 
 
 class _GradientLaw(Law):
-    options: ClassVar[dict] = {"gain": None}
+    options: ClassVar[tuple] = (
+        Option(
+            "gain",
+            float,
+            None,
+            "gain of the baseline laws (default: 1 / a Gershgorin bound on the Hessian at the formation)",
+            low=0.0,
+            low_open=True,
+        ),
+    )
 
-    def __init__(self, formation: Formation, *, gain: float | None = None):
-        super().__init__(formation)
-        self.gain = (
-            self.default_gain(formation)
-            if gain is None
-            else check_float(gain, "gain", self.name, low=0.0, low_open=True)
-        )
+    def __init__(self, formation: Formation, **options):
+        super().__init__(formation, **options)
+        if self.values["gain"] is None:
+            self.values["gain"] = self.default_gain(formation)
+
+    @property
+    def gain(self) -> float:
+        return self.values["gain"]
 
     @staticmethod
     def default_gain(formation: Formation) -> float:  # pragma: no cover - overridden
         raise TypeError
 
-    @property
-    def config(self) -> dict:
-        return {"gain": self.gain}
-
     def _pair_terms(self, geom, d) -> np.ndarray:  # pragma: no cover - overridden
         raise TypeError
 
-    def _step(self, positions, step_sizes) -> StepOutput:
-        out = gradient_step(positions, step_sizes, self.formation, law=self.name, gain=self.gain)
+    def kernel(self):
+        from ..kernels.step import LawSpec
+
+        return LawSpec.gradient(self.name, self.gain)
+
+    def _step(self, positions, step_sizes, observed, visible) -> StepOutput:
+        from ..kernels.step import kernel_step
+
+        out = kernel_step(
+            self.kernel(), positions, step_sizes, self.formation, observed=observed, visible=visible
+        )
         return StepOutput(out.displacement, out.max_error, out.min_distance, out.n_degenerate)
 
-    def _step_numpy(self, positions, step_sizes) -> StepOutput:
+    def _step_numpy(self, positions, step_sizes, observed=None, visible=None) -> StepOutput:
         """The NumPy-vectorized step, the reference for tests and benchmarks of :meth:`_step`."""
         f = self.formation
-        g = pair_geometry(positions, f.distances)
-        coeff = np.where(f.adjacency[None], self._pair_terms(g, f.distances), 0.0)
+        adj = f.adjacency[None] if visible is None else visible
+        g = pair_geometry(positions, f.distances, observed)
+        coeff = np.where(adj, self._pair_terms(g, f.distances), 0.0)
         u = np.einsum("tij,tijk->tik", coeff, g.unit)
-        max_err, min_dist = pair_summaries(g, f.adjacency)
-        n_deg = (g.coincident & f.adjacency[None]).sum(axis=(1, 2))
+        max_err, min_dist = pair_summaries(g, adj)
+        n_deg = (g.coincident & adj).sum(axis=(1, 2))
         return StepOutput(clipped_moves(u, self.gain, step_sizes), max_err, min_dist, n_deg)
 
 

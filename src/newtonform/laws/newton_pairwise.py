@@ -36,9 +36,7 @@ from typing import ClassVar
 import numpy as np
 
 from .._tolerances import DEFAULT_SINGULAR_TOL, ON_TARGET_TOL
-from .._validation import check_choice, check_float
-from ..formation import Formation
-from ..kernels import newton_pairwise_step
+from ..options import Option
 from ._geometry import normalized_moves, pair_geometry, pair_summaries
 from .base import Law, StepOutput
 
@@ -54,6 +52,9 @@ def pairwise_directions_numpy(
     adjacency: np.ndarray,
     weighting: str,
     singular_tol: float = DEFAULT_SINGULAR_TOL,
+    *,
+    observed: np.ndarray | None = None,
+    visible: np.ndarray | None = None,
 ):
     """Un-normalized ``A_i`` of every robot, vectorized over trials and pairs.
 
@@ -63,6 +64,10 @@ def pairwise_directions_numpy(
     distances : (n, n)
     adjacency : (n, n) bool
     weighting : {"error", "inverse", "sum"}
+    observed : (n_trials, n, n, dim), optional
+        What each robot knows of the others (default: the true positions).
+    visible : (n_trials, n, n) bool, optional
+        Pairs used this step (default: ``adjacency``).
 
     Returns
     -------
@@ -71,14 +76,15 @@ def pairwise_directions_numpy(
     min_distance : (n_trials,)
     n_degenerate : (n_trials,) int
     """
-    g = pair_geometry(positions, distances)
+    g = pair_geometry(positions, distances, observed)
+    adjacency = adjacency[None] if visible is None else visible
     e = g.to_target
     den = 1.0 - e[..., 1]
-    singular = (np.abs(den) <= singular_tol) & adjacency[None]
+    singular = (np.abs(den) <= singular_tol) & adjacency
     a = e.copy()
     a[..., 0] = e[..., 0] / np.where(singular, 1.0, den)
     norm2 = np.einsum("tijk,tijk->tij", a, a)
-    use = adjacency[None] & ~singular & (norm2 > ON_TARGET_TOL**2)
+    use = adjacency & ~singular & (norm2 > ON_TARGET_TOL**2)
     safe2 = np.where(use, norm2, 1.0)
     if weighting == "sum":
         w = np.ones_like(norm2)
@@ -89,7 +95,7 @@ def pairwise_directions_numpy(
     w = np.where(use, w, 0.0)
     a_i = np.einsum("tij,tijk->tik", w, a)
     max_err, min_dist = pair_summaries(g, adjacency)
-    n_deg = (singular | (g.coincident & adjacency[None])).sum(axis=(1, 2))
+    n_deg = (singular | (g.coincident & adjacency)).sum(axis=(1, 2))
     return a_i, max_err, min_dist, n_deg
 
 
@@ -108,37 +114,54 @@ class NewtonPairwise(Law):
 
     name: ClassVar[str] = "newton-pairwise"
     min_dim: ClassVar[int] = 2
-    options: ClassVar[dict] = {"weighting": tuple(WEIGHTINGS), "singular_tol": None}
-
-    def __init__(
-        self,
-        formation: Formation,
-        *,
-        weighting: str = "error",
-        singular_tol: float = DEFAULT_SINGULAR_TOL,
-    ):
-        super().__init__(formation)
-        self.weighting = check_choice(weighting, "weighting", self.name, WEIGHTINGS)
-        self.singular_tol = check_float(singular_tol, "singular_tol", self.name, low=0.0)
+    options: ClassVar[tuple] = (
+        Option(
+            "weighting",
+            str,
+            "error",
+            "how the pairs' Newton steps are combined: error (eq. 19), inverse (eq. 17), sum (eq. 12/14)",
+            choices=tuple(WEIGHTINGS),
+        ),
+        Option(
+            "singular_tol",
+            float,
+            DEFAULT_SINGULAR_TOL,
+            "|1 - e_2| at or below this marks a pair's Jacobian singular",
+            low=0.0,
+        ),
+    )
 
     @property
-    def config(self) -> dict:
-        return {"weighting": self.weighting}
+    def weighting(self) -> str:
+        return self.values["weighting"]
 
-    def _step(self, positions, step_sizes) -> StepOutput:
-        out = newton_pairwise_step(
-            positions,
-            step_sizes,
-            self.formation,
-            weighting=self.weighting,
-            singular_tol=self.singular_tol,
+    @property
+    def singular_tol(self) -> float:
+        return self.values["singular_tol"]
+
+    def kernel(self):
+        from ..kernels.step import LawSpec
+
+        return LawSpec.newton(self.weighting, self.singular_tol)
+
+    def _step(self, positions, step_sizes, observed, visible) -> StepOutput:
+        from ..kernels.step import kernel_step
+
+        out = kernel_step(
+            self.kernel(), positions, step_sizes, self.formation, observed=observed, visible=visible
         )
         return StepOutput(out.displacement, out.max_error, out.min_distance, out.n_degenerate)
 
-    def _step_numpy(self, positions, step_sizes) -> StepOutput:
+    def _step_numpy(self, positions, step_sizes, observed=None, visible=None) -> StepOutput:
         """The NumPy-vectorized step, the reference for tests and benchmarks of :meth:`_step`."""
         f = self.formation
         a, max_err, min_dist, n_deg = pairwise_directions_numpy(
-            positions, f.distances, f.adjacency, self.weighting, self.singular_tol
+            positions,
+            f.distances,
+            f.adjacency,
+            self.weighting,
+            self.singular_tol,
+            observed=observed,
+            visible=visible,
         )
         return StepOutput(normalized_moves(a, step_sizes), max_err, min_dist, n_deg)

@@ -18,8 +18,8 @@ from typing import ClassVar
 import numpy as np
 
 from .._tolerances import DEFAULT_SINGULAR_TOL
-from .._validation import check_float
 from ..formation import Formation
+from ..options import Option
 from ._geometry import normalized_moves, pair_geometry, pair_summaries
 from .base import Law, StepOutput
 
@@ -44,14 +44,34 @@ def _lagrange(a: np.ndarray, b: np.ndarray, x: np.ndarray):
     eye = np.eye(m, dtype=bool)
     t = x[:, None] - a  # (B, m)
     gaps = np.where(eye, 1.0, a[:, :, None] - a[:, None, :])  # a_k - a_l
-    denom = gaps.prod(axis=2)
-    num = np.where(eye, 1.0, t[:, None, :]).prod(axis=2)  # N_k = prod_{l!=k} t_l
+    denom = _ordered_prod(gaps)
+    num = _ordered_prod(np.where(eye, 1.0, t[:, None, :]))  # N_k = prod_{l!=k} t_l
     # dN_k = sum_{p != k} prod_{l not in {k, p}} t_l
     excl = eye[:, None, :] | eye[None, :, :]  # (k, p, l): l == k or l == p
-    s = np.where(excl[None], 1.0, t[:, None, None, :]).prod(axis=3)  # (B, k, p)
-    dnum = np.where(eye[None], 0.0, s).sum(axis=2)
+    s = _ordered_prod(np.where(excl[None], 1.0, t[:, None, None, :]))  # (B, k, p)
+    dnum = np.stack([_ordered_sum(r) for r in np.moveaxis(np.where(eye[None], 0.0, s), 1, 0)], axis=1)
     w = b / denom
-    return (w * num).sum(1), (w * dnum).sum(1), num.sum(1), t.prod(1)
+    return _ordered_sum(w * num), _ordered_sum(w * dnum), _ordered_sum(num), _ordered_prod(t)
+
+
+def _ordered_prod(a: np.ndarray) -> np.ndarray:
+    """``a.prod(axis=-1)`` multiplied in index order (see :func:`_ordered_sum`)."""
+    out = a[..., 0].copy()
+    for k in range(1, a.shape[-1]):
+        out *= a[..., k]
+    return out
+
+
+def _ordered_sum(a: np.ndarray) -> np.ndarray:
+    """``a.sum(axis=1)`` added in index order, so a row's sum never depends on the batch size.
+
+    NumPy's reductions pick pairwise or vectorized orders by memory layout (for
+    instance a batch of one trial against many), which changes the last bits.
+    """
+    out = a[:, 0].copy()
+    for k in range(1, a.shape[1]):
+        out += a[:, k]
+    return out
 
 
 def batched_erkmen_step(x: np.ndarray, z: np.ndarray, singular_tol: float, distinct_tol: float):
@@ -114,32 +134,49 @@ class NewtonSingle(Law):
 
     name: ClassVar[str] = "newton-single"
     min_dim: ClassVar[int] = 2
-    options: ClassVar[dict] = {"singular_tol": None, "distinct_tol": None}
+    options: ClassVar[tuple] = (
+        Option(
+            "singular_tol",
+            float,
+            DEFAULT_SINGULAR_TOL,
+            "|1 - e_2| at or below this marks a pair's Jacobian singular",
+            low=0.0,
+        ),
+        Option(
+            "distinct_tol",
+            float,
+            1e-12,
+            "interpolation nodes closer than this (relative to the "
+            "targets' spread plus one) make newton-single's step degenerate",
+            low=0.0,
+        ),
+    )
 
-    def __init__(
-        self,
-        formation: Formation,
-        *,
-        singular_tol: float = DEFAULT_SINGULAR_TOL,
-        distinct_tol: float = 1e-12,
-    ):
-        super().__init__(formation)
-        self.singular_tol = check_float(singular_tol, "singular_tol", self.name, low=0.0)
-        self.distinct_tol = check_float(distinct_tol, "distinct_tol", self.name, low=0.0)
-        adj = formation.adjacency
-        self._neighbours = [np.flatnonzero(adj[i]) for i in range(formation.n_robots)]
+    def __init__(self, formation: Formation, **options):
+        super().__init__(formation, **options)
+        self.singular_tol = self.values["singular_tol"]
+        self.distinct_tol = self.values["distinct_tol"]
 
-    def _step(self, positions, step_sizes) -> StepOutput:
+    def _step(self, positions, step_sizes, observed, visible) -> StepOutput:
         f = self.formation
-        g = pair_geometry(positions, f.distances)
+        g = pair_geometry(positions, f.distances, observed)
+        adj = np.broadcast_to(f.adjacency[None], g.xi.shape) if visible is None else visible
         n_trials, n, dim = positions.shape
         a = np.zeros_like(positions)
-        n_deg = (g.coincident & f.adjacency[None]).sum(axis=(1, 2))
+        n_deg = (g.coincident & adj).sum(axis=(1, 2))
         for i in range(n):
-            nb = self._neighbours[i]
-            targets = positions[:, i, None, :] + g.to_target[:, i, nb, :]  # (T, m, dim)
-            step, deg = batched_erkmen_step(positions[:, i, :], targets, self.singular_tol, self.distinct_tol)
-            a[:, i] = step
-            n_deg = n_deg + deg
-        max_err, min_dist = pair_summaries(g, f.adjacency)
+            # robots whose neighbour sets differ (limited sensing) are stepped in groups
+            groups, which = np.unique(adj[:, i, :], axis=0, return_inverse=True)
+            for gi, row in enumerate(groups):
+                nb = np.flatnonzero(row)
+                sel = np.flatnonzero(which.ravel() == gi)
+                if len(nb) == 0:
+                    continue
+                targets = positions[sel, i, None, :] + g.to_target[sel][:, i, nb, :]  # (T, m, dim)
+                step, deg = batched_erkmen_step(
+                    positions[sel, i, :], targets, self.singular_tol, self.distinct_tol
+                )
+                a[sel, i] = step
+                n_deg[sel] += deg
+        max_err, min_dist = pair_summaries(g, adj)
         return StepOutput(normalized_moves(a, step_sizes), max_err, min_dist, n_deg)

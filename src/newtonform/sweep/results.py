@@ -14,10 +14,14 @@ import numpy as np
 
 from ..exceptions import InputError
 from ..metrics import METRIC_COLUMNS, batch_metrics
+from ..options import option_table
+from ..pipeline import pipeline_columns
 from ..trajectory import BatchResult
 
 __all__ = [
+    "CORE_COLUMNS",
     "PARAM_COLUMNS",
+    "column_dtypes",
     "RESULT_COLUMNS",
     "rows_from_batch",
     "final_positions_of",
@@ -25,22 +29,47 @@ __all__ = [
     "read_results",
 ]
 
-#: Grid parameters of a trial's cell, in column order.
-PARAM_COLUMNS = (
-    "method",  # str, a registered controller name
-    "weighting",  # str: "error" | "inverse" | "sum" for newton-pairwise, "" for the others
+#: Parameters of a trial that are not the pipeline's, in column order.
+CORE_COLUMNS = (
+    "method",  # str, a registered law name
     "formation",  # str, built-in name or file stem
     "n_robots",  # int
     "dim",  # int
     "step_size",  # float, initial lambda
-    "adaptive",  # bool
     "box",  # float L: initial positions uniform in [0, L]^dim
     "n_steps",  # int
     "tolerance",  # float
 )
 
+#: Grid parameters of a trial's cell, in column order: the core ones, then the
+#: pipeline's stage choices and every option of every registered stage
+#: (:func:`newtonform.pipeline.pipeline_columns`; missing where the cell's stage
+#: does not take the option).
+PARAM_COLUMNS = (*CORE_COLUMNS, *(c for c in pipeline_columns() if c != "method"))
+
 #: Every column of a results table, in order.
-RESULT_COLUMNS = (*PARAM_COLUMNS, "trial", "seed_key", *METRIC_COLUMNS, "final_positions")
+RESULT_COLUMNS = (*PARAM_COLUMNS, "cell", "trial", "seed_key", *METRIC_COLUMNS, "final_positions")
+
+_DTYPES = {str: "string", float: "float64", int: "Int64", bool: "boolean"}
+
+
+def column_dtypes() -> dict[str, str]:
+    """The pandas dtype of every parameter column (nullable, so chunks share one schema)."""
+    out = {
+        "method": "string",
+        "formation": "string",
+        "n_robots": "int64",
+        "dim": "int64",
+        "step_size": "float64",
+        "box": "float64",
+        "n_steps": "int64",
+        "tolerance": "float64",
+    }
+    for c in pipeline_columns():
+        out.setdefault(c, "string")
+    for name, (_, opt) in option_table().items():
+        out[name] = _DTYPES[opt.type]
+    return out
 
 
 def rows_from_batch(batch: BatchResult, params: dict, trials, seed_keys):
@@ -50,8 +79,9 @@ def rows_from_batch(batch: BatchResult, params: dict, trials, seed_keys):
     ----------
     batch : BatchResult
     params : dict
-        Values of :data:`PARAM_COLUMNS` except ``n_robots`` and ``dim`` (taken from
-        the batch's formation).
+        Values of :data:`CORE_COLUMNS` except ``n_robots`` and ``dim`` (taken from
+        the batch's formation), and ``cell``; the pipeline's columns come from
+        ``batch.params``.
     trials : array_like of int, shape (n_trials,)
     seed_keys : sequence of str, length n_trials
     """
@@ -59,9 +89,10 @@ def rows_from_batch(batch: BatchResult, params: dict, trials, seed_keys):
 
     n = batch.n_trials
     m = batch_metrics(batch)
-    data = {k: [params[k]] * n for k in PARAM_COLUMNS if k not in ("n_robots", "dim")}
-    data["n_robots"] = [batch.formation.n_robots] * n
-    data["dim"] = [batch.formation.dim] * n
+    values = {**batch.params, **params, "n_robots": batch.formation.n_robots, "dim": batch.formation.dim}
+    dtypes = column_dtypes()
+    data = {k: pd.array([values.get(k)] * n, dtype=dtypes[k]) for k in PARAM_COLUMNS}
+    data["cell"] = np.full(n, int(params.get("cell", -1)), dtype=np.int64)
     data["trial"] = np.asarray(trials, dtype=np.int64)
     data["seed_key"] = list(seed_keys)
     for k in METRIC_COLUMNS:

@@ -1,9 +1,7 @@
 """Parameter sweeps: many random trials over a grid of methods and settings, through Dask.
 
-A sweep is a grid of *cells*, each a (formation, box, method, weighting, step
-size) combination, crossed in that order (the last varies fastest);
-``weighting`` is crossed only with the methods that take one
-(``newton-pairwise``), the others get ``weighting=""``. Every cell runs the same
+A sweep is a grid of *cells* (:mod:`newtonform.sweep.spec`: formation, box, method,
+law options, step size, the other stages and their options). Every cell runs the same
 ``trials`` random starts, split into chunks of ``chunk_size`` trials; each chunk
 is one task (:func:`run_trials`) and one Parquet file of the results directory
 (see :mod:`newtonform.sweep.store`), written as soon as it completes. Running the
@@ -17,7 +15,7 @@ in :attr:`SweepSpec.formation_names`) starts from::
     x0 = random_initial_positions(formation, box=(0, L), rng=ss)   # (n_robots, dim)
 
 ``SeedSequence(seed, spawn_key=(f, t))`` is ``SeedSequence(seed).spawn(F)[f].spawn(T)[t]``.
-The start depends on nothing else: every method, weighting and step size of the
+The start depends on nothing else: every method, option and step size of the
 sweep starts trial ``t`` from the same positions, and a box of size ``L`` gives
 the same configuration scaled by ``L`` (``L * U[0, 1)``). The ``seed_key`` column
 records it as ``"<seed>/f<f>/t<t>"``.
@@ -37,7 +35,7 @@ from .._validation import check_float, check_int
 from ..exceptions import InputError
 from ..simulation import random_initial_positions, simulate_batch
 from .results import RESULT_COLUMNS, read_results, rows_from_batch
-from .spec import SpecError, SweepCell, SweepChunk, SweepSpec, cells_of
+from .spec import SpecError, SweepCell, SweepChunk, SweepSpec
 from .store import (
     ResultsDirectoryError,
     SweepError,
@@ -111,6 +109,24 @@ def initial_positions(spec: SweepSpec, formation_index: int, box: float, trials)
     return out
 
 
+def condition_keys(spec: SweepSpec, formation_index: int, trials) -> np.ndarray:
+    """The random keys of some trials' conditions (noise, lost messages, asynchrony).
+
+    Trial ``t`` of formation ``f`` draws from ``SeedSequence(seed, spawn_key=(f, t, 1))``
+    (its start from ``(f, t)``), so every cell of the sweep sees the same noise for
+    the same trial.
+    """
+    return np.array(
+        [
+            np.random.SeedSequence(spec.seed, spawn_key=(int(formation_index), int(t), 1)).generate_state(
+                1, np.uint64
+            )[0]
+            for t in trials
+        ],
+        dtype=np.uint64,
+    )
+
+
 def run_trials(spec: SweepSpec, cell: int | SweepCell, trials):
     """Simulate some trials of one cell in this process and return their results rows.
 
@@ -138,15 +154,16 @@ def run_trials(spec: SweepSpec, cell: int | SweepCell, trials):
         initial_positions(spec, cell.formation_index, cell.box, trials),
         n_steps=spec.n_steps,
         step_size=cell.step_size,
-        adaptive=spec.adaptive,
         method=cell.method,
-        weighting=cell.weighting or None,
+        seed=condition_keys(spec, cell.formation_index, trials),
         tolerance=spec.tolerance,
+        window=spec.oscillation_window,
         record_every=None,
         tail=spec.oscillation_window,
+        **cell.options,
     )
     keys = [seed_key(spec, cell.formation_index, t) for t in trials]
-    return rows_from_batch(batch, cell.params(spec), trials, keys)
+    return rows_from_batch(batch, {**cell.params(spec), "cell": cell.index}, trials, keys)
 
 
 def _chunk_task(spec: SweepSpec, chunk: SweepChunk, numba_threads: int | None):
@@ -286,7 +303,6 @@ def load_results(results_dir, *, columns: list[str] | None = None):
     -------
     pandas.DataFrame
     """
-    import pandas as pd
 
     path = Path(results_dir)
     if not path.is_dir():
@@ -294,21 +310,7 @@ def load_results(results_dir, *, columns: list[str] | None = None):
     df = read_results(path, columns=columns)
     if len(df) == 0:
         return df
-    keys = ["formation", "box", "method", "weighting", "step_size"]
-    doc = read_manifest(path)
-    if doc is None or not set(keys) | {"trial"} <= set(df.columns):
+    if read_manifest(path) is None or "cell" not in df.columns or "trial" not in df.columns:
         return df
-    s = doc["spec"]
-    cells = cells_of(
-        doc.get("formation_names", s["formations"]),
-        s["boxes"],
-        s["methods"],
-        s["weightings"],
-        s["step_sizes"],
-    )
-    order = pd.MultiIndex.from_tuples(
-        [(c.formation, c.box, c.method, c.weighting, c.step_size) for c in cells], names=keys
-    )
-    cell = order.get_indexer(pd.MultiIndex.from_frame(df[keys]))
-    rank = np.lexsort((df["trial"].to_numpy(), np.where(cell < 0, len(cells), cell)))
+    rank = np.lexsort((df["trial"].to_numpy(), df["cell"].to_numpy()))
     return df.iloc[rank].reset_index(drop=True)

@@ -1,11 +1,16 @@
 """The grid of a sweep: :class:`SweepSpec`, its cells and chunks, and their validation.
 
-A sweep is a grid of *cells*, each a (formation, box, method, weighting, step
-size) combination, crossed in that order (the last varies fastest);
-``weighting`` is crossed only with the methods that take one
-(``newton-pairwise``), the others get ``weighting=""``. Every cell runs the same
+A sweep is a grid of *cells*. Its axes, crossed in this order (the last varies
+fastest): formation, box, method, the options of the laws (``weighting``,
+``gain``, ...), step size, then each other stage kind of the pipeline
+(sensing, safety, vehicle, schedule, step_rule) followed by its options
+(``noise_std``, ``delay_steps``, ..., ``update_prob``). Any stage choice and any
+option of any registered stage (:func:`newtonform.options.option_table`) can be
+an axis: a list of values. An option axis is crossed only with the cells whose
+stage takes the option (``weighting`` only with ``newton-pairwise``, ``gain`` only
+with the baselines); the other cells leave it unset. Every cell runs the same
 ``trials`` random starts, split into chunks of ``chunk_size`` trials. Running a
-sweep is :mod:`newtonform.sweep`.
+sweep is :mod:`newtonform.sweep.run`.
 """
 
 from __future__ import annotations
@@ -21,11 +26,12 @@ from .._tolerances import DEFAULT_TOLERANCE
 from .._validation import check_float, check_int
 from ..exceptions import InputError
 from ..formation import Formation
-from ..laws import LAWS, WEIGHTINGS
+from ..laws import LAWS
+from ..options import option_table, registries
 from ..shapes import get_formation, list_formations
 from .store import chunk_file_name
 
-__all__ = ["SweepSpec", "SweepCell", "SweepChunk", "SpecError", "cells_of"]
+__all__ = ["SweepSpec", "SweepCell", "SweepChunk", "SpecError", "cells_of", "grid_keys"]
 
 _WHERE = "SweepSpec"
 
@@ -55,8 +61,6 @@ class SweepSpec:
         (``*.yaml``, ``docs/formation-files.md``; named by their ``name`` key, else
         the file's stem). A file is read when the spec is built; its geometry is
         recorded in the results directory, so an edited file cannot resume a sweep.
-    weightings : sequence of str, default ("error",)
-        Crossed with the methods that take a weighting (``newton-pairwise``).
     sizes : sequence of int or str, default ()
         Sizes substituted into every family pattern of ``formations``:
         ``polygon-N`` with sizes (4, 6) gives ``polygon-4`` and ``polygon-6``;
@@ -65,8 +69,6 @@ class SweepSpec:
         Initial ``lambda`` (eq. 15).
     boxes : sequence of float, default (10.0,)
         Box sizes ``L``: initial positions uniform in ``[0, L]^dim``.
-    adaptive : bool, default False
-        The paper's adaptive halving rule for every cell.
     trials : int, default 100
         Random starts per cell.
     n_steps : int, default 3000
@@ -77,33 +79,36 @@ class SweepSpec:
     chunk_size : int, default 500
         Trials per task and per results file.
     oscillation_window : int, default 100
-        Final steps over which the ``oscillation`` metric is measured (the whole
-        run when it has fewer steps).
+        Final steps over which the ``oscillation`` and steady-state error metrics
+        are measured (the whole run when it has fewer steps), and over which a
+        run with noisy sensing must stay below tolerance to count as converged.
+    grid : mapping, default {}
+        Further axes: stage choices (``step_rule: [fixed, adaptive]``,
+        ``sensing``, ``safety``, ``vehicle``, ``schedule``) and options of any stage
+        (``weighting: [error, sum]``, ``noise_std: [0, 0.05]``), each a value or a
+        list. :meth:`from_dict` and YAML files take these keys at the top level.
     """
 
     methods: tuple[str, ...]
     formations: tuple[str, ...]
-    weightings: tuple[str, ...] = ("error",)
     sizes: tuple[str, ...] = ()
     step_sizes: tuple[float, ...] = (0.01,)
     boxes: tuple[float, ...] = (10.0,)
-    adaptive: bool = False
     trials: int = 100
     n_steps: int = 3000
     tolerance: float = DEFAULT_TOLERANCE
     seed: int = 0
     chunk_size: int = 500
     oscillation_window: int = 100
+    grid: dict = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
         checks = {
             "methods": lambda v, k: _names(v, k, choices=LAWS),
             "formations": _names,
-            "weightings": lambda v, k: _names(v, k, choices=WEIGHTINGS),
             "sizes": _sizes,
             "step_sizes": _positive_floats,
             "boxes": _positive_floats,
-            "adaptive": _bool,
             "trials": lambda v, k: check_int(v, k, _WHERE, low=1),
             "n_steps": lambda v, k: check_int(v, k, _WHERE, low=1),
             "tolerance": lambda v, k: check_float(v, k, _WHERE, low=0.0, low_open=True),
@@ -118,13 +123,7 @@ class SweepSpec:
                 raise
             except InputError as exc:
                 raise SpecError(key, str(exc)) from None
-        weighted = [m for m in self.methods if "weighting" in LAWS[m].options]
-        if not weighted and self.weightings != ("error",):
-            raise SpecError(
-                "weightings",
-                f"The 'weightings' parameter of {_WHERE} applies to {', '.join(_weighted_methods())}, "
-                f"and none is among the methods {list(self.methods)}.",
-            )
+        object.__setattr__(self, "grid", _check_grid(self.grid, self.methods))
         resolved = tuple(_resolve_formation(n) for n in _expand_formations(self.formations, self.sizes))
         _check_distinct_names([f.name for f in resolved])
         object.__setattr__(self, "_formations", resolved)
@@ -141,10 +140,18 @@ class SweepSpec:
                 f"{source}: a sweep spec must be a mapping of field names to values; "
                 f"got {type(data).__name__}"
             )
-        fields = [f.name for f in dataclasses.fields(cls)]
-        unknown = [k for k in data if k not in fields]
+        fields = [f.name for f in dataclasses.fields(cls) if f.name != "grid"]
+        axes = grid_keys()
+        unknown = [k for k in data if k not in fields and k not in axes]
         if unknown:
-            raise InputError(f"{source}: unknown key {unknown[0]!r}; valid keys are {', '.join(fields)}")
+            raise InputError(
+                f"{source}: unknown key {unknown[0]!r}; valid keys are {', '.join(fields)} and the "
+                f"axes {', '.join(axes)}"
+            )
+        data = {
+            **{k: v for k, v in data.items() if k in fields},
+            "grid": {k: v for k, v in data.items() if k in axes},
+        }
         for key in ("methods", "formations"):
             if key not in data:
                 raise InputError(f"{source}: missing key {key!r}")
@@ -152,6 +159,13 @@ class SweepSpec:
             return cls(**data)
         except SpecError as exc:
             raise SpecError(exc.key, f"{source}: key {exc.key!r}: {exc}") from None
+
+    @classmethod
+    def split(cls, data: dict) -> dict:
+        """``data`` with the keys that are grid axes moved into ``grid`` (the constructor's form)."""
+        fields = {f.name for f in dataclasses.fields(cls)} - {"grid"}
+        grid = {**data.get("grid", {}), **{k: v for k, v in data.items() if k not in fields and k != "grid"}}
+        return {**{k: v for k, v in data.items() if k in fields}, "grid": grid}
 
     @classmethod
     def from_yaml(cls, path) -> SweepSpec:
@@ -170,14 +184,17 @@ class SweepSpec:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise InputError(f"{path}: not valid YAML: {first}") from None
         if isinstance(data, dict):
-            for key in ("step_sizes", "boxes", "tolerance"):
+            numeric = {name for name, (_, opt) in option_table().items() if opt.type in (float, int)}
+            for key in ("step_sizes", "boxes", "tolerance", *numeric):
                 if key in data:
                     data[key] = _numeric_strings(data[key])
         return cls.from_dict(data, source=str(path))
 
     def to_dict(self) -> dict:
-        """The fields as plain JSON-ready values (lists for tuples)."""
-        return {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        """The fields as plain JSON-ready values (lists for tuples), the grid's axes at the top level."""
+        out = {f.name: _plain(getattr(self, f.name)) for f in dataclasses.fields(self) if f.name != "grid"}
+        out.update({k: _plain(v) for k, v in self.grid.items()})
+        return out
 
     def replace(self, **changes) -> SweepSpec:
         """A copy with some fields changed (validated again)."""
@@ -194,10 +211,8 @@ class SweepSpec:
         return self._formations
 
     def cells(self) -> tuple[SweepCell, ...]:
-        """The grid's cells, numbered in order (formation, box, method, weighting, step size)."""
-        return tuple(
-            cells_of(self.formation_names, self.boxes, self.methods, self.weightings, self.step_sizes)
-        )
+        """The grid's cells, numbered in axis order (see the module docstring)."""
+        return tuple(cells_of(self.formation_names, self.boxes, self.methods, self.step_sizes, self.grid))
 
     def chunks(self) -> tuple[SweepChunk, ...]:
         """Every chunk: each cell's trials ``0 .. trials - 1`` in runs of ``chunk_size``."""
@@ -215,24 +230,31 @@ class SweepSpec:
 
 @dataclass(frozen=True)
 class SweepCell:
-    """One grid cell: the parameters shared by its trials."""
+    """One grid cell: the parameters shared by its trials.
+
+    ``choices`` holds the cell's values of the grid's other axes (stage names and
+    options): keywords of :func:`newtonform.simulate_batch`.
+    """
 
     index: int
     formation_index: int
     formation: str
     box: float
     method: str
-    weighting: str
     step_size: float
+    choices: tuple = ()
+
+    @property
+    def options(self) -> dict:
+        """The stage choices and options of this cell, as keywords of ``simulate_batch``."""
+        return dict(self.choices)
 
     def params(self, spec: SweepSpec) -> dict:
-        """The :data:`newtonform.sweep.results.PARAM_COLUMNS` values of this cell (but n_robots, dim)."""
+        """The grid parameters of this cell besides the pipeline's (:meth:`Pipeline.params`)."""
         return {
             "method": self.method,
-            "weighting": self.weighting,
             "formation": self.formation,
             "step_size": self.step_size,
-            "adaptive": spec.adaptive,
             "box": self.box,
             "n_steps": spec.n_steps,
             "tolerance": spec.tolerance,
@@ -257,21 +279,113 @@ class SweepChunk:
 
 
 # -- validation helpers -------------------------------------------------------------
-def cells_of(formations, boxes, methods, weightings, step_sizes):
+def grid_keys() -> list[str]:
+    """The keys a sweep takes as further axes: stage choices, then every option."""
+    from ..pipeline import STAGE_KEYWORDS
+
+    return [k for k in STAGE_KEYWORDS.values() if k != "method"] + list(option_table())
+
+
+def _axis_order(grid: dict) -> tuple[list[str], list[str]]:
+    """Grid keys crossed before the step size (law options) and after it (the other kinds), in order."""
+    from ..pipeline import STAGE_KEYWORDS
+
+    table = option_table()
+    law = [k for k in table if table[k][0] == "law" and k in grid]
+    after = []
+    for kind, keyword in STAGE_KEYWORDS.items():
+        if kind == "law":
+            continue
+        if keyword in grid:
+            after.append(keyword)
+        after += [k for k in table if table[k][0] == kind and k in grid]
+    return law, after
+
+
+def _takes(kind: str, choice: str, option: str) -> bool:
+    """Whether the stage ``choice`` of ``kind`` declares ``option``."""
+    return any(o.name == option for o in registries()[kind][choice].options)
+
+
+def cells_of(formations, boxes, methods, step_sizes, grid=None) -> list[SweepCell]:
     """The :class:`SweepCell` list of a grid, in cell order (the last axis fastest)."""
-    out = []
+    from ..pipeline import STAGE_KEYWORDS
+
+    grid = dict(grid or {})
+    table = option_table()
+    regs = registries()
+    law_axes, after = _axis_order(grid)
+    choice_keys = {v for k, v in STAGE_KEYWORDS.items() if k != "law"}
+
+    def expand(axes, base: dict, method: str) -> list[dict]:
+        out = [base]
+        for key in axes:
+            nxt = []
+            for cell in out:
+                if key in choice_keys:
+                    nxt += [{**cell, key: v} for v in grid[key]]
+                    continue
+                kind = table[key][0]
+                chosen = method if kind == "law" else cell.get(STAGE_KEYWORDS[kind], regs[kind].default)
+                if _takes(kind, chosen, key):
+                    nxt += [{**cell, key: v} for v in grid[key]]
+                else:
+                    nxt.append(cell)
+            out = nxt
+        return out
+
+    cells = []
     for fi, name in enumerate(formations):
         for box in boxes:
             for method in methods:
-                weighted = "weighting" in LAWS[method].options
-                for w in weightings if weighted else ("",):
+                for law_part in expand(law_axes, {}, method):
                     for lam in step_sizes:
-                        out.append(SweepCell(len(out), fi, name, float(box), method, w, float(lam)))
+                        for rest in expand(after, law_part, method):
+                            cells.append(
+                                SweepCell(
+                                    len(cells), fi, name, float(box), method, float(lam), tuple(rest.items())
+                                )
+                            )
+    return cells
+
+
+def _check_grid(grid, methods) -> dict:
+    """The grid's axes as tuples of validated, distinct values; errors name the key."""
+    from ..pipeline import STAGE_KEYWORDS
+
+    if not isinstance(grid, dict):
+        raise SpecError("grid", f"The 'grid' parameter of {_WHERE} must be a mapping of axes to values.")
+    table = option_table()
+    regs = registries()
+    keyword_kind = {v: k for k, v in STAGE_KEYWORDS.items() if k != "law"}
+    out = {}
+    for key, value in grid.items():
+        if key in keyword_kind:
+            try:
+                out[key] = _names(value, key, choices=regs[keyword_kind[key]])
+            except InputError as exc:
+                raise SpecError(key, str(exc)) from None
+        elif key in table:
+            opt = table[key][1]
+            try:
+                out[key] = _distinct([opt.check(v, _WHERE) for v in _items(value, key)], key)
+            except InputError as exc:
+                raise SpecError(key, str(exc)) from None
+        else:
+            raise SpecError(key, f"{_WHERE} has no axis {key!r}; the axes are: {', '.join(grid_keys())}")
+    for key in out:  # an option axis must apply to at least one cell
+        if key in keyword_kind:
+            continue
+        kind = table[key][0]
+        names = list(methods) if kind == "law" else list(out.get(STAGE_KEYWORDS[kind], (regs[kind].default,)))
+        if not any(_takes(kind, n, key) for n in names):
+            takers = [n for n in regs[kind].names() if _takes(kind, n, key)]
+            raise SpecError(
+                key,
+                f"The '{key}' parameter of {_WHERE} applies to the {kind.replace('_', ' ')} stage(s) "
+                f"{', '.join(takers)}, and none is in this sweep ({', '.join(names)}).",
+            )
     return out
-
-
-def _weighted_methods() -> list[str]:
-    return sorted(m for m, cls in LAWS.items() if "weighting" in cls.options)
 
 
 def _items(value, key: str, *, allow_empty: bool = False) -> list:
@@ -328,12 +442,6 @@ def _sizes(value, key: str) -> tuple[str, ...]:
 def _positive_floats(value, key: str) -> tuple[float, ...]:
     items = [check_float(v, key, _WHERE, low=0.0, low_open=True) for v in _items(value, key)]
     return _distinct(items, key)
-
-
-def _bool(value, key: str) -> bool:
-    if not isinstance(value, (bool, np.bool_)):
-        raise InputError(f"The '{key}' parameter of {_WHERE} must be true or false. Got {value!r}.")
-    return bool(value)
 
 
 def _numeric_strings(value):

@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from ..exceptions import InputError
+from ..options import option_table
 from ..stats import median_iqr, normal_quantile, wilson_interval
 from .results import PARAM_COLUMNS, RESULT_COLUMNS, read_results, result_files
 
@@ -31,18 +32,26 @@ __all__ = [
     "fixed_parameters",
     "select_failed",
     "variant_order",
+    "LABEL_OPTIONS",
     "SPLIT_PARAMETERS",
     "SUMMARY_INPUT_COLUMNS",
     "SUMMARY_STAT_COLUMNS",
 ]
 
-#: Grid parameters that split the summary rows when they take several values.
-SPLIT_PARAMETERS = tuple(p for p in PARAM_COLUMNS if p not in ("method", "weighting", "formation"))
+#: Law options that name a variant of the law (string options, e.g. ``weighting``):
+#: they are part of the report's method label (``newton-pairwise/error``).
+LABEL_OPTIONS = tuple(
+    name for name, (kind, opt) in option_table().items() if kind == "law" and opt.type is str
+)
+
+#: Grid parameters that split the summary rows when they take several values
+#: within one method (an option that differs only between methods, such as the
+#: default gain of each baseline, does not split them).
+SPLIT_PARAMETERS = tuple(p for p in PARAM_COLUMNS if p not in ("method", "formation", *LABEL_OPTIONS))
 
 #: Columns :func:`summarize` needs (the grid parameters are used when present).
 SUMMARY_INPUT_COLUMNS = (
     "method",
-    "weighting",
     "formation",
     "converged",
     "convergence_step",
@@ -140,15 +149,19 @@ def _check_types(df, source: str) -> None:
 
 
 def method_labels(df) -> pd.Series:
-    """The report's method name of each row: ``method`` or ``method/weighting``.
+    """The report's method name of each row: ``method``, then ``/value`` of each label option.
 
-    The weighting is appended when it is a non-empty string (``newton-pairwise``
-    rows carry ``error``, ``inverse`` or ``sum``; other methods carry ``""``).
+    Label options (:data:`LABEL_OPTIONS`, e.g. ``weighting``) are appended where
+    the row's law takes them: ``newton-pairwise/error``; other methods keep
+    their name.
     """
-    _need(df, ("method", "weighting"), "method_labels")
-    w = df["weighting"].fillna("").astype(str)
+    _need(df, ("method",), "method_labels")
     m = df["method"].astype(str)
-    return m.where(w == "", m + "/" + w).rename("method")
+    for name in LABEL_OPTIONS:
+        if name in df.columns:
+            w = df[name].astype(object).where(df[name].notna(), "").astype(str)
+            m = m.where(w == "", m + "/" + w)
+    return m.rename("method")
 
 
 def _distinct(values) -> list:
@@ -161,17 +174,36 @@ def _distinct(values) -> list:
 
 
 def varying_parameters(df) -> list[str]:
-    """Grid parameters (of :data:`SPLIT_PARAMETERS`) with more than one value in ``df``."""
-    return [p for p in SPLIT_PARAMETERS if p in df.columns and len(_distinct(df[p])) > 1]
+    """Grid parameters (of :data:`SPLIT_PARAMETERS`) with several values for one method and formation.
+
+    ``n_robots`` and ``dim`` count when they vary at all (between formations); a
+    value that follows from the method and formation (a baseline's default gain)
+    does not count.
+    """
+    out = []
+    keys = [method_labels(df)] if "method" in df.columns else []
+    if "formation" in df.columns:
+        keys.append(df["formation"])
+    for p in SPLIT_PARAMETERS:
+        if p not in df.columns or len(_distinct(df[p])) < 2:
+            continue
+        if p in ("n_robots", "dim") or not keys:
+            out.append(p)
+        elif (df.groupby(keys, dropna=False)[p].nunique(dropna=False) > 1).any():
+            out.append(p)
+    return out
 
 
 def fixed_parameters(df) -> dict:
-    """Grid parameters (of :data:`SPLIT_PARAMETERS`) with a single value in ``df``, and that value."""
+    """Grid parameters (of :data:`SPLIT_PARAMETERS`) with a single value in ``df``, and that value.
+
+    Parameters no row uses (missing everywhere) are left out.
+    """
     out = {}
     for p in SPLIT_PARAMETERS:
         if p in df.columns:
             vals = _distinct(df[p])
-            if len(vals) == 1:
+            if len(vals) == 1 and not (isinstance(vals[0], float) and math.isnan(vals[0])):
                 out[p] = _plain(vals[0])
     return out
 

@@ -1,0 +1,24 @@
+"""``single-integrator``: the paper's robot, which reaches its waypoint in one step."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from .base import Vehicle
+
+__all__ = ["SingleIntegrator"]
+
+
+class SingleIntegrator(Vehicle):
+    """``X_i(k+1) = X_i(k) + move_i`` (eq. 15): the waypoint is reached exactly."""
+
+    name: ClassVar[str] = "single-integrator"
+
+    def kernel(self):
+        """Code 0: the compiled engine adds the move to the position."""
+        return 0
+
+    def move(self, positions: np.ndarray, moves: np.ndarray) -> np.ndarray:
+        return positions + moves
