@@ -13,6 +13,7 @@ import sys
 from ..exceptions import InputError
 from ..laws import LAWS, WEIGHTINGS
 from ..sweep.run import SpecError, SweepSpec, run_sweep, sweep_status
+from ..sweep.store import CORRUPT
 
 #: Command-line option -> SweepSpec field.
 _FIELDS = {
@@ -176,6 +177,12 @@ def run(args) -> int:
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     path = run_sweep(spec, args.results, workers=args.workers, scheduler=args.scheduler, progress=progress)
     status = sweep_status(path, spec)
+    moved = getattr(path, "moved_aside", ())
+    if moved:
+        print(
+            f"moved {len(moved)} corrupt chunk(s) aside to {path / CORRUPT} and ran them again: "
+            f"{', '.join(moved)}"
+        )
     print(f"results: {path}")
     print(
         f"trials: {status.done_trials - before} run now, {before} already there, "

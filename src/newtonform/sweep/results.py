@@ -15,6 +15,7 @@ import numpy as np
 from ..exceptions import InputError
 from ..metrics import METRIC_COLUMNS, batch_metrics
 from ..trajectory import BatchResult
+from .store import verify_results_directory
 
 __all__ = [
     "PARAM_COLUMNS",
@@ -95,7 +96,11 @@ def read_results(path, *, columns=None):
 
     Hive-style ``key=value`` subdirectories become columns. A directory without
     results files gives an empty table with :data:`RESULT_COLUMNS` (or
-    ``columns``).
+    ``columns``). The chunks of a sweep's results directory (one with a
+    manifest, ``_sweep.json``), and a single chunk file inside one, are checked
+    against their recorded size and SHA-256 first
+    (:func:`newtonform.sweep.store.verify_results_directory`); plain Parquet
+    files are read as they are.
 
     Returns
     -------
@@ -105,6 +110,10 @@ def read_results(path, *, columns=None):
     ------
     InputError
         If the path does not exist or a file cannot be read.
+    ResultsDirectoryError
+        (an :class:`InputError`) If a sweep's manifest was edited, or one of
+        its chunk files is damaged or not recorded; the message names the file
+        and how to repair it.
     """
     import pandas as pd
     import pyarrow as pa
@@ -115,11 +124,13 @@ def read_results(path, *, columns=None):
         raise InputError(f"results path {str(root)!r} does not exist")
     if root.is_dir():
         files = result_files(root)
+        verify_results_directory(root, files)
         if not files:
             return pd.DataFrame({c: [] for c in (columns or RESULT_COLUMNS)})
         kwargs = {"partitioning": "hive", "partition_base_dir": str(root)}
     else:
         files, kwargs = [root], {}
+        verify_results_directory(root.parent, files)
     try:
         table = ds.dataset([str(f) for f in files], format="parquet", **kwargs).to_table(
             columns=list(columns) if columns is not None else None

@@ -41,11 +41,16 @@ from .spec import SpecError, SweepCell, SweepChunk, SweepSpec, cells_of
 from .store import (
     ResultsDirectoryError,
     SweepError,
+    SweepPath,
     SweepStore,
+    chunk_problem,
     formation_fingerprint,
     limit_numba_threads,
+    manifest_document,
+    read_journal,
     read_manifest,
     run_chunks,
+    sweep_identity,
 )
 
 __all__ = [
@@ -53,6 +58,7 @@ __all__ = [
     "SweepCell",
     "SweepChunk",
     "SweepStatus",
+    "SweepPath",
     "SweepError",
     "ResultsDirectoryError",
     "SpecError",
@@ -67,13 +73,20 @@ __all__ = [
 
 @dataclass(frozen=True)
 class SweepStatus:
-    """How much of a sweep's results directory is filled."""
+    """How much of a sweep's results directory is filled.
+
+    ``done_chunks`` and ``done_trials`` count the chunk files that are present
+    and intact (size and SHA-256 as recorded in the checksum journal);
+    ``damaged`` names those present but not intact, which the next
+    :func:`run_sweep` moves aside and computes again.
+    """
 
     spec: SweepSpec
     total_chunks: int
     done_chunks: int
     total_trials: int
     done_trials: int
+    damaged: tuple[str, ...] = ()
 
     @property
     def complete(self) -> bool:
@@ -186,14 +199,18 @@ def run_sweep(
 
     Returns
     -------
-    pathlib.Path
-        The results directory; read it with :func:`load_results` or
-        ``pandas.read_parquet``.
+    SweepPath
+        The results directory (a :class:`pathlib.Path`); read it with
+        :func:`load_results` or ``pandas.read_parquet``. Its ``moved_aside``
+        names the chunk files that were present but failed their checksum (or
+        were never recorded), were moved into ``results_dir/_corrupt`` and were
+        computed again.
 
     Raises
     ------
     ResultsDirectoryError
-        If ``results_dir`` holds another sweep or foreign files.
+        If ``results_dir`` holds another sweep or foreign files, or its
+        manifest was edited.
     SweepError
         If another process writes to ``results_dir``, the scheduler is
         unreachable, or a task fails for a reason other than bad input.
@@ -225,7 +242,7 @@ def run_sweep(
         finally:
             if bar is not None:
                 bar.close()
-        return store.path
+        return SweepPath.of(store.path, sorted(store.moved))
 
 
 def _manifest(spec: SweepSpec) -> dict:
@@ -270,9 +287,21 @@ def sweep_status(results_dir, spec: SweepSpec | None = None) -> SweepStatus:
             raise ResultsDirectoryError(f"{path} holds no sweep results (no _sweep.json)")
         spec = SweepSpec.from_dict(doc["spec"], source=str(path / "_sweep.json"))
     present = set(os.listdir(path)) if path.is_dir() else set()
-    chunks = spec.chunks()
-    done = [c for c in chunks if c.name in present]
-    return SweepStatus(spec, len(chunks), len(done), spec.n_trials_total, sum(c.n_trials for c in done))
+    identity = sweep_identity(manifest_document(_manifest(spec)))
+    records = read_journal(path) if present else {}
+    done, damaged = [], []
+    for c in spec.chunks():
+        if c.name in present:
+            ok = chunk_problem(path / c.name, records.get(c.name), identity) is None
+            (done if ok else damaged).append(c)
+    return SweepStatus(
+        spec,
+        len(spec.chunks()),
+        len(done),
+        spec.n_trials_total,
+        sum(c.n_trials for c in done),
+        tuple(c.name for c in damaged),
+    )
 
 
 def load_results(results_dir, *, columns: list[str] | None = None):
@@ -285,6 +314,13 @@ def load_results(results_dir, *, columns: list[str] | None = None):
     Returns
     -------
     pandas.DataFrame
+
+    Raises
+    ------
+    ResultsDirectoryError
+        If the manifest was edited or a chunk file is damaged or not recorded
+        in the checksum journal (the message names the file; running the same
+        sweep again repairs it).
     """
     import pandas as pd
 

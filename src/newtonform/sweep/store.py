@@ -8,18 +8,32 @@ A sweep's results directory holds
 
 ``_sweep.json``
     The manifest: the sweep's specification (as JSON), a fingerprint of every
-    formation's geometry and a hash of both. Written once, just before the
-    first chunk.
+    formation's geometry, the derived counts and columns, and a SHA-256 hash of
+    every other field. Written once, just before the first chunk.
+``_sweep.sha256.jsonl``
+    The checksum journal: one JSON line per chunk,
+    ``{"bytes": ..., "name": ..., "sha256": ..., "sweep": ...}`` (``sweep`` is
+    :func:`sweep_identity` of the manifest), appended and flushed to disk after
+    the chunk's temporary file is and before it is renamed into place, so every
+    chunk file under its final name has its line. The last line for a name
+    counts; a torn last line (a process killed mid-append, before the rename)
+    is skipped.
 ``_sweep.lock``
     Locked (``flock``) by the process writing results; the kernel releases it
     when that process ends, however it ends.
 ``cell00003-trials0000100-0000199.parquet``
     One Parquet file per completed chunk (trials 100..199 of cell 3), written
-    to a temporary name starting with ``.`` and renamed into place, so a file
-    that exists is complete. Files are never overwritten.
+    to a temporary name starting with ``.``, recorded in the journal, and
+    renamed into place. Files are never overwritten.
+``_corrupt/``
+    Chunk files that failed their check when the sweep was resumed (wrong size
+    or SHA-256, or not in the journal), moved here as ``<name>.<UTC time>``
+    and never deleted.
 
 Names starting with ``.`` or ``_`` are ignored by ``pandas.read_parquet(DIR)``
 (pyarrow's dataset discovery skips them), so the directory reads as one table.
+:func:`verify_results_directory` checks every chunk against the journal before
+:func:`newtonform.sweep.results.read_results` reads it.
 """
 
 from __future__ import annotations
@@ -29,8 +43,10 @@ import json
 import logging
 import os
 import re
+import time
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -39,32 +55,52 @@ from ..formation import Formation
 
 __all__ = [
     "MANIFEST",
+    "JOURNAL",
+    "CORRUPT",
     "LOCK",
     "FORMAT_VERSION",
+    "ChunkRecord",
     "ResultsDirectoryError",
     "SweepError",
+    "SweepPath",
     "SweepStore",
     "chunk_file_name",
+    "chunk_problem",
+    "file_digest",
     "formation_fingerprint",
+    "manifest_hash",
+    "read_journal",
     "read_manifest",
     "run_chunks",
     "limit_numba_threads",
+    "manifest_document",
+    "manifest_differences",
+    "sweep_identity",
+    "verify_results_directory",
     "write_atomic",
 ]
 
 #: Manifest file name (leading underscore: ignored by ``pandas.read_parquet``).
 MANIFEST = "_sweep.json"
+#: Checksum journal file name: one JSON line per committed chunk.
+JOURNAL = "_sweep.sha256.jsonl"
+#: Directory inside the results directory that damaged chunk files are moved to.
+CORRUPT = "_corrupt"
 #: Lock file name.
 LOCK = "_sweep.lock"
-#: Version of the directory layout written in the manifest.
-FORMAT_VERSION = 1
+#: Version of the directory layout written in the manifest (2: chunk checksums in
+#: ``_sweep.sha256.jsonl``, manifest hash over every field).
+FORMAT_VERSION = 2
 
 _CHUNK_RE = re.compile(r"cell\d{5,}-trials\d{7,}-\d{7,}\.parquet")
 _TEMP_RE = re.compile(r"\.(?:cell\d+-trials\d+-\d+\.parquet|_sweep\.json)\.\d+\.tmp")
+_SHA_RE = re.compile(r"[0-9a-f]{64}")
+#: Fields of the manifest that do not decide which sweep it is.
+_NOT_IDENTITY = ("hash", "newtonform_version")
 
 
 class ResultsDirectoryError(InputError):
-    """The results directory belongs to another sweep or holds foreign files."""
+    """The results directory belongs to another sweep, holds foreign files or is damaged."""
 
 
 class SweepError(NewtonformError, RuntimeError):
@@ -90,17 +126,36 @@ def _canonical(obj) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
-def content_hash(spec: dict, fingerprints: dict) -> str:
-    """SHA-256 of a spec dict and formation fingerprints in canonical JSON."""
-    return hashlib.sha256(_canonical({"spec": spec, "formations": fingerprints}).encode()).hexdigest()
+def _sha256_of(obj) -> str:
+    return hashlib.sha256(_canonical(obj).encode()).hexdigest()
 
 
-def write_atomic(final: Path, write: Callable) -> None:
+def manifest_hash(doc: dict) -> str:
+    """SHA-256 of every field of a manifest except ``hash``, in canonical JSON.
+
+    Stored as the manifest's ``hash``: an edit of any field (``spec``,
+    ``n_trials``, ``columns``, ...) no longer matches it.
+    """
+    return _sha256_of({k: v for k, v in doc.items() if k != "hash"})
+
+
+def sweep_identity(doc: dict) -> str:
+    """SHA-256 of the fields of a manifest that decide which sweep it is.
+
+    Every field except ``hash`` and ``newtonform_version``: two manifests with
+    the same identity describe the same chunks, whichever version wrote them.
+    Each line of the checksum journal carries it.
+    """
+    return _sha256_of({k: v for k, v in doc.items() if k not in _NOT_IDENTITY})
+
+
+def write_atomic(final: Path, write: Callable, *, before_rename: Callable | None = None) -> None:
     """Write ``final`` by calling ``write(binary_file)`` on a temporary file, then renaming it.
 
     The temporary file is ``.<name>.<pid>.tmp`` beside ``final`` (ignored by
     pyarrow); it is flushed to disk before ``os.replace``, so ``final`` either
-    does not exist or is complete.
+    does not exist or is complete. ``before_rename()``, if given, is called
+    between the two (the temporary file is removed if it raises).
     """
     final = Path(final)
     tmp = final.with_name(f".{final.name}.{os.getpid()}.tmp")
@@ -109,6 +164,8 @@ def write_atomic(final: Path, write: Callable) -> None:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
+        if before_rename is not None:
+            before_rename()
         os.replace(tmp, final)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -129,20 +186,23 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
-def read_manifest(results_dir) -> dict | None:
-    """The manifest of a results directory as a dict, or None if it has none.
+# -- the manifest ---------------------------------------------------------------------
+def manifest_document(manifest: dict) -> dict:
+    """The manifest ``manifest`` as written: with ``kind``, ``format`` and ``hash`` filled in."""
+    doc = {"kind": "newtonform-sweep", "format": FORMAT_VERSION, **manifest}
+    doc.pop("hash", None)
+    doc["hash"] = manifest_hash(doc)
+    return doc
 
-    Raises
-    ------
-    ResultsDirectoryError
-        If the manifest is not valid JSON, not a newtonform sweep manifest, or
-        its hash does not match its content (edited by hand).
-    """
-    path = Path(results_dir) / MANIFEST
+
+def _parse_manifest(path: Path) -> dict | None:
+    """The manifest at ``path`` (not checked against its hash), or None if there is none."""
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         return None
+    except UnicodeDecodeError:
+        raise ResultsDirectoryError(f"{path} is not UTF-8 text; it is not a sweep manifest") from None
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -151,15 +211,40 @@ def read_manifest(results_dir) -> dict | None:
         raise ResultsDirectoryError(f"{path} is not a newtonform sweep manifest")
     if doc.get("format") != FORMAT_VERSION:
         raise ResultsDirectoryError(
-            f"{path} has layout format {doc.get('format')!r}; this version of newtonform reads "
-            f"format {FORMAT_VERSION}"
+            f"{path} has layout format {doc.get('format')!r} (written by newtonform "
+            f"{doc.get('newtonform_version', '?')}); this version of newtonform reads format "
+            f"{FORMAT_VERSION}, which records a SHA-256 of every chunk in {JOURNAL}: finish or read "
+            f"that sweep with the version that wrote it, read its files unchecked with "
+            f"pandas.read_parquet, or run the sweep again into a new results directory"
         )
+    return doc
+
+
+def _hash_ok(doc: dict) -> bool:
     try:
-        ok = content_hash(doc["spec"], doc["formations"]) == doc["hash"]
-    except (KeyError, TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise ResultsDirectoryError(f"{path} does not match its own hash: it was edited or damaged")
+        return manifest_hash(doc) == doc.get("hash")
+    except (TypeError, ValueError):  # NaN or other values canonical JSON refuses
+        return False
+
+
+def read_manifest(results_dir) -> dict | None:
+    """The manifest of a results directory as a dict, or None if it has none.
+
+    Raises
+    ------
+    ResultsDirectoryError
+        If the manifest is not valid JSON, not a newtonform sweep manifest, of
+        another layout format, or does not match its hash (any field edited by
+        hand or damaged).
+    """
+    path = Path(results_dir) / MANIFEST
+    doc = _parse_manifest(path)
+    if doc is not None and not _hash_ok(doc):
+        raise ResultsDirectoryError(
+            f"{path} does not match its own hash: it was edited or damaged; restore it, or move it "
+            f"out of the directory (e.g. into {path.parent / CORRUPT}) and run the same "
+            f"'newtonform sweep' command again to write it anew"
+        )
     return doc
 
 
@@ -169,17 +254,208 @@ def _short(value) -> str:
 
 
 def manifest_differences(old: dict, new: dict) -> list[str]:
-    """Human-readable differences between two manifests' specs and formations."""
+    """Human-readable differences between two manifests.
+
+    The fields of their specs; if those agree, their formations' geometry; if
+    that agrees too, the other fields (counts, columns, ...), except
+    ``newtonform_version`` and ``hash``.
+    """
+
+    def part(doc, key):
+        value = doc.get(key)
+        return value if isinstance(value, dict) else {}
+
     diffs = []
-    o, n = old["spec"], new["spec"]
+    o, n = part(old, "spec"), part(new, "spec")
     for key in sorted(set(o) | set(n)):
         if o.get(key) != n.get(key):
             diffs.append(f"{key}: {_short(o.get(key))} there, {_short(n.get(key))} here")
     if not diffs:
-        for name in sorted(set(old["formations"]) | set(new["formations"])):
-            if old["formations"].get(name) != new["formations"].get(name):
+        of, nf = part(old, "formations"), part(new, "formations")
+        for name in sorted(set(of) | set(nf)):
+            if of.get(name) != nf.get(name):
                 diffs.append(f"formation {name!r}: its geometry differs from the recorded one")
+    if not diffs:
+        for key in sorted((set(old) | set(new)) - {"spec", "formations", *_NOT_IDENTITY}):
+            if old.get(key) != new.get(key):
+                diffs.append(f"{key}: {_short(old.get(key))} there, {_short(new.get(key))} here")
     return diffs
+
+
+# -- the checksum journal -------------------------------------------------------------
+class ChunkRecord(NamedTuple):
+    """A line of the checksum journal: what a committed chunk file must be."""
+
+    sha256: str
+    bytes: int
+    sweep: str
+
+
+def _parse_record(line: bytes) -> tuple[str, ChunkRecord] | None:
+    try:
+        rec = json.loads(line)
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return None
+    if not isinstance(rec, dict):
+        return None
+    name, sha, size, sweep = rec.get("name"), rec.get("sha256"), rec.get("bytes"), rec.get("sweep")
+    if not (
+        isinstance(name, str)
+        and _CHUNK_RE.fullmatch(name)
+        and isinstance(sha, str)
+        and _SHA_RE.fullmatch(sha)
+        and type(size) is int
+        and size >= 0
+        and isinstance(sweep, str)
+    ):
+        return None
+    return name, ChunkRecord(sha, size, sweep)
+
+
+def read_journal(results_dir) -> dict[str, ChunkRecord]:
+    """The committed chunks recorded in a results directory's checksum journal.
+
+    Returns
+    -------
+    dict
+        Chunk file name -> :class:`ChunkRecord`, from the last line naming it.
+        Lines that are not complete records (the torn last line of a process
+        killed while appending, or a damaged line) are skipped: their chunks
+        count as not committed.
+    """
+    try:
+        data = (Path(results_dir) / JOURNAL).read_bytes()
+    except FileNotFoundError:
+        return {}
+    records = {}
+    for line in data.split(b"\n"):
+        parsed = _parse_record(line) if line.strip() else None
+        if parsed is not None:
+            records[parsed[0]] = parsed[1]
+    return records
+
+
+def file_digest(path) -> tuple[str, int]:
+    """SHA-256 (hex) and size in bytes of a file."""
+    h = hashlib.sha256()
+    size = 0
+    with open(path, "rb") as fh:
+        while block := fh.read(1 << 20):
+            h.update(block)
+            size += len(block)
+    return h.hexdigest(), size
+
+
+def chunk_problem(path, record: ChunkRecord | None, identity: str) -> str | None:
+    """What is wrong with a chunk file given its journal record, or None if it is intact.
+
+    Parameters
+    ----------
+    path : path-like
+        The chunk file.
+    record : ChunkRecord or None
+        Its entry in the journal (:func:`read_journal`), None if it has none.
+    identity : str
+        :func:`sweep_identity` of the sweep it must belong to.
+    """
+    if record is None:
+        return (
+            f"not recorded in {JOURNAL} (its writer stopped before recording it, or the file was "
+            "put there by hand)"
+        )
+    if record.sweep != identity:
+        return f"recorded in {JOURNAL} for another sweep"
+    digest, size = file_digest(path)
+    if size != record.bytes:
+        return f"{size} bytes where {record.bytes} were written (truncated or appended to)"
+    if digest != record.sha256:
+        return f"its SHA-256 differs from the one recorded in {JOURNAL} (the file is damaged)"
+    return None
+
+
+def verify_results_directory(results_dir, files: Iterable) -> dict | None:
+    """Check result files of a sweep's results directory before they are read.
+
+    A directory with a newtonform manifest (or a checksum journal) is a sweep's:
+    its manifest must match its hash and every file must be a chunk whose size
+    and SHA-256 match its line in the journal. A directory without either (plain
+    Parquet files, or a ``_sweep.json`` that newtonform did not write) is not
+    checked.
+
+    Parameters
+    ----------
+    results_dir : path-like
+    files : iterable of path-like
+        The files that will be read, inside ``results_dir``.
+
+    Returns
+    -------
+    dict or None
+        The manifest, or None for a directory that is not a sweep's.
+
+    Raises
+    ------
+    ResultsDirectoryError
+        Naming the first bad file, what is wrong with it and how to repair it.
+    """
+    root = Path(os.fspath(results_dir))
+    has_journal = (root / JOURNAL).exists()
+    try:
+        doc = read_manifest(root)
+    except ResultsDirectoryError:
+        if not has_journal and _foreign_manifest(root / MANIFEST):
+            return None  # a _sweep.json that newtonform did not write: plain Parquet files
+        raise
+    if doc is None:
+        if not has_journal:
+            return None
+        raise ResultsDirectoryError(
+            f"results directory {root} has {JOURNAL} but no {MANIFEST} (moved or deleted): run the "
+            f"same 'newtonform sweep' command again with --results {root} to write it anew"
+        )
+    records, identity = read_journal(root), sweep_identity(doc)
+    bad = []
+    for f in map(Path, files):
+        rel = f.relative_to(root)
+        if len(rel.parts) != 1 or not _CHUNK_RE.fullmatch(f.name):
+            raise ResultsDirectoryError(
+                f"{f} is not a chunk file of the sweep recorded in {root / MANIFEST}; move it out of {root}"
+            )
+        problem = chunk_problem(f, records.get(f.name), identity)
+        if problem is not None:
+            bad.append((f, problem))
+    if bad:
+        more = f" (and {len(bad) - 1} more damaged chunk file(s))" if len(bad) > 1 else ""
+        raise ResultsDirectoryError(
+            f"{bad[0][0]}: {bad[0][1]}{more}; to repair it, run the same 'newtonform sweep' command "
+            f"again with --results {root}: it moves damaged chunks into {root / CORRUPT} and computes "
+            "them again"
+        )
+    return doc
+
+
+def _foreign_manifest(path: Path) -> bool:
+    """Whether ``path`` is a JSON object that does not claim to be a newtonform sweep manifest."""
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    return isinstance(doc, dict) and doc.get("kind") != "newtonform-sweep"
+
+
+def _move_aside(path: Path, name: str) -> Path:
+    """Move chunk file ``path / name`` to ``path / CORRUPT / <name>.<UTC time>``; never overwrites."""
+    corrupt = path / CORRUPT
+    corrupt.mkdir(exist_ok=True)
+    stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+    target, i = corrupt / f"{name}.{stamp}", 1
+    while os.path.lexists(target):
+        i += 1
+        target = corrupt / f"{name}.{stamp}-{i}"
+    os.rename(path / name, target)
+    _fsync_dir(corrupt)
+    _fsync_dir(path)
+    return target
 
 
 class SweepStore:
@@ -189,7 +465,11 @@ class SweepStore:
     ----------
     path : pathlib.Path
     done : set of str
-        Chunk file names already present when the store was opened.
+        Chunk file names present and intact (size and SHA-256 as recorded in the
+        journal) when the store was opened, and those written since.
+    moved : dict
+        Chunk file name -> where :meth:`open` moved it (in ``path / CORRUPT``)
+        because it failed its check; those chunks are not in ``done``.
     """
 
     def __init__(
@@ -200,17 +480,28 @@ class SweepStore:
         names: frozenset[str],
         manifest_text: str | None,
         created: bool,
+        identity: str = "",
+        moved: dict[str, Path] | None = None,
     ):
         self.path = path
         self.done = done
+        self.moved = dict(moved or {})
         self._names = names
         self._lock = lock_file
         self._manifest_text = manifest_text  # None once the manifest is on disk
         self._created = created
+        self._identity = identity
+        self._journal_torn = _ends_torn(path / JOURNAL)
 
     @classmethod
     def open(cls, results_dir, manifest: dict, names: Iterable[str]) -> SweepStore:
         """Create or reopen a results directory for the sweep described by ``manifest``.
+
+        On reopening, every chunk file present is checked against the checksum
+        journal; one that is not recorded there, or whose size or SHA-256
+        differs, is moved into ``CORRUPT`` (see :attr:`moved`) and will be
+        written again. A directory whose manifest is missing but whose journal
+        records only chunks of this sweep gets its manifest written again.
 
         Parameters
         ----------
@@ -225,7 +516,7 @@ class SweepStore:
         ------
         ResultsDirectoryError
             If the directory holds a different sweep, or files that are not this
-            sweep's, or is a file.
+            sweep's, or is a file, or its manifest was edited or is damaged.
         SweepError
             If another process is writing to it.
         """
@@ -234,15 +525,33 @@ class SweepStore:
             raise ResultsDirectoryError(f"results path {path} exists and is not a directory")
         created = not path.exists()
         path.mkdir(parents=True, exist_ok=True)
-        doc = {"kind": "newtonform-sweep", "format": FORMAT_VERSION, **manifest}
-        doc["hash"] = content_hash(doc["spec"], doc["formations"])
+        doc = manifest_document(manifest)
+        identity = sweep_identity(doc)
+        text = json.dumps(doc, indent=2, sort_keys=True, allow_nan=False) + "\n"
         names = frozenset(names)
         lock_existed = (path / LOCK).exists()
         lock = _lock(path)
-        text = None
+        moved: dict[str, Path] = {}
+        adopted = None
         try:
-            old = read_manifest(path)
+            old = _parse_manifest(path / MANIFEST)
             entries = os.listdir(path)
+            records = read_journal(path)
+            if old is not None and not _hash_ok(old):
+                diffs = manifest_differences(old, doc)
+                raise ResultsDirectoryError(
+                    f"{path / MANIFEST} does not match its own hash: it was edited or damaged"
+                    f"{' (' + '; '.join(diffs) + ')' if diffs else ''}; restore it, or move it out of "
+                    f"the directory (e.g. into {path / CORRUPT}) and run this sweep again: the chunks "
+                    f"recorded for it in {JOURNAL} are checked and kept"
+                )
+            if old is None and records:
+                if any(r.sweep != identity for r in records.values()):
+                    raise ResultsDirectoryError(
+                        f"results directory {path} has no {MANIFEST} and its {JOURNAL} records chunks "
+                        "of a different sweep; run this sweep into a new results directory"
+                    )
+                old = adopted = doc  # the journal shows the directory holds this sweep
             if old is None:
                 foreign = sorted(e for e in entries if not e.startswith((".", "_")))
                 if foreign:
@@ -251,8 +560,7 @@ class SweepStore:
                         f"not a sweep's results directory (it holds {', '.join(foreign[:3])}"
                         f"{', ...' if len(foreign) > 3 else ''}); choose a new results directory"
                     )
-                text = json.dumps(doc, indent=2, sort_keys=True, allow_nan=False) + "\n"
-            elif old["hash"] != doc["hash"]:
+            elif sweep_identity(old) != identity:
                 diffs = manifest_differences(old, doc)
                 raise ResultsDirectoryError(
                     f"results directory {path} holds a different sweep ({'; '.join(diffs)}); "
@@ -265,19 +573,33 @@ class SweepStore:
                     f"results directory {path} holds files that are not chunks of this sweep: "
                     f"{', '.join(foreign[:3])}{', ...' if len(foreign) > 3 else ''}"
                 )
+            if adopted is not None:  # write the lost manifest again
+                write_atomic(path / MANIFEST, lambda fh: fh.write(text.encode("utf-8")))
             for e in entries:
                 if _TEMP_RE.fullmatch(e):  # left by a process that was killed mid-write
                     (path / e).unlink(missing_ok=True)
-            done = {e for e in entries if e in names}
+            done = set()
+            for e in sorted(entries):
+                if e not in names:
+                    continue
+                if chunk_problem(path / e, records.get(e), identity) is None:
+                    done.add(e)
+                else:  # damaged or never committed: keep the bytes, compute the chunk again
+                    moved[e] = _move_aside(path, e)
         except BaseException:
-            if not lock_existed:  # leave a refused directory as it was
+            if not lock_existed and not moved:  # leave a refused directory as it was
                 (path / LOCK).unlink(missing_ok=True)
             lock.close()
             raise
-        return cls(path, lock, done, names, text if old is None else None, created)
+        return cls(path, lock, done, names, text if old is None else None, created, identity, moved)
 
     def write_chunk(self, name: str, table) -> Path:
-        """Write one chunk (a ``pandas.DataFrame``) atomically as ``name``; never overwrites."""
+        """Write one chunk (a ``pandas.DataFrame``) atomically as ``name`` and record its checksum.
+
+        The Parquet bytes go to a temporary file, flushed to disk; a line with
+        their SHA-256 and size is appended to the journal and flushed to disk;
+        then the file is renamed into place. Never overwrites.
+        """
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -286,14 +608,33 @@ class SweepStore:
         final = self.path / name
         if final.exists():
             raise SweepError(f"{final} already exists; result files are never overwritten")
-        arrow = pa.Table.from_pandas(table, preserve_index=False)
+        sink = pa.BufferOutputStream()
+        pq.write_table(pa.Table.from_pandas(table, preserve_index=False), sink)
+        data = sink.getvalue().to_pybytes()
         if self._manifest_text is not None:
             text = self._manifest_text
             write_atomic(self.path / MANIFEST, lambda fh: fh.write(text.encode("utf-8")))
             self._manifest_text = None
-        write_atomic(final, lambda fh: pq.write_table(arrow, fh))
+        digest = hashlib.sha256(data).hexdigest()
+        write_atomic(
+            final, lambda fh: fh.write(data), before_rename=lambda: self._record(name, digest, len(data))
+        )
         self.done.add(name)
         return final
+
+    def _record(self, name: str, sha256: str, size: int) -> None:
+        """Append a chunk's line to the journal and flush it to disk."""
+        line = _canonical({"name": name, "sha256": sha256, "bytes": size, "sweep": self._identity})
+        journal = self.path / JOURNAL
+        new = not journal.exists()
+        with open(journal, "ab") as fh:
+            # after a torn last line, start on a line of its own
+            fh.write((b"\n" if self._journal_torn else b"") + line.encode() + b"\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        self._journal_torn = False
+        if new:
+            _fsync_dir(self.path)
 
     def close(self) -> None:
         """Release the lock; remove the directory again if this store made it and wrote nothing."""
@@ -314,6 +655,41 @@ class SweepStore:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class SweepPath(type(Path())):
+    """A results directory (a :class:`pathlib.Path`) with what :func:`run_sweep` repaired in it.
+
+    Attributes
+    ----------
+    moved_aside : tuple of str
+        Names of the chunk files that failed their check (size, SHA-256, or not
+        recorded in the journal) and were moved into ``self / CORRUPT`` as
+        ``<name>.<UTC time>``, then computed again; empty for a path made by
+        joining (``p / "x"``).
+    """
+
+    moved_aside: tuple[str, ...] = ()
+
+    @classmethod
+    def of(cls, path, moved_aside: Iterable[str] = ()) -> SweepPath:
+        """``path`` as a :class:`SweepPath` with :attr:`moved_aside` set."""
+        p = cls(path)
+        p.moved_aside = tuple(moved_aside)
+        return p
+
+
+def _ends_torn(path: Path) -> bool:
+    """Whether a file exists, is not empty and does not end with a newline."""
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, os.SEEK_END)
+            if fh.tell() == 0:
+                return False
+            fh.seek(-1, os.SEEK_END)
+            return fh.read(1) != b"\n"
+    except FileNotFoundError:
+        return False
 
 
 def _lock(path: Path):

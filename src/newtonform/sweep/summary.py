@@ -99,7 +99,10 @@ def load_results(path) -> pd.DataFrame:
     ------
     InputError
         The path does not exist, holds no Parquet files, cannot be read, has no
-        rows, or lacks columns (the message names them).
+        rows, or lacks columns (the message names them). For a sweep's results
+        directory also (:class:`~newtonform.sweep.store.ResultsDirectoryError`)
+        when its manifest was edited or a chunk file is damaged or unrecorded:
+        the message names the file and says to run the same sweep again.
     """
     root = Path(os.fspath(path))
     if root.is_dir() and not result_files(root):
