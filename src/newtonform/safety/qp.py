@@ -1,0 +1,1035 @@
+"""Discrete-time barrier QP safety filter for single-integrator robots, compiled with numba.
+
+The filter sits between a step-capped formation law and the robots. For one trial
+(one formation of ``n_robots`` robots at positions ``p`` with nominal moves ``u_nom``
+and step sizes ``lam``) it solves the Robotarium-style barrier QP in its discrete-time
+form, over the moves ``u`` (shape ``(n_robots, dim)``) of one step::
+
+    minimize    ||u - u_nom||^2
+    subject to  -2 (p_i - p_j)^T (u_i - u_j) <= gamma h_ij,   h_ij = ||p_i - p_j||^2 - D_s^2,   i < j
+                -g_io^T u_i                  <= gamma h_io,   h_io = s_o(p_i) - (robot_radius + margin)
+                n_f^T u_i                    <= c lam_i,      every face f of the speed polytope
+
+with ``D_s = 2 robot_radius + margin``, ``s_o`` the signed distance to convex obstacle
+``o`` (negative inside, :mod:`newtonform.world`) and ``g_io`` its unit (sub)gradient at
+``p_i``.
+
+Guarantee (exact arithmetic). Both barriers are convex functions of the move:
+``h_ij(p + u) = h_ij + 2 d^T w + ||w||^2`` with ``d = p_i - p_j`` and ``w = u_i - u_j``
+(the dropped second-order term ``||w||^2`` is never negative), and the signed distance
+of a convex set is convex, ``s_o(p_i + u_i) >= s_o(p_i) + g_io^T u_i``. The rows are
+these global linear under-estimators, so any ``u`` that satisfies them gives, for every
+pair and every robot-obstacle pair and for any step length::
+
+    h(k + 1) >= (1 - gamma) h(k),       0 < gamma <= 1.
+
+Hence from a safe state (all ``h >= 0``) the next state is safe, and so is every point
+of the straight moves between them (the rows hold for ``t u``, ``0 <= t <= 1``). ``u = 0``
+is then feasible, so the QP never becomes infeasible along a safe trajectory and the
+fallback (stop) is itself safe. From an unsafe state a feasible ``u`` shrinks every
+violation by the factor ``1 - gamma``. The second-order term cannot be kept exactly in a
+convex QP: ``||d + w||^2 >= ||d||^2 - gamma h`` is the outside of a ball in ``w``, a
+non-convex set, and ``||u_i|| <= lam`` does not make it convex. The row used here drops
+the non-negative ``||w||^2``; it is sufficient but not tangent to that ball. The largest
+half-space with normal ``d`` inside the exact condition is the tangent one,
+``-(d / ||d||)^T w <= ||d|| - sqrt(||d||^2 - gamma h)``, whose right side exceeds
+``gamma h / (2 ||d||)`` by about ``(gamma h)^2 / (8 ||d||^3)``: it would be exact for relative
+moves along ``d`` and is a possible refinement; the reference QP would have to follow it.
+The speed rows play no part in safety; they keep the step short and make pruning exact.
+With the solver's tolerance ``tol`` the rows hold up to ``tol * scale`` (``scale`` the
+largest step) and the bound becomes ``h(k + 1) >= (1 - gamma) h(k) - 2 ||d|| tol scale``
+for pairs (``- tol scale`` for obstacles): choose ``margin`` above that.
+
+Speed polytope. In 2-D a regular polygon with ``n_faces`` faces (8: an octagon, faces at
+angles ``2 pi f / n_faces``), in 3-D the 26 directions of the 3x3x3 grid (or 14, 6).
+``speed="outer"`` puts every face at distance ``lam_i`` (the disc of radius ``lam_i`` is
+inside, so a nominal move of length ``lam_i`` is never changed by these rows; a filtered
+move may be up to ``vertex_ratio lam_i`` long: ``1/cos(pi/8) = 1.0824`` for the octagon,
+1.1281 for the 26 directions); ``speed="inner"`` puts the vertices on the circle of radius
+``lam_i`` (faces at ``lam_i / vertex_ratio``) so ``||u_i|| <= lam_i`` always, at the cost
+of shortening nominal moves that point between vertices. The Robotarium octagon
+(``create_si_barrier_certificate``) is neither: its first face (``v_x <= limit``) uses
+the limit and the other seven ``limit * cos(pi/8)``.
+
+Exact pruning. Let ``R_i = vertex_ratio * face_scale * lam_i`` bound ``||u_i||`` over the
+speed polytope. A pair row, normalized to ``c^T w <= beta`` with ``c = -d / ||d||`` and
+``beta = gamma h_ij / (2 ||d||)``, has ``|c^T w| <= ||u_i|| + ||u_j|| <= R_i + R_j`` for
+every ``u`` that satisfies the speed rows. If ``beta > R_i + R_j`` (that is,
+``gamma h_ij > 2 ||d|| (R_i + R_j)``, or ``> 4 ||d|| lam`` for equal outer speed bounds up
+to the vertex ratio) the row holds strictly at every speed-feasible ``u``: it is
+redundant, the feasible set and hence the (unique, strictly convex) minimizer are the
+same without it. Likewise an obstacle row is redundant when ``gamma h_io > R_i``. A robot
+left in no row is decoupled: its QP is the projection of ``u_nom_i`` on its polytope,
+``u_nom_i`` itself when that is inside; only robots in a kept row or with ``u_nom_i``
+outside their polytope keep their speed rows. Conversely a row with ``beta < -(R_i +
+R_j)`` (``< -R_i``) cannot be met by any speed-feasible ``u``: the QP is infeasible.
+
+Solver. Hildreth's dual coordinate ascent on the normalized rows: with multipliers
+``mu >= 0`` and ``u = u_nom - A^T mu``, each row in turn gets
+``mu_k <- max(0, mu_k + (a_k^T u - b_k) / ||a_k||^2)``. After each sweep the KKT
+conditions are checked: stationarity holds by construction, ``mu >= 0`` by the update,
+and the status is OK once the largest violation is ``<= tol * scale`` and the largest
+complementarity product ``mu_k (b_k - a_k^T u)`` is ``<= tol * scale^2``. Infeasibility
+is detected by a Farkas certificate from the diverging multipliers: for any feasible
+``u``, ``mu^T b >= mu^T A u >= -||A^T mu|| ||u|| >= -||u_nom - u|| R`` with
+``R = sqrt(sum_i R_i^2)``, so ``mu^T b + ||u_nom - u|| R < 0`` proves that no feasible
+``u`` exists. Otherwise the sweeps stop at ``max_sweeps`` with status MAX_ITER: the
+solver never returns an unconverged move as if it were the solution (the lesson of
+bardhh/cbfkit PR #356, where a coordinate-descent QP failed silently).
+
+Fallback. On INFEASIBLE, MAX_ITER or INVALID every robot of the trial gets ``u = 0``
+(stop); the caller counts these trials from the status. In the decentralized variant
+only the robot whose own QP failed stops (safe: see :func:`cbf_filter_trial`).
+
+Arrays: positions and moves ``(n_robots, dim)``; batches ``(n_trials, n_robots, dim)``;
+step sizes ``(n_robots,)`` / ``(n_trials, n_robots)``.
+"""
+
+from __future__ import annotations
+
+import enum
+import functools
+import itertools
+import math
+
+import numpy as np
+from numba import njit
+
+from .._validation import check_array, check_choice, check_float, check_int
+from ..exceptions import InputError
+
+__all__ = [
+    "OK",
+    "INFEASIBLE",
+    "MAX_ITER",
+    "INVALID",
+    "INFO_SIZE",
+    "FilterStatus",
+    "speed_polytope",
+    "workspace",
+    "cbf_filter_trial",
+    "filter_moves",
+    "obstacle_distance",
+]
+
+#: Compilation options of every kernel here (float64 throughout, no Python objects).
+JIT = dict(cache=True, nogil=True, error_model="numpy")
+
+#: Status codes returned by :func:`cbf_filter_trial` (see :class:`FilterStatus`).
+OK = 0
+INFEASIBLE = 1
+MAX_ITER = 2
+INVALID = 3
+
+#: Over-relaxation factor of the Hildreth updates (1: plain coordinate ascent; any value in
+#: (0, 2) converges).
+OMEGA = 1.0
+
+#: Length of the ``info`` array of :func:`cbf_filter_trial`: rows kept after pruning,
+#: rows of the unpruned QP, sweeps, rows with a positive multiplier, robots stopped.
+INFO_SIZE = 5
+
+
+class FilterStatus(enum.IntEnum):
+    """Outcome of one filtered trial (the integer codes of :func:`cbf_filter_trial`)."""
+
+    OK = OK
+    INFEASIBLE = INFEASIBLE
+    MAX_ITER = MAX_ITER
+    INVALID = INVALID
+
+    @property
+    def message(self) -> str:
+        return {
+            FilterStatus.OK: "solved: the KKT conditions hold to the tolerance",
+            FilterStatus.INFEASIBLE: (
+                "infeasible: no move within the step sizes satisfies the barrier rows (the state is "
+                "unsafe: robots overlap each other or an obstacle); the robots were stopped"
+            ),
+            FilterStatus.MAX_ITER: (
+                "not converged within max_sweeps; the robots were stopped (raise max_sweeps or tol)"
+            ),
+            FilterStatus.INVALID: (
+                "non-finite position or move, or a negative step size; the robots were stopped"
+            ),
+        }[self]
+
+
+# ---------------------------------------------------------------------- speed polytope
+@functools.cache
+def speed_polytope(dim: int, n_faces: int | None = None) -> tuple[np.ndarray, float]:
+    """Unit face normals of the speed polytope and its vertex ratio.
+
+    Parameters
+    ----------
+    dim : int
+        2 or 3.
+    n_faces : int or None
+        2-D: any ``n_faces >= 3`` (default 8: faces at angles ``2 pi f / n_faces``).
+        3-D: 6 (cube), 14 (cube and octahedron directions) or 26 (default: all
+        non-zero directions of ``{-1, 0, 1}^3``).
+
+    Returns
+    -------
+    normals : (n_faces, dim)
+        Read-only unit normals; the polytope is ``{v : normals @ v <= 1}``.
+    vertex_ratio : float
+        Its circumradius (largest ``||v||``): ``1 / cos(pi / n_faces)`` in 2-D,
+        ``sqrt(3)``, 1.2393 and 1.1281 in 3-D.
+    """
+    if dim == 2:
+        m = 8 if n_faces is None else n_faces
+        if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 3:
+            raise InputError(f"The 'n_faces' parameter must be an int >= 3 in 2-D. Got {n_faces!r} instead.")
+        a = 2.0 * np.pi * np.arange(m) / m
+        normals = np.stack([np.cos(a), np.sin(a)], axis=1)
+        ratio = 1.0 / math.cos(math.pi / m)
+    elif dim == 3:
+        m = 26 if n_faces is None else n_faces
+        keep = {6: (1,), 14: (1, 3), 26: (1, 2, 3)}
+        if m not in keep:
+            raise InputError(f"The 'n_faces' parameter must be 6, 14 or 26 in 3-D. Got {n_faces!r} instead.")
+        vs = [v for v in itertools.product((-1.0, 0.0, 1.0), repeat=3) if np.count_nonzero(v) in keep[m]]
+        normals = np.array(vs) / np.linalg.norm(vs, axis=1)[:, None]
+        ratio = 0.0
+        for tri in itertools.combinations(range(m), 3):
+            mat = normals[list(tri)]
+            if abs(np.linalg.det(mat)) < 1e-9:
+                continue
+            v = np.linalg.solve(mat, np.ones(3))
+            if np.all(normals @ v <= 1.0 + 1e-9):
+                ratio = max(ratio, float(np.linalg.norm(v)))
+    else:
+        raise InputError(f"The safety filter works in 2 or 3 dimensions. Got dim = {dim!r}.")
+    normals = np.ascontiguousarray(normals, dtype=float)
+    normals.setflags(write=False)
+    return normals, ratio
+
+
+def workspace(n_robots: int, dim: int, n_obstacles: int, n_faces: int, decentralized: bool = False):
+    """Work arrays ``(iwork, fwork)`` for :func:`cbf_filter_trial` (reusable across calls).
+
+    ``n_obstacles`` counts all obstacles (balls, boxes and polygons); ``n_faces`` is the
+    number of rows of the speed polytope.
+    """
+    if decentralized:
+        m = max(n_robots - 1, 0) + n_obstacles + n_faces
+    else:
+        m = n_robots * (n_robots - 1) // 2 + n_robots * (n_obstacles + n_faces)
+    return np.empty(2 * m + n_robots, dtype=np.int64), np.empty(m * (dim + 3) + n_robots + dim)
+
+
+# ---------------------------------------------------------------------- geometry kernels
+@njit(**JIT)
+def _ball_sd(p, ball, g):
+    dim = p.shape[0]
+    s2 = 0.0
+    for c in range(dim):
+        v = p[c] - ball[c]
+        s2 += v * v
+    r = np.sqrt(s2)
+    if r > 0.0:
+        for c in range(dim):
+            g[c] = (p[c] - ball[c]) / r
+    else:
+        for c in range(dim):
+            g[c] = 0.0
+        g[0] = 1.0
+    return r - ball[dim]
+
+
+@njit(**JIT)
+def _box_sd(p, box, g):
+    dim = p.shape[0]
+    out2 = 0.0
+    for c in range(dim):
+        v = 0.0
+        if p[c] < box[0, c]:
+            v = p[c] - box[0, c]
+        elif p[c] > box[1, c]:
+            v = p[c] - box[1, c]
+        g[c] = v
+        out2 += v * v
+    if out2 > 0.0:
+        r = np.sqrt(out2)
+        for c in range(dim):
+            g[c] /= r
+        return r
+    best = -np.inf
+    kb = 0
+    for k in range(2 * dim):
+        c = k % dim
+        f = box[0, c] - p[c] if k < dim else p[c] - box[1, c]
+        if f > best:
+            best = f
+            kb = k
+    for c in range(dim):
+        g[c] = 0.0
+    g[kb % dim] = -1.0 if kb < dim else 1.0
+    return best
+
+
+@njit(**JIT)
+def _polygon_sd(p, verts, count, g):
+    fmax = -np.inf
+    gx = gy = 0.0
+    dmin2 = np.inf
+    qx = qy = 0.0
+    for k in range(count):
+        k1 = k + 1 if k + 1 < count else 0
+        ex = verts[k1, 0] - verts[k, 0]
+        ey = verts[k1, 1] - verts[k, 1]
+        ln2 = ex * ex + ey * ey
+        ln = np.sqrt(ln2)
+        nx = ey / ln
+        ny = -ex / ln
+        rx = p[0] - verts[k, 0]
+        ry = p[1] - verts[k, 1]
+        f = rx * nx + ry * ny
+        if f > fmax:
+            fmax = f
+            gx = nx
+            gy = ny
+        t = (rx * ex + ry * ey) / ln2
+        t = min(max(t, 0.0), 1.0)
+        dx = rx - t * ex
+        dy = ry - t * ey
+        d2 = dx * dx + dy * dy
+        if d2 < dmin2:
+            dmin2 = d2
+            qx = dx
+            qy = dy
+    if fmax <= 0.0:
+        g[0] = gx
+        g[1] = gy
+        return fmax
+    d = np.sqrt(dmin2)
+    g[0] = qx / d
+    g[1] = qy / d
+    return d
+
+
+@njit(**JIT)
+def _obstacle_sd(p, k, balls, boxes, polys, counts, g):
+    """Signed distance of ``p`` to obstacle ``k`` (balls, then boxes, then polygons); unit normal to ``g``."""
+    nb = balls.shape[0]
+    nx = boxes.shape[0]
+    if k < nb:
+        return _ball_sd(p, balls[k], g)
+    if k < nb + nx:
+        return _box_sd(p, boxes[k - nb], g)
+    return _polygon_sd(p, polys[k - nb - nx], counts[k - nb - nx], g)
+
+
+@njit(**JIT)
+def obstacle_distance(points, balls, boxes, polys, counts, out_s, out_g):
+    """Compiled signed distances and normals of ``points`` (m, dim) to every obstacle.
+
+    ``out_s`` (m, n_obstacles), ``out_g`` (m, n_obstacles, dim); obstacles in kernel
+    order: balls, boxes, polygons (:meth:`newtonform.world.World.kernel_arrays`).
+    """
+    n_obs = balls.shape[0] + boxes.shape[0] + counts.shape[0]
+    for a in range(points.shape[0]):
+        for k in range(n_obs):
+            out_s[a, k] = _obstacle_sd(points[a], k, balls, boxes, polys, counts, out_g[a, k])
+
+
+# ---------------------------------------------------------------------- solver
+@njit(**JIT)
+def _row_dot(k, ri, rj, coef, u):
+    i = ri[k]
+    j = rj[k]
+    ax = 0.0
+    for c in range(u.shape[1]):
+        ax += coef[k, c] * u[i, c]
+    if j >= 0:
+        for c in range(u.shape[1]):
+            ax -= coef[k, c] * u[j, c]
+    return ax
+
+
+@njit(**JIT)
+def _speed_block_idle(k, nf, i, face, mu, u):
+    """Whether the ``nf`` speed rows from ``k`` (robot ``i``) are all slack with zero multipliers.
+
+    ``||u_i|| <= face`` puts ``u_i`` in the polytope's inscribed ball, so no face is
+    violated and, with zero multipliers, a sweep over them would change nothing.
+    """
+    for f in range(nf):
+        if mu[k + f] != 0.0:
+            return False
+    s2 = 0.0
+    for c in range(u.shape[1]):
+        s2 += u[i, c] * u[i, c]
+    return s2 <= face * face
+
+
+@njit(**JIT)
+def _hildreth(m, ri, rj, coef, b, nrm2, mu, u, u0, act, rad, tol_v, tol_c, max_sweeps, farkas, nf, info):
+    """Dual coordinate ascent for ``min ||u - u0||^2`` s.t. the ``m`` rows; ``u`` starts at ``u0``.
+
+    Speed rows come in blocks of ``nf`` rows of one robot, marked ``rj = -2`` on the
+    first row and ``-3`` on the others. The KKT check runs after sweeps whose largest
+    multiplier change is below ``sqrt(tol_c)`` and every 8th sweep. Returns OK,
+    INFEASIBLE (Farkas certificate) or MAX_ITER; ``info[2]`` the sweeps, ``info[3]``
+    the rows with a positive multiplier.
+    """
+    dim = u.shape[1]
+    n = u.shape[0]
+    for k in range(m):
+        mu[k] = 0.0
+    r_tot = 0.0
+    for i in range(n):
+        if act[i]:
+            r_tot += rad[i] * rad[i]
+    r_tot = np.sqrt(r_tot)
+    status = MAX_ITER
+    sweeps = 0
+    gate = np.sqrt(tol_c)
+    for sweep in range(max_sweeps):
+        sweeps = sweep + 1
+        big = 0.0
+        k = 0
+        while k < m:
+            if rj[k] == -2 and _speed_block_idle(k, nf, ri[k], b[k], mu, u):
+                k += nf
+                continue
+            delta = OMEGA * (_row_dot(k, ri, rj, coef, u) - b[k]) / nrm2[k]
+            if delta < -mu[k]:
+                delta = -mu[k]
+            if delta != 0.0:
+                mu[k] += delta
+                big = max(big, abs(delta))
+                i = ri[k]
+                j = rj[k]
+                for c in range(dim):
+                    u[i, c] -= delta * coef[k, c]
+                if j >= 0:
+                    for c in range(dim):
+                        u[j, c] += delta * coef[k, c]
+            k += 1
+        if big > gate and (sweep & 7) != 7:
+            continue
+        viol = 0.0
+        comp = 0.0
+        k = 0
+        while k < m:
+            if rj[k] == -2 and _speed_block_idle(k, nf, ri[k], b[k], mu, u):
+                k += nf
+                continue
+            r = _row_dot(k, ri, rj, coef, u) - b[k]
+            if r > viol:
+                viol = r
+            elif mu[k] * -r > comp:
+                comp = mu[k] * -r
+            k += 1
+        if viol <= tol_v and comp <= tol_c:
+            status = OK
+            break
+        if farkas and viol > tol_v and (sweep & 7) == 7:
+            mub = 0.0
+            mub_abs = 0.0
+            for k in range(m):
+                mub += mu[k] * b[k]
+                mub_abs += mu[k] * abs(b[k])
+            v2 = 0.0
+            for i in range(n):
+                if act[i]:
+                    for c in range(dim):
+                        dv = u0[i, c] - u[i, c]
+                        v2 += dv * dv
+            bound = np.sqrt(v2) * r_tot
+            if mub + bound < -1e-9 * (mub_abs + bound):
+                status = INFEASIBLE
+                break
+    n_act = 0
+    for k in range(m):
+        n_act += mu[k] > 0.0
+    info[2] = max(info[2], sweeps)
+    info[3] += n_act
+    return status
+
+
+@njit(**JIT)
+def _split_work(m_max, n, dim, iwork, fwork):
+    ri = iwork[:m_max]
+    rj = iwork[m_max : 2 * m_max]
+    act = iwork[2 * m_max : 2 * m_max + n]
+    coef = fwork[: m_max * dim].reshape((m_max, dim))
+    o = m_max * dim
+    b = fwork[o : o + m_max]
+    nrm2 = fwork[o + m_max : o + 2 * m_max]
+    mu = fwork[o + 2 * m_max : o + 3 * m_max]
+    rad = fwork[o + 3 * m_max : o + 3 * m_max + n]
+    g = fwork[o + 3 * m_max + n : o + 3 * m_max + n + dim]
+    return ri, rj, act, coef, b, nrm2, mu, rad, g
+
+
+@njit(**JIT)
+def _outside_polytope(v, dirs, face):
+    for f in range(dirs.shape[0]):
+        s = 0.0
+        for c in range(v.shape[0]):
+            s += dirs[f, c] * v[c]
+        if s > face:
+            return True
+    return False
+
+
+@njit(**JIT)
+def _central(
+    p,
+    u_nom,
+    lam,
+    ds,
+    clear,
+    gamma,
+    balls,
+    boxes,
+    polys,
+    counts,
+    dirs,
+    face_scale,
+    vratio,
+    prune,
+    tol,
+    max_sweeps,
+    out_u,
+    iwork,
+    fwork,
+    info,
+):
+    n, dim = p.shape
+    n_obs = balls.shape[0] + boxes.shape[0] + counts.shape[0]
+    nf = dirs.shape[0]
+    m_max = n * (n - 1) // 2 + n * (n_obs + nf)
+    ri, rj, act, coef, b, nrm2, mu, rad, g = _split_work(m_max, n, dim, iwork, fwork)
+    for i in range(n):
+        rad[i] = vratio * face_scale * lam[i]
+        act[i] = 0 if prune else 1
+    m = 0
+    impossible = False
+    for i in range(n):
+        for j in range(i + 1, n):
+            dn2 = 0.0
+            for c in range(dim):
+                dv = p[i, c] - p[j, c]
+                dn2 += dv * dv
+            h = dn2 - ds * ds
+            dn = np.sqrt(dn2)
+            if dn == 0.0:
+                impossible = impossible or h < 0.0
+                continue
+            beta = gamma * h / (2.0 * dn)
+            if prune and beta > rad[i] + rad[j]:
+                continue
+            impossible = impossible or beta < -(rad[i] + rad[j])
+            ri[m] = i
+            rj[m] = j
+            for c in range(dim):
+                coef[m, c] = -(p[i, c] - p[j, c]) / dn
+            b[m] = beta
+            nrm2[m] = 2.0
+            act[i] = 1
+            act[j] = 1
+            m += 1
+        for k in range(n_obs):
+            s = _obstacle_sd(p[i], k, balls, boxes, polys, counts, g)
+            beta = gamma * (s - clear)
+            if prune and beta > rad[i]:
+                continue
+            impossible = impossible or beta < -rad[i]
+            ri[m] = i
+            rj[m] = -1
+            for c in range(dim):
+                coef[m, c] = -g[c]
+            b[m] = beta
+            nrm2[m] = 1.0
+            act[i] = 1
+            m += 1
+    scale = 0.0
+    for i in range(n):
+        if not act[i] and _outside_polytope(u_nom[i], dirs, face_scale * lam[i]):
+            act[i] = 1
+        if act[i]:
+            scale = max(scale, rad[i])
+            for c in range(dim):
+                scale = max(scale, abs(u_nom[i, c]))
+            for f in range(nf):
+                ri[m] = i
+                rj[m] = -2 if f == 0 else -3
+                for c in range(dim):
+                    coef[m, c] = dirs[f, c]
+                b[m] = face_scale * lam[i]
+                nrm2[m] = 1.0
+                m += 1
+    info[0] = m
+    info[1] = n * (n - 1) // 2 + n * (n_obs + nf)
+    for i in range(n):
+        for c in range(dim):
+            out_u[i, c] = u_nom[i, c]
+    if impossible:
+        return INFEASIBLE
+    if m == 0 or scale == 0.0:
+        return OK
+    return _hildreth(
+        m,
+        ri,
+        rj,
+        coef,
+        b,
+        nrm2,
+        mu,
+        out_u,
+        u_nom,
+        act,
+        rad,
+        tol * scale,
+        tol * scale * scale,
+        max_sweeps,
+        True,
+        nf,
+        info,
+    )
+
+
+@njit(**JIT)
+def _decentral(
+    p,
+    u_nom,
+    lam,
+    ds,
+    clear,
+    gamma,
+    balls,
+    boxes,
+    polys,
+    counts,
+    dirs,
+    face_scale,
+    vratio,
+    prune,
+    tol,
+    max_sweeps,
+    out_u,
+    iwork,
+    fwork,
+    info,
+):
+    n, dim = p.shape
+    n_obs = balls.shape[0] + boxes.shape[0] + counts.shape[0]
+    nf = dirs.shape[0]
+    m_max = max(n - 1, 0) + n_obs + nf
+    ri, rj, act, coef, b, nrm2, mu, rad, g = _split_work(m_max, n, dim, iwork, fwork)
+    worst = OK
+    info[1] = n * (n - 1 + n_obs + nf)
+    for i in range(n):
+        for c in range(dim):
+            out_u[i, c] = u_nom[i, c]
+        rad[i] = vratio * face_scale * lam[i]
+    for i in range(n):
+        for a in range(n):
+            act[a] = 0
+        m = 0
+        impossible = False
+        for j in range(n):
+            if j == i:
+                continue
+            dn2 = 0.0
+            for c in range(dim):
+                dv = p[i, c] - p[j, c]
+                dn2 += dv * dv
+            h = dn2 - ds * ds
+            dn = np.sqrt(dn2)
+            if dn == 0.0:
+                impossible = impossible or h < 0.0
+                continue
+            beta = gamma * h / (4.0 * dn)
+            if prune and beta > rad[i]:
+                continue
+            impossible = impossible or beta < -rad[i]
+            ri[m] = i
+            rj[m] = -1
+            for c in range(dim):
+                coef[m, c] = -(p[i, c] - p[j, c]) / dn
+            b[m] = beta
+            nrm2[m] = 1.0
+            m += 1
+        for k in range(n_obs):
+            s = _obstacle_sd(p[i], k, balls, boxes, polys, counts, g)
+            beta = gamma * (s - clear)
+            if prune and beta > rad[i]:
+                continue
+            impossible = impossible or beta < -rad[i]
+            ri[m] = i
+            rj[m] = -1
+            for c in range(dim):
+                coef[m, c] = -g[c]
+            b[m] = beta
+            nrm2[m] = 1.0
+            m += 1
+        if m > 0 or not prune or _outside_polytope(u_nom[i], dirs, face_scale * lam[i]):
+            act[i] = 1
+            for f in range(nf):
+                ri[m] = i
+                rj[m] = -2 if f == 0 else -3
+                for c in range(dim):
+                    coef[m, c] = dirs[f, c]
+                b[m] = face_scale * lam[i]
+                nrm2[m] = 1.0
+                m += 1
+        info[0] += m
+        status = OK
+        if impossible:
+            status = INFEASIBLE
+        elif m > 0:
+            scale = rad[i]
+            for c in range(dim):
+                scale = max(scale, abs(u_nom[i, c]))
+            if scale > 0.0:
+                status = _hildreth(
+                    m,
+                    ri,
+                    rj,
+                    coef,
+                    b,
+                    nrm2,
+                    mu,
+                    out_u,
+                    u_nom,
+                    act,
+                    rad,
+                    tol * scale,
+                    tol * scale * scale,
+                    max_sweeps,
+                    True,
+                    nf,
+                    info,
+                )
+        if status != OK:
+            for c in range(dim):
+                out_u[i, c] = 0.0
+            info[4] += 1
+            if worst == OK or status == INFEASIBLE:
+                worst = status
+    return worst
+
+
+@njit(**JIT)
+def cbf_filter_trial(
+    p,
+    u_nom,
+    lam,
+    robot_radius,
+    margin,
+    gamma,
+    balls,
+    boxes,
+    polys,
+    counts,
+    dirs,
+    face_scale,
+    vertex_ratio,
+    prune,
+    decentralized,
+    tol,
+    max_sweeps,
+    out_u,
+    iwork,
+    fwork,
+    info,
+):
+    """Filter the moves of one trial; the compiled entry point for the engine.
+
+    Parameters
+    ----------
+    p, u_nom : (n_robots, dim) float64
+        Positions and nominal moves (the law's step, ``||u_nom_i|| <= lam_i`` normally).
+    lam : (n_robots,) float64
+        Step sizes, ``>= 0``.
+    robot_radius, margin, gamma : float
+        ``D_s = 2 robot_radius + margin``, obstacle clearance ``robot_radius + margin``,
+        barrier gain ``0 < gamma <= 1``.
+    balls : (n_balls, dim + 1)
+        Circles (2-D) or spheres (3-D), rows ``[c_1, ..., c_dim, r]``.
+    boxes : (n_boxes, 2, dim)
+        Axis-aligned boxes, ``[lo, hi]``.
+    polys : (n_polygons, max_vertices, 2)
+        Convex polygons, counter-clockwise, zero-padded (2-D only; ``(0, 1, 2)`` otherwise).
+    counts : (n_polygons,) int64
+        Vertices of each polygon.
+    dirs : (n_faces, dim)
+        Unit normals of the speed polytope (:func:`speed_polytope`).
+    face_scale, vertex_ratio : float
+        Faces at ``face_scale * lam_i`` (1 outer, ``1 / vertex_ratio`` inner); the
+        polytope's circumradius over its inradius.
+    prune : bool
+        Drop the rows that cannot bind (exact, module docstring).
+    decentralized : bool
+        Each robot solves its own QP with the other robots' moves fixed at 0 and half
+        the pair budget, ``-2 d_ij^T u_i <= gamma h_ij / 2`` (obstacle rows unchanged).
+        The two halves add up to the centralized pair row, so the guarantee is the same,
+        and a robot whose QP fails stops alone: with ``u_i = 0`` the pair row still holds
+        through the other robot's half.
+    tol : float
+        Relative KKT tolerance (1e-12).
+    max_sweeps : int
+        Cap on Hildreth sweeps (per robot when decentralized).
+    out_u : (n_robots, dim)
+        Out: the filtered moves (zero for the robots stopped by the fallback).
+    iwork, fwork : int64 and float64 1-D work arrays from :func:`workspace`.
+    info : (INFO_SIZE,) int64
+        Out: rows kept, rows of the unpruned QP, sweeps (max), rows with a positive
+        multiplier, robots stopped.
+
+    Returns
+    -------
+    status : int
+        OK, INFEASIBLE, MAX_ITER or INVALID (non-finite input or negative step size).
+    """
+    n, dim = p.shape
+    for k in range(info.shape[0]):
+        info[k] = 0
+    finite = np.isfinite(robot_radius) and np.isfinite(margin) and np.isfinite(gamma)
+    for i in range(n):
+        finite = finite and np.isfinite(lam[i]) and lam[i] >= 0.0
+        for c in range(dim):
+            finite = finite and np.isfinite(p[i, c]) and np.isfinite(u_nom[i, c])
+    if not finite:
+        for i in range(n):
+            for c in range(dim):
+                out_u[i, c] = 0.0
+        info[4] = n
+        return INVALID
+    ds = 2.0 * robot_radius + margin
+    clear = robot_radius + margin
+    if decentralized:
+        return _decentral(
+            p,
+            u_nom,
+            lam,
+            ds,
+            clear,
+            gamma,
+            balls,
+            boxes,
+            polys,
+            counts,
+            dirs,
+            face_scale,
+            vertex_ratio,
+            prune,
+            tol,
+            max_sweeps,
+            out_u,
+            iwork,
+            fwork,
+            info,
+        )
+    status = _central(
+        p,
+        u_nom,
+        lam,
+        ds,
+        clear,
+        gamma,
+        balls,
+        boxes,
+        polys,
+        counts,
+        dirs,
+        face_scale,
+        vertex_ratio,
+        prune,
+        tol,
+        max_sweeps,
+        out_u,
+        iwork,
+        fwork,
+        info,
+    )
+    if status != OK:
+        for i in range(n):
+            for c in range(dim):
+                out_u[i, c] = 0.0
+        info[4] = n
+    return status
+
+
+@njit(**JIT)
+def _filter_batch(
+    pos,
+    nom,
+    lam,
+    robot_radius,
+    margin,
+    gamma,
+    balls,
+    boxes,
+    polys,
+    counts,
+    dirs,
+    face_scale,
+    vertex_ratio,
+    prune,
+    decentralized,
+    tol,
+    max_sweeps,
+    moves,
+    status,
+    infos,
+    iwork,
+    fwork,
+):
+    for t in range(pos.shape[0]):
+        status[t] = cbf_filter_trial(
+            pos[t],
+            nom[t],
+            lam[t],
+            robot_radius,
+            margin,
+            gamma,
+            balls,
+            boxes,
+            polys,
+            counts,
+            dirs,
+            face_scale,
+            vertex_ratio,
+            prune,
+            decentralized,
+            tol,
+            max_sweeps,
+            moves[t],
+            iwork,
+            fwork,
+            infos[t],
+        )
+
+
+# ---------------------------------------------------------------------- NumPy-facing API
+def _empty_obstacles(dim):
+    return (np.zeros((0, dim + 1)), np.zeros((0, 2, dim)), np.zeros((0, 1, 2)), np.zeros(0, dtype=np.int64))
+
+
+def _prepare(where, positions, nominal, step_sizes, robot_radius, margin, gamma, world, speed, n_faces):
+    """Validate the common arguments of the filters; return arrays and the speed polytope."""
+    pos = check_array(positions, "positions", where, shape=(None, None, None))
+    n_trials, n, dim = pos.shape
+    if dim not in (2, 3):
+        raise InputError(f"The 'positions' parameter of {where} must be 2-D or 3-D. Got dim = {dim}.")
+    nom = check_array(nominal, "nominal", where, shape=(n_trials, n, dim))
+    lam = check_array(step_sizes, "step_sizes", where, shape=(n_trials, n))
+    if np.any(lam < 0):
+        bad = np.argwhere(lam < 0)[0]
+        raise InputError(
+            f"The 'step_sizes' parameter of {where} must be >= 0. Got {float(lam[tuple(bad)])!r} at index "
+            f"{tuple(int(x) for x in bad)}."
+        )
+    r = check_float(robot_radius, "robot_radius", where, low=0.0)
+    mg = check_float(margin, "margin", where, low=0.0)
+    gm = check_float(gamma, "gamma", where, low=0.0, high=1.0, low_open=True)
+    check_choice(speed, "speed", where, ("outer", "inner"))
+    if world is not None:
+        from ..world import World
+
+        if not isinstance(world, World):
+            raise InputError(f"The 'world' parameter of {where} must be a World or None. Got {world!r}.")
+        if world.dim != dim:
+            raise InputError(f"The world of {where} is {world.dim}-D but the positions are {dim}-D.")
+    dirs, ratio = speed_polytope(dim, n_faces)
+    face_scale = 1.0 if speed == "outer" else 1.0 / ratio
+    return pos, nom, lam, r, mg, gm, dirs, ratio, face_scale
+
+
+def filter_moves(
+    positions,
+    nominal,
+    step_sizes,
+    *,
+    robot_radius: float,
+    margin: float = 0.0,
+    gamma: float = 0.5,
+    world=None,
+    speed: str = "outer",
+    n_faces: int | None = None,
+    decentralized: bool = False,
+    prune: bool = True,
+    tol: float = 1e-12,
+    max_sweeps: int = 10_000,
+    return_info: bool = False,
+):
+    """Filter the nominal moves of a batch of trials through the barrier QP.
+
+    Parameters
+    ----------
+    positions, nominal : (n_trials, n_robots, dim)
+        Positions and nominal moves (dim 2 or 3).
+    step_sizes : (n_trials, n_robots)
+        ``lam_i >= 0``, the step cap of each robot.
+    robot_radius : float
+    margin : float
+        Extra distance: pairs keep ``D_s = 2 robot_radius + margin`` between centres,
+        robots keep ``robot_radius + margin`` from obstacles.
+    gamma : float in (0, 1]
+        Barrier gain: ``h(k + 1) >= (1 - gamma) h(k)``.
+    world : newtonform.world.World or None
+    speed : {"outer", "inner"}
+        Speed polytope around the disc ``||u_i|| <= lam_i`` (module docstring).
+    n_faces : int or None
+        Faces of the speed polytope (:func:`speed_polytope`).
+    decentralized : bool
+        One QP per robot (see :func:`cbf_filter_trial`).
+    prune : bool
+        Exact pruning of the rows that cannot bind.
+    tol : float
+        Relative KKT tolerance.
+    max_sweeps : int
+    return_info : bool
+        Also return ``info`` (n_trials, INFO_SIZE): rows kept, rows unpruned, sweeps,
+        rows with a positive multiplier, robots stopped.
+
+    Returns
+    -------
+    moves : (n_trials, n_robots, dim)
+        Filtered moves; all zero for a trial whose status is not OK.
+    status : (n_trials,) int64
+        :class:`FilterStatus` codes.
+    """
+    where = "filter_moves"
+    pos, nom, lam, r, mg, gm, dirs, ratio, face_scale = _prepare(
+        where, positions, nominal, step_sizes, robot_radius, margin, gamma, world, speed, n_faces
+    )
+    tol = check_float(tol, "tol", where, low=0.0, low_open=True)
+    max_sweeps = check_int(max_sweeps, "max_sweeps", where, low=1)
+    n_trials, n, dim = pos.shape
+    obs = _empty_obstacles(dim) if world is None else world.kernel_arrays()
+    n_obs = 0 if world is None else world.n_obstacles
+    iwork, fwork = workspace(n, dim, n_obs, dirs.shape[0], bool(decentralized))
+    moves = np.empty_like(pos)
+    status = np.empty(n_trials, dtype=np.int64)
+    infos = np.zeros((n_trials, INFO_SIZE), dtype=np.int64)
+    _filter_batch(
+        np.ascontiguousarray(pos),
+        np.ascontiguousarray(nom),
+        np.ascontiguousarray(lam),
+        r,
+        mg,
+        gm,
+        *obs,
+        dirs,
+        face_scale,
+        ratio,
+        bool(prune),
+        bool(decentralized),
+        tol,
+        max_sweeps,
+        moves,
+        status,
+        infos,
+        iwork,
+        fwork,
+    )
+    if return_info:
+        return moves, status, infos
+    return moves, status
