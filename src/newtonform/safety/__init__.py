@@ -1,13 +1,50 @@
 """The safety stage: a filter between the law's moves and the vehicles.
 
-``none`` (the default) passes the law's moves through unchanged.
+``none`` (the default) passes the law's moves through unchanged. The barrier
+QP filter (:func:`filter_moves`, compiled, :mod:`newtonform.safety.qp`) and its
+reference (:func:`reference_filter_moves`, a dense QP through DAQP or quadprog,
+:mod:`newtonform.safety.reference`) are imported when first used, so that the
+registry stays free of numba. See ``docs/safety.md`` for the guarantee and its
+assumptions.
 """
+
+from importlib import import_module
 
 from ..options import Registry
 from .identity import NoFilter
 
-__all__ = ["NoFilter", "SAFETY_FILTERS"]
+__all__ = [
+    "INFEASIBLE",
+    "INFO_SIZE",
+    "INVALID",
+    "MAX_ITER",
+    "OK",
+    "FilterStatus",
+    "NoFilter",
+    "SAFETY_FILTERS",
+    "cbf_filter_trial",
+    "filter_moves",
+    "obstacle_distance",
+    "reference_filter_moves",
+    "reference_qp",
+    "speed_polytope",
+    "workspace",
+]
 
 #: The registered safety filters.
 SAFETY_FILTERS = Registry("safety", default="none")
 SAFETY_FILTERS.register(NoFilter)
+
+_LAZY = {
+    "reference_filter_moves": ".reference",
+    "reference_qp": ".reference",
+    **{name: ".qp" for name in ("INFEASIBLE", "INFO_SIZE", "INVALID", "MAX_ITER", "OK", "FilterStatus",
+                                "cbf_filter_trial", "filter_moves", "obstacle_distance", "speed_polytope",
+                                "workspace")},
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        return getattr(import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
