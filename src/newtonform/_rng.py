@@ -44,9 +44,11 @@ def _mix(z: np.ndarray) -> np.ndarray:
 
 
 def _bits(key, k, i, j, c, stream) -> np.ndarray:
-    u = lambda v: np.asarray(v, dtype=np.uint64)  # noqa: E731 - arrays: wrap-around, no warnings
-    h = _mix(u(key) ^ (u(k) * _G1))
-    return _mix(h ^ (u(i) * _G2 + u(j) * _G3 + (u(c) * np.uint64(8) + u(stream)) * _G4))
+    """64 random bits per counter (arithmetic modulo 2^64: the wrap-around is the point)."""
+    u = lambda v: np.asarray(v, dtype=np.uint64)  # noqa: E731
+    with np.errstate(over="ignore"):
+        h = _mix(u(key) ^ (u(k) * _G1))
+        return _mix(h ^ (u(i) * _G2 + u(j) * _G3 + (u(c) * np.uint64(8) + u(stream)) * _G4))
 
 
 def uniform(key, k, i, j, c, stream) -> np.ndarray:

@@ -10,7 +10,7 @@ Compilation is cached on disk (``cache=True``); :func:`warmup` compiles the
 common signatures and reports how long that took.
 """
 
-from .engine import EngineResult, run_batch, warmup
+from .engine import EngineResult, observe, run_batch, warmup
 from .step import (
     MAX_COORDINATE,
     KernelStep,
@@ -32,6 +32,7 @@ __all__ = [
     "consensus_step",
     "gradient_step",
     "kernel_step",
+    "observe",
     "newton_pairwise_step",
     "pairwise_directions",
     "run_batch",

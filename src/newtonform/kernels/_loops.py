@@ -62,6 +62,10 @@ __all__ = [
 
 #: Options of every serial kernel.
 JIT = dict(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract"})
+#: Options of the serial kernels whose arithmetic must round like NumPy's (no fused
+#: multiply-add, sums in index order): the true statistics recorded under sensing
+#: conditions equal ``newtonform.metrics`` on the same positions, bit for bit.
+JIT_EXACT = dict(JIT, fastmath={"reassoc"})
 #: Options of the kernels that run in parallel over trials or robots.
 PJIT = dict(JIT, parallel=True)
 
@@ -709,7 +713,7 @@ def _delayed(xs, hist, x_init, delay, slot, k, c, t, j):
     return hist[slot, c, t, j]
 
 
-@njit(**JIT)
+@njit(**JIT_EXACT)
 def _true_rows(t, lo, hi, xs, dist, cs, adj, err_out, dmin_out):
     """True ``max_j xi_ij`` over neighbours and ``min_j delta_ij`` of robots ``lo..hi-1`` of trial ``t``."""
     dim = len(xs)

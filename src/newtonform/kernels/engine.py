@@ -27,7 +27,7 @@ from .step import (
     template_tuple,
 )
 
-__all__ = ["EngineResult", "run_batch", "warmup"]
+__all__ = ["EngineResult", "run_batch", "observe", "warmup"]
 
 
 @dataclass
@@ -221,6 +221,42 @@ def _conditions(sensing, update_prob, keys, p, n_trials: int, n: int):
         np.empty((n_trials, n)),
     )
     return sens, sched, state
+
+
+def observe(sensing, positions, keys, adjacency, *, steps: int = 1):
+    """What every robot knows of the others after ``steps`` steps of the compiled sensing pass.
+
+    The positions are held still (no law runs), so this shows the sensing
+    stage alone: the same numbers the fused engine draws, for tests and for
+    looking at a sensing model.
+
+    Parameters
+    ----------
+    sensing : tuple
+        ``Sensing.kernel()`` (not None).
+    positions : (n_trials, n_robots, dim)
+    keys : (n_trials,) uint64
+    adjacency : (n_robots, n_robots) bool
+    steps : int
+        The knowledge is returned after steps ``0 .. steps - 1``.
+
+    Returns
+    -------
+    observed : (n_trials, n_robots, n_robots, dim)
+    visible : (n_trials, n_robots, n_robots) bool
+    """
+    from ._loops import _sense_blocks
+
+    x = np.asarray(positions, dtype=np.float64)
+    n_trials, n, dim = x.shape
+    p = coordinate_major(x)
+    xs = tuple(p[k] for k in range(len(p)))
+    sens, _, state = _conditions(sensing, None, keys, p, n_trials, n)
+    adj = np.ascontiguousarray(adjacency, dtype=np.bool_)
+    for k in range(steps):
+        _sense_blocks(k, n, xs, adj, sens, *state[:5])
+    obs = np.stack(state[3], axis=-1)[..., :dim]
+    return obs, state[4].copy()
 
 
 def warmup(dims=(2, 3)) -> float:

@@ -38,9 +38,22 @@ SAFETY_FILTERS.register(NoFilter)
 _LAZY = {
     "reference_filter_moves": ".reference",
     "reference_qp": ".reference",
-    **{name: ".qp" for name in ("INFEASIBLE", "INFO_SIZE", "INVALID", "MAX_ITER", "OK", "FilterStatus",
-                                "cbf_filter_trial", "filter_moves", "obstacle_distance", "speed_polytope",
-                                "workspace")},
+    **{
+        name: ".qp"
+        for name in (
+            "INFEASIBLE",
+            "INFO_SIZE",
+            "INVALID",
+            "MAX_ITER",
+            "OK",
+            "FilterStatus",
+            "cbf_filter_trial",
+            "filter_moves",
+            "obstacle_distance",
+            "speed_polytope",
+            "workspace",
+        )
+    },
 }
 
 
