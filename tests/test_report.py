@@ -457,7 +457,8 @@ def test_write_report_files_and_markdown(results_dir, tmp_path):
     assert len(table) == 2 + len(s)
     first = s.iloc[0]
     assert (
-        f"| {first['formation']} | {first['method']} | {first['n_robots']} | {first['step_rule']} | {first['n']} | "
+        f"| {first['formation']} | {first['method']} | {first['n_robots']} | {first['step_rule']} | "
+        f"{first['n']} | "
         f"{100 * first['success_rate']:.1f}% ({first['successes']}/{first['n']}) |"
     ) in text
     # definitions and fixed parameters from the data

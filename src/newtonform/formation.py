@@ -101,14 +101,14 @@ class TemplateDistances:
 
     def rows(self, start: int, stop: int) -> np.ndarray:
         """Rows ``start:stop`` of the matrix, shape ``(stop - start, n)``."""
-        from .kernels._points import distance_rows
+        from ._points import distance_rows
 
         return distance_rows(self.points, start, stop)
 
     def range(self) -> tuple[float, float]:
         """Smallest and largest distance between two different points."""
         if self._range is None:
-            from .kernels._points import distance_range
+            from ._points import distance_range
 
             self._range = distance_range(self.points)
         return self._range
@@ -247,7 +247,7 @@ class Formation:
             r = int(np.argwhere(~np.isfinite(pts))[0, 0])
             raise FormationError(f"formation point of robot {r} is not finite: {pts[r].tolist()}")
         if distance_storage == "template":
-            from .kernels._points import first_pair_within
+            from ._points import first_pair_within
 
             d = TemplateDistances(pts)
             low, high = d.range()
@@ -351,9 +351,7 @@ class Formation:
     @classmethod
     def from_file(cls, path) -> Formation:
         """Read a formation from a YAML file (schema in ``docs/formation-files.md``)."""
-        from .io import read_formation_file
-
-        return read_formation_file(Path(path))
+        return _read_formation_file(Path(path))
 
     @staticmethod
     def _adjacency(n: int, edges) -> np.ndarray:
@@ -409,3 +407,67 @@ class Formation:
 
     def with_name(self, name: str) -> Formation:
         return dataclasses.replace(self, name=name)
+
+
+_FORMATION_KEYS = {"name", "dim", "points", "distances", "edges"}
+
+
+def _read_formation_file(path) -> Formation:
+    """Read a formation from a YAML file (see :meth:`Formation.from_file`)."""
+    import yaml
+
+    path = Path(path)
+    where = f"formation file {str(path)!r}"
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise FormationError(f"{where} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FormationError(f"cannot read {where}: {exc}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise FormationError(f"{where} is not valid YAML: {' '.join(str(exc).split())}") from None
+    if not isinstance(data, dict):
+        raise FormationError(f"{where} must be a mapping with a 'points' or 'distances' key")
+    unknown = set(data) - _FORMATION_KEYS
+    if unknown:
+        raise FormationError(
+            f"{where}: unknown key(s) {', '.join(map(repr, sorted(map(str, unknown))))}; "
+            f"allowed: {', '.join(sorted(_FORMATION_KEYS))}"
+        )
+    if ("points" in data) == ("distances" in data):
+        raise FormationError(f"{where} needs exactly one of the keys 'points' and 'distances'")
+    name = data.get("name", path.stem)
+    if not isinstance(name, str) or not name:
+        raise FormationError(f"{where}, key 'name': must be a non-empty string; got {name!r}")
+    edges = data.get("edges")
+    try:
+        if "points" in data:
+            f = Formation.from_points(_matrix(data["points"], where, "points"), name=name, edges=edges)
+            if "dim" in data and data["dim"] != f.dim:
+                raise FormationError(f"key 'dim' is {data['dim']!r} but the points have {f.dim} coordinates")
+            return f
+        dim = data.get("dim", 2)
+        return Formation.from_distances(
+            _matrix(data["distances"], where, "distances"), dim=dim, name=name, edges=edges
+        )
+    except FormationError as exc:
+        key = "points" if "points" in data else "distances"
+        msg = str(exc)
+        if msg.startswith(where):
+            raise
+        raise FormationError(f"{where}, key {key!r}: {msg}") from None
+
+
+def _matrix(value, where: str, key: str) -> np.ndarray:
+    if not isinstance(value, list) or not all(isinstance(r, list) for r in value):
+        raise FormationError(f"{where}, key {key!r}: must be a list of lists of numbers")
+    lengths = {len(r) for r in value}
+    if len(lengths) > 1:
+        raise FormationError(f"{where}, key {key!r}: rows have different lengths {sorted(lengths)}")
+    for r, row in enumerate(value):
+        for c, v in enumerate(row):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise FormationError(f"{where}, key {key!r}: entry [{r}][{c}] is not a number: {v!r}")
+    return np.array(value, dtype=float)

@@ -14,7 +14,8 @@ all four by being declared.
 
 A :class:`Registry` maps the registered names of one kind (``"newton-pairwise"``,
 ``"standard"``, ``"adaptive"``) to their classes. String names live only in the
-registries (and the command line); the engine sees stage objects.
+registries (and the command line); the engine sees stage objects. The registry
+of every kind and the table of every option are in :mod:`newtonform.pipeline`.
 
 This module is light on purpose (no NumPy at import), so that the command line
 can build its parser from the registries without importing the numeric stack.
@@ -36,8 +37,6 @@ __all__ = [
     "Stage",
     "Registry",
     "STAGE_KINDS",
-    "registries",
-    "option_table",
     "parse_option_text",
 ]
 
@@ -266,38 +265,3 @@ class Registry:
             for o in cls.options:
                 out.setdefault(o.name, o)
         return out
-
-
-_REGISTRIES: dict[str, Registry] = {}
-
-
-def registries() -> dict[str, Registry]:
-    """The registry of every stage kind, in :data:`STAGE_KINDS` order (imports the stage modules)."""
-    if not _REGISTRIES:
-        from .laws import LAWS
-        from .safety import SAFETY_FILTERS
-        from .schedule import SCHEDULES
-        from .sensing import SENSING
-        from .step_size import STEP_RULES
-        from .vehicles import VEHICLES
-
-        for reg in (SENSING, LAWS, SAFETY_FILTERS, VEHICLES, SCHEDULES, STEP_RULES):
-            _REGISTRIES[reg.kind] = reg
-    return {k: _REGISTRIES[k] for k in STAGE_KINDS}
-
-
-def option_table() -> dict[str, tuple[str, Option]]:
-    """Every option of every registered stage: name -> (stage kind, Option).
-
-    Raises TypeError if two kinds declare the same option name (names must be
-    unique across kinds, so that a keyword or flag goes to exactly one stage).
-    """
-    out: dict[str, tuple[str, Option]] = {}
-    for kind, reg in registries().items():
-        for name, opt in reg.options().items():
-            if name in out and out[name][0] != kind:
-                raise TypeError(f"option {name!r} is declared by both {out[name][0]} and {kind} stages")
-            if name in STAGE_KINDS or name == "method":
-                raise TypeError(f"option name {name!r} is reserved for a stage choice")
-            out.setdefault(name, (kind, opt))
-    return out

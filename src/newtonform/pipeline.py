@@ -16,12 +16,47 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from .exceptions import InputError
-from .options import STAGE_KINDS, Stage, option_table, registries
+from .options import STAGE_KINDS, Option, Registry, Stage
 
-__all__ = ["Pipeline", "build_pipeline", "STAGE_KEYWORDS", "pipeline_columns"]
+__all__ = ["Pipeline", "build_pipeline", "STAGE_KEYWORDS", "pipeline_columns", "registries", "option_table"]
 
 #: The keyword (and results column) that chooses each stage kind.
 STAGE_KEYWORDS = {kind: ("method" if kind == "law" else kind) for kind in STAGE_KINDS}
+
+
+_REGISTRIES: dict[str, Registry] = {}
+
+
+def registries() -> dict[str, Registry]:
+    """The registry of every stage kind, in :data:`STAGE_KINDS` order (imports the stage modules)."""
+    if not _REGISTRIES:
+        from .laws import LAWS
+        from .safety import SAFETY_FILTERS
+        from .schedule import SCHEDULES
+        from .sensing import SENSING
+        from .step_size import STEP_RULES
+        from .vehicles import VEHICLES
+
+        for reg in (SENSING, LAWS, SAFETY_FILTERS, VEHICLES, SCHEDULES, STEP_RULES):
+            _REGISTRIES[reg.kind] = reg
+    return {k: _REGISTRIES[k] for k in STAGE_KINDS}
+
+
+def option_table() -> dict[str, tuple[str, Option]]:
+    """Every option of every registered stage: name -> (stage kind, Option).
+
+    Raises TypeError if two kinds declare the same option name (names must be
+    unique across kinds, so that a keyword or flag goes to exactly one stage).
+    """
+    out: dict[str, tuple[str, Option]] = {}
+    for kind, reg in registries().items():
+        for name, opt in reg.options().items():
+            if name in out and out[name][0] != kind:
+                raise TypeError(f"option {name!r} is declared by both {out[name][0]} and {kind} stages")
+            if name in STAGE_KINDS or name == "method":
+                raise TypeError(f"option name {name!r} is reserved for a stage choice")
+            out.setdefault(name, (kind, opt))
+    return out
 
 
 @dataclass(frozen=True)

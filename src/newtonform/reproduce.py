@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
 from ._tolerances import DEFAULT_TOLERANCE
+from ._version import __version__
 from .io import write_json, write_trajectory_csv
 from .metrics import batch_metrics, trajectory_metrics
 from .shapes import get_formation

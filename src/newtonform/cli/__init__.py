@@ -11,7 +11,7 @@ import argparse
 import importlib
 import sys
 
-from .. import __version__
+from .._version import __version__
 from ..exceptions import NewtonformError
 
 __all__ = ["main", "build_parser", "COMMAND_MODULES"]

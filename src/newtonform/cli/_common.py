@@ -94,8 +94,7 @@ def add_stage_arguments(parser, *, lists: bool) -> None:
     one per option (``--weighting``, ``--gain``, ``--noise-std``, ...). With
     ``lists`` each takes a comma-separated list (a sweep axis).
     """
-    from ..options import option_table, registries
-    from ..pipeline import STAGE_KEYWORDS
+    from ..pipeline import STAGE_KEYWORDS, option_table, registries
 
     regs = registries()
     g = parser.add_argument_group(
@@ -126,8 +125,8 @@ def add_stage_arguments(parser, *, lists: bool) -> None:
 
 def stage_arguments(args, *, lists: bool) -> dict:
     """The stage choices and options given on the command line, parsed (lists split at commas)."""
-    from ..options import option_table, parse_option_text
-    from ..pipeline import STAGE_KEYWORDS
+    from ..options import parse_option_text
+    from ..pipeline import STAGE_KEYWORDS, option_table
 
     out = {}
     for kind, keyword in STAGE_KEYWORDS.items():

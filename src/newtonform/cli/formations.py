@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from ..shapes import get_formation, list_formations
 
+__all__ = ["add_parser", "run"]
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser(

@@ -9,6 +9,8 @@ from ..io import write_json, write_positions_csv
 from ..navigation import navigate
 from ._common import nonneg_int, positive_float, prepare_output_dir
 
+__all__ = ["add_parser", "run"]
+
 PAPER_TARGETS = "1,1;2,3;3,8"
 #: Paths or targets beyond this magnitude are not drawn (the zero curves overflow).
 PLOT_LIMIT = 1e12

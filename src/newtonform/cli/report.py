@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..sweep.report import write_report
+__all__ = ["add_parser", "run"]
 
 
 def add_parser(sub) -> None:
@@ -45,6 +45,8 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
+    from ..sweep.report import write_report  # pandas and matplotlib: only when a report is written
+
     results = Path(args.results)
     if args.output is not None:
         output = Path(args.output)

@@ -5,6 +5,8 @@ from __future__ import annotations
 from ..reproduce import reproduce_paper
 from ._common import prepare_output_dir
 
+__all__ = ["add_parser", "run"]
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser(

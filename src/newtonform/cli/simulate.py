@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from .. import __version__
 from .._tolerances import DEFAULT_TOLERANCE
+from .._version import __version__
 from ..io import read_positions_csv, write_json, write_trajectory_csv
 from ..simulation import DEFAULT_WINDOW, random_initial_positions, simulate
 from ._common import (
@@ -15,6 +15,8 @@ from ._common import (
     prepare_output_dir,
     stage_arguments,
 )
+
+__all__ = ["add_parser", "run"]
 
 
 def add_parser(sub) -> None:

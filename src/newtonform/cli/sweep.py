@@ -16,6 +16,8 @@ from ..sweep.run import SpecError, SweepSpec, run_sweep, sweep_status
 from ..sweep.store import CORRUPT
 from ._common import add_stage_arguments, stage_arguments
 
+__all__ = ["add_parser", "run", "spec_from_args"]
+
 #: Command-line option -> SweepSpec field.
 _FIELDS = {
     "methods": "methods",

@@ -12,7 +12,14 @@ import numpy as np
 
 from .._tolerances import COINCIDE_TOL
 
-__all__ = ["PairGeometry", "pair_geometry", "unit_directions"]
+__all__ = [
+    "PairGeometry",
+    "pair_geometry",
+    "unit_directions",
+    "pair_summaries",
+    "normalized_moves",
+    "clipped_moves",
+]
 
 
 @dataclass

@@ -20,8 +20,8 @@ import numpy as np
 from ..exceptions import FormationError, InputError
 from ..metrics import fit_template, shape_error
 from ..stats import ecdf
-from ..sweep.report import select_failed, variant_labels, variant_order
 from ..sweep.results import final_positions_of
+from ..sweep.summary import select_failed, variant_labels, variant_order
 
 __all__ = [
     "plot_success_rates",

@@ -14,8 +14,7 @@ import numpy as np
 
 from ..exceptions import InputError
 from ..metrics import METRIC_COLUMNS, batch_metrics
-from ..options import option_table
-from ..pipeline import pipeline_columns
+from ..pipeline import option_table, pipeline_columns
 from ..trajectory import BatchResult
 from .store import verify_results_directory
 

@@ -60,6 +60,7 @@ __all__ = [
     "SweepError",
     "ResultsDirectoryError",
     "SpecError",
+    "condition_keys",
     "initial_positions",
     "seed_key",
     "run_trials",
@@ -263,7 +264,7 @@ def run_sweep(
 
 
 def _manifest(spec: SweepSpec) -> dict:
-    from .. import __version__
+    from .._version import __version__
 
     return {
         "spec": spec.to_dict(),

@@ -27,7 +27,7 @@ from .._validation import check_float, check_int
 from ..exceptions import InputError
 from ..formation import Formation
 from ..laws import LAWS
-from ..options import option_table, registries
+from ..pipeline import option_table, registries
 from ..shapes import get_formation, list_formations
 from .store import chunk_file_name
 

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from ..exceptions import InputError
-from ..options import option_table
+from ..pipeline import option_table
 from ..stats import median_iqr, normal_quantile, wilson_interval
 from .results import PARAM_COLUMNS, RESULT_COLUMNS, read_results, result_files
 
