@@ -566,3 +566,22 @@ def test_sweep_then_report_end_to_end(tmp_path, capsys):
     # running the same sweep again finds every chunk done and accepts the directory
     run_sweep(spec, d, workers=0, progress=False)
     assert len(load_results(d)) == spec.n_trials_total
+
+
+def test_report_draws_success_and_steps_against_each_varying_condition(tmp_path):
+    from newtonform.sweep import SweepSpec, run_sweep
+
+    spec = SweepSpec(
+        methods=["gradient-squared", "consensus"], formations=["paper-triangle"], trials=6, n_steps=300,
+        chunk_size=6, grid={"delay_steps": [0, 20], "update_prob": [1.0, 0.5]},
+    )
+    d = run_sweep(spec, tmp_path / "sweep", workers=0, progress=False)
+    path = write_report(d, tmp_path / "out")
+    text = path.read_text(encoding="utf-8")
+    assert "## Against the conditions" in text
+    for p in ("delay_steps", "update_prob"):
+        name = f"against_{p}_paper-triangle.png"
+        assert f"]({name})" in text and _png_ok(tmp_path / "out" / name)
+    # each varying condition also splits the table
+    s = summarize(load_results(d))
+    assert len(s) == 2 * 2 * 2 and set(s.attrs["varying"]) == {"delay_steps", "update_prob"}

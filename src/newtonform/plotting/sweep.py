@@ -24,6 +24,7 @@ from ..sweep.results import final_positions_of
 from ..sweep.summary import select_failed, variant_labels, variant_order
 
 __all__ = [
+    "plot_against_parameter",
     "plot_success_rates",
     "plot_convergence_ecdf",
     "plot_failed_configurations",
@@ -385,4 +386,67 @@ def _draw_configuration(ax, row, formation, template, *, legend: bool):
         ax.set_aspect("equal", adjustable="datalim")
     if legend:
         ax.legend(fontsize="x-small", loc="best")
+    return artists
+
+
+def plot_against_parameter(summary, parameter: str, formation: str, axes=None):
+    """Success rate (with its Wilson interval) and median steps against one grid parameter.
+
+    One line per method and per value of the other varying parameters, for the
+    rows of ``formation``; the x axis is ``parameter`` (a numeric condition such as
+    ``noise_std`` or ``delay_steps``).
+
+    Parameters
+    ----------
+    summary : pandas.DataFrame
+        The output of :func:`newtonform.sweep.summary.summarize`.
+    parameter : str
+        A numeric column of the summary that varies.
+    formation : str
+    axes : sequence of two matplotlib axes, optional
+        Success rate, then median steps; a new figure when omitted.
+
+    Returns
+    -------
+    list
+        The lines and error bars drawn.
+    """
+    if parameter not in summary.columns:
+        raise InputError(f"plot_against_parameter: {parameter!r} is not a column of the summary")
+    rows = summary[summary["formation"] == formation]
+    if rows.empty:
+        raise InputError(f"plot_against_parameter: no summary rows for formation {formation!r}")
+    if axes is None:
+        fig, axes = new_axes_grid(2, ncols=2, panel_size=4.2)
+    ax_s, ax_m = axes
+    others = [
+        p
+        for p in summary.attrs.get("varying", [])
+        if p in rows.columns and p != parameter and p not in ("n_robots", "dim")
+    ]
+    key = rows["method"].astype(str)
+    for p in others:
+        key = key + ", " + p + "=" + rows[p].astype(str)
+    labels = list(dict.fromkeys(key))
+    colors = _palette(labels)
+    artists = []
+    for label in labels:
+        r = rows[key == label].sort_values(parameter)
+        x = r[parameter].to_numpy(dtype=float)
+        rate = r["success_rate"].to_numpy(dtype=float)
+        err = [rate - r["success_low"].to_numpy(dtype=float), r["success_high"].to_numpy(dtype=float) - rate]
+        artists.append(
+            ax_s.errorbar(x, rate, yerr=err, marker="o", ms=4, capsize=3, color=colors[label], label=label)
+        )
+        artists += ax_m.plot(
+            x, r["steps_median"].to_numpy(dtype=float), marker="o", ms=4, color=colors[label], label=label
+        )
+    ax_s.set_ylim(-0.03, 1.05)
+    ax_s.set_xlabel(parameter)
+    ax_s.set_ylabel("success rate")
+    ax_s.set_title(f"{formation}: success rate")
+    ax_m.set_xlabel(parameter)
+    ax_m.set_ylabel("median convergence step (successes)")
+    ax_m.set_title(f"{formation}: median steps")
+    ax_s.legend(fontsize="x-small", loc="best")
     return artists

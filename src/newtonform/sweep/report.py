@@ -283,6 +283,31 @@ def write_report(
         fig.savefig(out / name, dpi=dpi)
         text += [f"### {f}", "", f"![Convergence steps, {f}]({name})", ""]
 
+    numeric = [
+        p
+        for p in varying
+        if p not in ("n_robots", "dim")
+        and pd.api.types.is_numeric_dtype(summary[p])
+        and not pd.api.types.is_bool_dtype(summary[p])
+    ]
+    if numeric:
+        text += [
+            "## Against the conditions",
+            "",
+            "Success rate (error bars: the "
+            f"{level} Wilson interval) and median convergence step of the successful trials against each "
+            "numeric parameter that varies, one line per method (and per value of the other varying "
+            "parameters).",
+            "",
+        ]
+    for p in numeric:
+        for f in formations:
+            fig, axes = psweep.new_axes_grid(2, ncols=2, panel_size=4.2)
+            psweep.plot_against_parameter(summary, p, f, axes=axes)
+            name = f"against_{_slug(p, taken)}_{slugs[f]}.png"
+            fig.savefig(out / name, dpi=dpi)
+            text += [f"### {f}: {p}", "", f"![Success and steps against {p}, {f}]({name})", ""]
+
     text += ["## Failed final configurations", ""]
     if n_failed_examples == 0:
         text += ["Not drawn (n_failed_examples = 0).", ""]
