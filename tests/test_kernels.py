@@ -396,7 +396,7 @@ def test_compiled_kernels_load_from_the_disk_cache_in_a_new_process():
         "from newtonform.kernels import _loops\n"
         "f = nf.get_formation('paper-triangle')\n"
         "nf.simulate_batch(f, nf.random_initial_positions(f, n_trials=2, rng=0), n_steps=3)\n"
-        "s = _loops.run_trials.stats\n"
+        "s = _loops.run_lanes.stats\n"
         "print(json.dumps({'hits': sum(s.cache_hits.values()), "
         "'misses': sum(s.cache_misses.values())}))\n"
     )

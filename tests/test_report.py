@@ -572,8 +572,12 @@ def test_report_draws_success_and_steps_against_each_varying_condition(tmp_path)
     from newtonform.sweep import SweepSpec, run_sweep
 
     spec = SweepSpec(
-        methods=["gradient-squared", "consensus"], formations=["paper-triangle"], trials=6, n_steps=300,
-        chunk_size=6, grid={"delay_steps": [0, 20], "update_prob": [1.0, 0.5]},
+        methods=["gradient-squared", "consensus"],
+        formations=["paper-triangle"],
+        trials=6,
+        n_steps=300,
+        chunk_size=6,
+        grid={"delay_steps": [0, 20], "update_prob": [1.0, 0.5]},
     )
     d = run_sweep(spec, tmp_path / "sweep", workers=0, progress=False)
     path = write_report(d, tmp_path / "out")

@@ -52,7 +52,7 @@ class Bernoulli(Stage):
         if self.is_synchronous:
             return np.ones((len(keys), n_robots), dtype=bool)
         u = _rng.uniform(
-            np.asarray(keys, np.uint64)[:, None], k, np.arange(n_robots)[None], 0, 0, _rng.STREAM_SCHEDULE
+            np.asarray(keys, np.uint64)[:, None], k, np.arange(n_robots)[None], 0, _rng.STREAM_SCHEDULE
         )
         return u < self.update_prob
 

@@ -189,17 +189,18 @@ class SensingState:
         meas = np.broadcast_to(base[:, None, :, :], (t, n, n, dim)).copy()
         if s["noise_std"] > 0:
             cc = np.arange(dim)[None, None, None, :]
-            meas += s["noise_std"] * _rng.normal(key, k, ii, jj, cc, _rng.STREAM_NOISE)
+            meas += s["noise_std"] * _rng.normal(key, k, ii, jj, cc)
         elif s["range_noise_std"] > 0:
             rel = meas - x[:, :, None, :]
             r = np.sqrt(np.einsum("tijk,tijk->tij", rel, rel))
-            eps = s["range_noise_std"] * _rng.normal(
-                key[..., 0], k, ii[..., 0], jj[..., 0], 0, _rng.STREAM_RANGE
+            eps = (
+                s["range_noise_std"]
+                * _rng.normal_pair(_rng.bits(key[..., 0], k, ii[..., 0], jj[..., 0], _rng.STREAM_RANGE))[0]
             )
             scale = np.where(r > 0, (r + eps) / np.where(r > 0, r, 1.0), 1.0)
             meas = x[:, :, None, :] + scale[..., None] * rel
         if s["loss_prob"] > 0 and k > 0:
-            got = _rng.uniform(key[..., 0], k, ii[..., 0], jj[..., 0], 0, _rng.STREAM_LOSS) >= s["loss_prob"]
+            got = _rng.uniform(key[..., 0], k, ii[..., 0], jj[..., 0], _rng.STREAM_LOSS) >= s["loss_prob"]
             self.known = np.where(got[..., None], meas, self.known)
         else:
             self.known = meas

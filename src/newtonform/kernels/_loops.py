@@ -56,8 +56,13 @@ __all__ = [
     "robots_step",
     "run_trials",
     "run_blocks",
-    "rng_uniform",
-    "rng_normal",
+    "f32_bits",
+    "bits_f32",
+    "lane_bits",
+    "lane_uniform",
+    "lane_normals",
+    "run_lanes",
+    "lanes_step",
 ]
 
 #: Options of every serial kernel.
@@ -218,7 +223,7 @@ def _newton_pair(gap, u0, u1, se, de, r2e, nb, werr, wsum, singular_tol, tol2):
     den2 = den * den
     h = u0 * u0 * r2e + se * den2
     singular = abs(den) <= singular_tol * de
-    use = nb and not singular and gap * gap * h > tol2 * r2e * den2
+    use = nb & (not singular) & (gap * gap * h > tol2 * r2e * den2)  # no short circuit: vectorizes
     if wsum:
         p = gap
         q = den * de
@@ -621,31 +626,6 @@ def _mix(z):
     return z ^ (z >> _S31)
 
 
-@njit(inline="always", **JIT)
-def _bits(key, k, i, j, c, stream):
-    h = _mix(key ^ (np.uint64(k) * _G1))
-    return _mix(
-        h ^ (np.uint64(i) * _G2 + np.uint64(j) * _G3 + (np.uint64(c) * _U8 + np.uint64(stream)) * _G4)
-    )
-
-
-@njit(inline="always", **JIT)
-def rng_uniform(key, k, i, j, c, stream):
-    """A uniform number in ``[0, 1)`` for the counter ``(k, i, j, c, stream)`` of ``key``."""
-    return np.float64(_bits(key, k, i, j, c, stream) >> _S11) * 2.0**-53
-
-
-@njit(inline="always", **JIT)
-def rng_normal(key, k, i, j, c, stream):
-    """A standard normal number (Box-Muller, component ``c`` of the pair ``2 (c // 2)``)."""
-    q = 2 * (c // 2)
-    u1 = (np.float64(_bits(key, k, i, j, q, stream) >> _S11) + 1.0) * 2.0**-53
-    u2 = np.float64(_bits(key, k, i, j, q + 1, stream) >> _S11) * 2.0**-53
-    r = np.sqrt(-2.0 * np.log(u1))
-    ang = 2.0 * np.pi * u2
-    return r * np.cos(ang) if c % 2 == 0 else r * np.sin(ang)
-
-
 # -- the conditions: sensing, true statistics, schedule ------------------------------------
 @njit(**JIT)
 def _sense_history(t, k, xs, hist, delay):
@@ -676,7 +656,7 @@ def _sense_rows(t, k, lo, hi, xs, adj, sens, key, hist, x_init, obs, vis):
                     obs[c][t, i, i] = xs[c][t, i]
                 vis[t, i, i] = False
                 continue
-            if loss == 0.0 or k == 0 or rng_uniform(key, k, i, j, 0, STREAM_LOSS) >= loss:
+            if loss == 0.0 or k == 0 or lane_uniform(key, k, i, j, STREAM_LOSS) >= loss:
                 s = 1.0
                 if rnoise > 0.0:
                     r2 = 0.0
@@ -685,11 +665,12 @@ def _sense_rows(t, k, lo, hi, xs, adj, sens, key, hist, x_init, obs, vis):
                         r2 += b * b
                     r = np.sqrt(r2)
                     if r > 0.0:
-                        s = (r + rnoise * rng_normal(key, k, i, j, 0, STREAM_RANGE)) / r
+                        s = (r + rnoise * lane_normals(lane_bits(key, k, i, j, STREAM_RANGE))[0]) / r
                 for c in range(dim):
                     b = _delayed(xs, hist, x_init, delay, slot, k, c, t, j)
                     if noise > 0.0:
-                        b += noise * rng_normal(key, k, i, j, c, STREAM_NOISE)
+                        pair = lane_normals(lane_bits(key, k, i, j, STREAM_NOISE + 8 * (c // 2)))
+                        b += noise * (pair[0] if c % 2 == 0 else pair[1])
                     if rnoise > 0.0:
                         b = xs[c][t, i] + s * (b - xs[c][t, i])
                     obs[c][t, i, j] = b
@@ -1128,7 +1109,7 @@ def _advance_trial(
     for i in range(n):
         active = True
         if async_p is not None:
-            active = rng_uniform(keys[t], k, i, 0, 0, STREAM_SCHEDULE) < async_p
+            active = lane_uniform(keys[t], k, i, 0, STREAM_SCHEDULE) < async_p
         step2 = 0.0
         if active:
             for c in range(dim):
@@ -1145,3 +1126,778 @@ def _advance_trial(
         if tail_slot >= 0:
             for c in range(dim):
                 tail_positions[t, tail_slot, i, c] = xs[c][t, i]
+
+
+# == trials in the SIMD lanes: the engine for small formations ==============================
+#
+# Layout: ``X`` is a tuple of dim arrays of shape ``(n_robots, n_trials)``: coordinate ``c``
+# of robot ``j`` in trial ``t`` at ``X[c][j, t]``, so that the loop over a block of trials
+# (the lanes) reads contiguous memory and compiles to SIMD code for any number of robots.
+# A robot's sums over the other robots run in index order, lane by lane, so a trial's
+# bits depend neither on the block it falls in nor on the machine's vector width.
+#
+# Random numbers of the conditions in the lanes: one SplitMix64 finalizer per counter,
+# ``mix64(key ^ (k G1 + i G2 + j G3 + stream G4))``; its 64 bits give two 24-bit uniforms,
+# and sensing noise is their Box-Muller transform evaluated in float32 (logarithm and
+# sine/cosine by polynomials, so that the lanes stay vectorized): Gaussian deviates
+# truncated at sqrt(-2 ln 2^-24) = 5.77 standard deviations. newtonform._rng holds the
+# same functions in NumPy.
+
+_F0 = np.float32(0.0)
+_F1 = np.float32(1.0)
+_F2 = np.float32(2.0)
+_FH = np.float32(0.5)
+_FQ = np.float32(0.25)
+_F4 = np.float32(4.0)
+_FM2 = np.float32(-2.0)
+_F24 = np.float32(2.0**-24)
+_FLN2 = np.float32(0.6931471805599453)
+_FSQRT2 = np.float32(1.4142135623730951)
+_F2PI = np.float32(6.283185307179586)
+_FL3 = np.float32(1.0 / 3.0)
+_FL5 = np.float32(1.0 / 5.0)
+_FL7 = np.float32(1.0 / 7.0)
+_FL9 = np.float32(1.0 / 9.0)
+_FS3 = np.float32(-1.0 / 6.0)
+_FS5 = np.float32(1.0 / 120.0)
+_FS7 = np.float32(-1.0 / 5040.0)
+_FS9 = np.float32(1.0 / 362880.0)
+_FC2 = np.float32(-0.5)
+_FC4 = np.float32(1.0 / 24.0)
+_FC6 = np.float32(-1.0 / 720.0)
+_FC8 = np.float32(1.0 / 40320.0)
+_U24 = np.uint64(0xFFFFFF)
+_S8 = np.uint64(8)
+_S40 = np.uint64(40)
+_I23 = np.int32(23)
+_IFF = np.int32(0xFF)
+_I127 = np.int32(127)
+_IMANT = np.int32(0x7FFFFF)
+_IONE = np.int32(0x3F800000)
+
+
+@intrinsic
+def f32_bits(typingctx, x):
+    """The IEEE-754 bits of a float32 as an int32."""
+    if not (isinstance(x, types.Float) and x.bitwidth == 32):
+        return None
+
+    def codegen(context, builder, sig, args):
+        return builder.bitcast(args[0], ir.IntType(32))
+
+    return types.int32(types.float32), codegen
+
+
+@intrinsic
+def bits_f32(typingctx, x):
+    """The float32 whose IEEE-754 bits are the int32 ``x``."""
+    if not (isinstance(x, types.Integer) and x.bitwidth == 32):
+        return None
+
+    def codegen(context, builder, sig, args):
+        return builder.bitcast(args[0], ir.FloatType())
+
+    return types.float32(types.int32), codegen
+
+
+@njit(inline="always", **JIT)
+def lane_bits(key, k, i, j, stream):
+    """64 random bits for the counter ``(k, i, j, stream)`` of ``key`` (one finalizer round)."""
+    return _mix(
+        key ^ (np.uint64(k) * _G1 + np.uint64(i) * _G2 + np.uint64(j) * _G3 + np.uint64(stream) * _G4)
+    )
+
+
+@njit(inline="always", **JIT)
+def lane_uniform(key, k, i, j, stream):
+    """A uniform number in ``[0, 1)`` (24 bits, as float64) for the counter ``(k, i, j, stream)``."""
+    # through int32: AVX2 converts int32, not uint64, to floating point in one instruction
+    return np.float64(np.int32((lane_bits(key, k, i, j, stream) >> _S8) & _U24)) * 2.0**-24
+
+
+@njit(inline="always", **JIT)
+def _log32(u):
+    """``log(u)`` for float32 ``u > 0``, to about 1e-7 relative (exponent and atanh series)."""
+    b = f32_bits(u)
+    e = ((b >> _I23) & _IFF) - _I127
+    m = bits_f32(np.int32((b & _IMANT) | _IONE))  # in [1, 2)
+    big = m > _FSQRT2
+    m = m * _FH if big else m
+    e = e + 1 if big else e
+    s = (m - _F1) / (m + _F1)
+    s2 = s * s
+    p = _F1 + s2 * (_FL3 + s2 * (_FL5 + s2 * (_FL7 + s2 * _FL9)))
+    return np.float32(e) * _FLN2 + _F2 * s * p
+
+
+@njit(inline="always", **JIT)
+def lane_normals(bits):
+    """Two standard normal numbers (float32 Box-Muller) from 64 random bits."""
+    u1 = (np.float32(np.int32((bits >> _S40) & _U24)) + _F1) * _F24  # (0, 1]
+    u2 = np.float32(np.int32((bits >> _S8) & _U24)) * _F24  # [0, 1)
+    r = np.sqrt(_FM2 * _log32(u1))
+    q = np.floor(u2 * _F4 + _FH)  # quadrant 0..4
+    th = (u2 - q * _FQ) * _F2PI  # in [-pi/4, pi/4]
+    t2 = th * th
+    sn = th * (_F1 + t2 * (_FS3 + t2 * (_FS5 + t2 * (_FS7 + t2 * _FS9))))
+    cs = _F1 + t2 * (_FC2 + t2 * (_FC4 + t2 * (_FC6 + t2 * _FC8)))
+    # rotate (cos, sin) of th by q quarter turns, arithmetically (selects would not vectorize)
+    qi = np.int64(q)
+    swap = np.float32(qi & 1)
+    x = cs + swap * (sn - cs)
+    y = sn + swap * (cs - sn)
+    sign_c = _F1 - _F2 * np.float32(((qi + 1) >> 1) & 1)
+    sign_s = _F1 - _F2 * np.float32((qi >> 1) & 1)
+    return np.float64(r * (sign_c * x)), np.float64(r * (sign_s * y))
+
+
+@njit(inline="always", **JIT)
+def _base(X, hist, x_init, delay, k, c, j, t):
+    """``X_j(k - D)`` (``X_j(0)`` while ``k < D``), coordinate ``c``, in the lane layout."""
+    if delay == 0:
+        return X[c][j, t]
+    if k < delay:
+        return x_init[c, j, t]
+    return hist[(k - delay) % (delay + 1), c, j, t]
+
+
+@njit(**JIT)
+def _lanes_knowledge(k, i, j, t0, t1, X, sens, keys, hist, x_init, held, nbuf):
+    """Robot ``i``'s knowledge of robot ``j`` in trials ``t0..t1-1`` at step ``k``, into ``nbuf``.
+
+    ``nbuf[c, l]`` gets coordinate ``c`` for lane ``l``; lost updates keep ``held``. Each
+    condition is one loop over the lanes, so that every loop vectorizes.
+    """
+    noise, rnoise, delay, loss, _ = sens
+    dim = len(X)
+    B = t1 - t0
+    if delay == 0:
+        for c in range(dim):
+            src = X[c][j]
+            for l in range(B):
+                nbuf[c, l] = src[t0 + l]
+    elif k < delay:
+        for c in range(dim):
+            for l in range(B):
+                nbuf[c, l] = x_init[c, j, t0 + l]
+    else:
+        slot = (k - delay) % (delay + 1)
+        for c in range(dim):
+            for l in range(B):
+                nbuf[c, l] = hist[slot, c, j, t0 + l]
+    if noise > 0.0:
+        for q in range((dim + 1) // 2):
+            stream = STREAM_NOISE + 8 * q
+            if 2 * q + 1 < dim:
+                for l in range(B):
+                    n1, n2 = lane_normals(lane_bits(keys[t0 + l], k, i, j, stream))
+                    nbuf[2 * q, l] += noise * n1
+                    nbuf[2 * q + 1, l] += noise * n2
+            else:
+                for l in range(B):
+                    n1, n2 = lane_normals(lane_bits(keys[t0 + l], k, i, j, stream))
+                    nbuf[2 * q, l] += noise * n1
+    if rnoise > 0.0:
+        for l in range(B):
+            r2 = 0.0
+            for c in range(dim):
+                e = nbuf[c, l] - X[c][i, t0 + l]
+                r2 += e * e
+            r = np.sqrt(r2)
+            eps = rnoise * lane_normals(lane_bits(keys[t0 + l], k, i, j, STREAM_RANGE))[0]
+            s = (r + eps) / r if r > 0.0 else 1.0
+            for c in range(dim):
+                nbuf[c, l] = X[c][i, t0 + l] + s * (nbuf[c, l] - X[c][i, t0 + l])
+    if loss > 0.0:
+        if k == 0:
+            for c in range(dim):
+                for l in range(B):
+                    held[c, i, j, t0 + l] = nbuf[c, l]
+        else:
+            for l in range(B):
+                got = lane_uniform(keys[t0 + l], k, i, j, STREAM_LOSS) >= loss
+                for c in range(dim):
+                    v = nbuf[c, l] if got else held[c, i, j, t0 + l]
+                    held[c, i, j, t0 + l] = v
+                    nbuf[c, l] = v
+
+
+@njit(inline="always", **JIT)
+def _known(know, nbuf, X, c, j, l, t):
+    """Coordinate ``c`` of robot ``j`` as the lane's observer knows it (exact when ``know`` is None)."""
+    if know is None:
+        return X[c][j, t]
+    return nbuf[c, l]
+
+
+@njit(**JIT)
+def _lanes_robot(
+    k,
+    i,
+    t0,
+    t1,
+    X,
+    lam,
+    dist,
+    cs,
+    adj,
+    newton,
+    gradient,
+    consensus,
+    coincide_tol,
+    know,
+    radius2,
+    keys,
+    hist,
+    x_init,
+    held,
+    acc,
+    nbuf,
+    err,
+    dmin,
+    ndeg,
+    move,
+    direction,
+    err_i,
+    dmin_i,
+    ndeg_i,
+    bad_i,
+    rule_pass,
+):
+    """The law's move of robot ``i`` in trials ``t0..t1-1`` (lanes) at step ``k``.
+
+    ``know``: the sensing conditions that change what robots know (delay, noise, loss;
+    None: exact positions); ``radius2``: the squared sensing radius (None: unlimited);
+    ``rule_pass``: None, or True to apply the coincident-robot rule (second pass of the
+    Newton law for lanes where robot ``i`` has a robot within ``coincide_tol``). Each is
+    None or not at compile time, so each combination compiles to straight SIMD loops.
+    """
+    dim = len(X)
+    n = X[0].shape[0]
+    B = t1 - t0
+    for l in range(B):
+        for c in range(dim):
+            acc[c, l] = 0.0
+        err[l] = 0.0
+        dmin[l] = np.inf
+        ndeg[l] = 0
+    if newton is not None:
+        werr = newton[0] == W_ERROR
+        wsum = newton[0] == W_SUM
+        tol2 = newton[2] * newton[2]
+    for j in range(n):
+        if j == i:
+            continue
+        if know is not None:
+            _lanes_knowledge(k, i, j, t0, t1, X, know, keys, hist, x_init, held, nbuf)
+        d = 0.0
+        if dist is not None:
+            d = dist[i, j]
+        if cs is not None:
+            d = _template_distance(cs, i, j)
+        nbij = adj[i, j]
+        for l in range(B):
+            t = t0 + l
+            dx0 = X[0][i, t] - _known(know, nbuf, X, 0, j, l, t)
+            dx1 = X[1][i, t] - _known(know, nbuf, X, 1, j, l, t)
+            s = dx1 * dx1
+            for c in range(2, dim):
+                e = X[c][i, t] - _known(know, nbuf, X, c, j, l, t)
+                s += e * e
+            r2 = dx0 * dx0 + s
+            delta = np.sqrt(r2)
+            gap = d - delta
+            # limited range: the pair is computed as a neighbour and its contribution masked
+            # (a factor 0 or 1), so the loop keeps the shape it has without the condition
+            nb = nbij
+            fv = 1.0
+            if radius2 is not None:
+                tr2 = 0.0
+                for c in range(dim):
+                    e = X[c][i, t] - X[c][j, t]
+                    tr2 += e * e
+                fv = np.float64(tr2 <= radius2)
+            coinc = delta < coincide_tol
+            if newton is not None:
+                if rule_pass is not None:
+                    u0 = (1.0 if j < i else -1.0) if coinc else dx0
+                    u1 = 0.0 if coinc else dx1
+                    c0, ck, singular = _newton_pair(
+                        gap,
+                        u0,
+                        u1,
+                        0.0 if coinc else s,
+                        1.0 if coinc else delta,
+                        1.0 if coinc else r2,
+                        nb,
+                        werr,
+                        wsum,
+                        newton[1],
+                        tol2,
+                    )
+                    c0 *= fv
+                    ck *= fv
+                    acc[0, l] += c0
+                    acc[1, l] += ck * u1
+                    for c in range(2, dim):
+                        acc[c, l] += ck * (0.0 if coinc else X[c][i, t] - _known(know, nbuf, X, c, j, l, t))
+                    ndeg[l] += np.int64(nb & (singular | coinc) & (fv > 0.0))
+                else:
+                    c0, ck, singular = _newton_pair(
+                        gap, dx0, dx1, s, delta, r2, nb, werr, wsum, newton[1], tol2
+                    )
+                    c0 *= fv
+                    ck *= fv
+                    acc[0, l] += c0
+                    acc[1, l] += ck * dx1
+                    for c in range(2, dim):
+                        acc[c, l] += ck * (X[c][i, t] - _known(know, nbuf, X, c, j, l, t))
+                    ndeg[l] += np.int64(nb & singular & (fv > 0.0))
+            if gradient is not None:
+                u0 = (1.0 if j < i else -1.0) if coinc else dx0
+                u1 = 0.0 if coinc else dx1
+                c_sq = -(delta * delta - d * d) * (delta if coinc else 1.0)
+                c_dist = (d - delta) / (1.0 if coinc else delta)
+                cc = (c_sq if gradient[0] else c_dist) * (np.float64(nb) * fv)
+                acc[0, l] += cc * u0
+                acc[1, l] += cc * u1
+                for c in range(2, dim):
+                    acc[c, l] += cc * (0.0 if coinc else X[c][i, t] - _known(know, nbuf, X, c, j, l, t))
+                ndeg[l] += np.int64(nb & coinc & (fv > 0.0))
+            if consensus is not None:
+                m = np.float64(nb) * fv
+                acc[0, l] += dx0 * m
+                acc[1, l] += dx1 * m
+                for c in range(2, dim):
+                    acc[c, l] += (X[c][i, t] - _known(know, nbuf, X, c, j, l, t)) * m
+            err[l] = max(err[l], abs(gap) * fv if nb else 0.0)
+            dmin[l] = min(dmin[l], delta)
+    # finish: the move of each lane (as _robot_block)
+    for l in range(B):
+        t = t0 + l
+        if consensus is not None:
+            for c in range(dim):
+                acc[c, l] = consensus[0][i, c] - acc[c, l]
+        scale = 1.0
+        if gradient is not None:
+            scale = gradient[1]
+        if consensus is not None:
+            scale = consensus[1]
+        norm2 = 0.0
+        for c in range(dim):
+            v = scale * acc[c, l]
+            norm2 += v * v
+        nd = ndeg[l]
+        finite = np.isfinite(norm2)
+        if not finite:
+            for c in range(dim):
+                acc[c, l] = 0.0
+            norm2 = 0.0
+            nd += 1
+        norm = np.sqrt(norm2)
+        lm = lam[i, t]
+        if newton is not None:
+            f = lm / norm if norm2 > 0.0 else 0.0
+        else:
+            f = lm / norm if norm > lm else 1.0
+        for c in range(dim):
+            direction[c, i, l] = acc[c, l]
+            move[c, i, l] = (scale * acc[c, l]) * f
+        bad_i[i, l] = not finite
+        err_i[i, l] = err[l]
+        dmin_i[i, l] = dmin[l]
+        ndeg_i[i, l] = nd
+
+
+@njit(**JIT)
+def _lanes_law(
+    k,
+    t0,
+    t1,
+    X,
+    lam,
+    dist,
+    cs,
+    adj,
+    newton,
+    gradient,
+    consensus,
+    coincide_tol,
+    know,
+    radius2,
+    keys,
+    hist,
+    x_init,
+    held,
+    acc,
+    nbuf,
+    err,
+    dmin,
+    ndeg,
+    move,
+    direction,
+    err_i,
+    dmin_i,
+    ndeg_i,
+    bad_i,
+):
+    """Every robot's move in trials ``t0..t1-1`` at step ``k`` (with the coincident-robot rule)."""
+    n = X[0].shape[0]
+    for i in range(n):
+        _lanes_robot(
+            k,
+            i,
+            t0,
+            t1,
+            X,
+            lam,
+            dist,
+            cs,
+            adj,
+            newton,
+            gradient,
+            consensus,
+            coincide_tol,
+            know,
+            radius2,
+            keys,
+            hist,
+            x_init,
+            held,
+            acc,
+            nbuf,
+            err,
+            dmin,
+            ndeg,
+            move,
+            direction,
+            err_i,
+            dmin_i,
+            ndeg_i,
+            bad_i,
+            None,
+        )
+        if newton is not None:
+            again = False
+            for l in range(t1 - t0):
+                again = again or dmin_i[i, l] < coincide_tol
+            if again:
+                _lanes_robot(
+                    k,
+                    i,
+                    t0,
+                    t1,
+                    X,
+                    lam,
+                    dist,
+                    cs,
+                    adj,
+                    newton,
+                    gradient,
+                    consensus,
+                    coincide_tol,
+                    know,
+                    radius2,
+                    keys,
+                    hist,
+                    x_init,
+                    held,
+                    acc,
+                    nbuf,
+                    err,
+                    dmin,
+                    ndeg,
+                    move,
+                    direction,
+                    err_i,
+                    dmin_i,
+                    ndeg_i,
+                    bad_i,
+                    True,
+                )
+
+
+@njit(**JIT_EXACT)
+def _lanes_true(t0, t1, X, dist, cs, adj, terr, tdmin):
+    """True max pair error over the controlled pairs and min distance of trials ``t0..t1-1``.
+
+    Sums in index order without fused multiply-adds: ``newtonform.metrics`` rounds the same way.
+    """
+    dim = len(X)
+    n = X[0].shape[0]
+    for l in range(t1 - t0):
+        terr[l] = 0.0
+        tdmin[l] = np.inf
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = 0.0
+            if dist is not None:
+                d = dist[i, j]
+            if cs is not None:
+                d = _template_distance(cs, i, j)
+            a = adj[i, j]
+            for l in range(t1 - t0):
+                t = t0 + l
+                s = 0.0
+                for c in range(dim):
+                    e = X[c][i, t] - X[c][j, t]
+                    s += e * e
+                delta = np.sqrt(s)
+                terr[l] = max(terr[l], abs(d - delta) if a else 0.0)
+                tdmin[l] = min(tdmin[l], delta)
+
+
+@njit(**PJIT)
+def run_lanes(
+    X,
+    lam,
+    dist,
+    cs,
+    adj,
+    newton,
+    gradient,
+    consensus,
+    coincide_tol,
+    lanes,
+    rule,
+    k_start,
+    k_stop,
+    n_steps,
+    rec_index,
+    tail_start,
+    positions,
+    sizes,
+    tail_positions,
+    max_error,
+    min_distance,
+    path_length,
+    n_degenerate,
+    failed,
+    know,
+    radius2,
+    async_p,
+    keys,
+    hist,
+    x_init,
+    held,
+):
+    """:func:`run_trials` with the trials in the SIMD lanes (steps ``k_start .. k_stop - 1``).
+
+    Same semantics as :func:`run_trials` (see there); ``X`` and ``lam`` are in the lane
+    layout ``(n_robots, n_trials)`` per coordinate, and ``hist``, ``x_init`` and ``held``
+    (``(dim, n, n, n_trials)``, the knowledge kept when updates are lost) too. The
+    sensing conditions come as ``know`` (delay, noise, loss: the tuple of
+    :func:`_sense_rows`, or None) and ``radius2`` (the squared sensing radius, or None).
+    """
+    dim = len(X)
+    n, n_trials = X[0].shape
+    fdim = positions.shape[3]
+    has_tail = tail_positions.shape[1] > 0
+    n_blocks = (n_trials + lanes - 1) // lanes
+    for blk in prange(n_blocks):
+        t0 = blk * lanes
+        t1 = min(n_trials, t0 + lanes)
+        B = t1 - t0
+        acc = np.empty((dim, B))
+        nbuf = np.empty((dim + 1, B))
+        err = np.empty(B)
+        dmin = np.empty(B)
+        ndeg = np.empty(B, dtype=np.int64)
+        move = np.empty((dim, n, B))
+        direction = np.empty((dim, n, B))
+        err_i = np.empty((n, B))
+        dmin_i = np.empty((n, B))
+        ndeg_i = np.empty((n, B), dtype=np.int64)
+        bad_i = np.empty((n, B), dtype=np.bool_)
+        terr = np.empty(B)
+        tdmin = np.empty(B)
+        frozen = np.empty(B, dtype=np.bool_)
+        fail = np.zeros(B, dtype=np.bool_)
+        mind = np.empty(B)
+        ndtot = np.zeros(B, dtype=np.int64)
+        path = np.empty((n, B))
+        for l in range(B):
+            mind[l] = min_distance[t0 + l]
+            for i in range(n):
+                path[i, l] = path_length[t0 + l, i]
+        for k in range(k_start, k_stop):
+            if know is not None and know[2] > 0:
+                slot = k % (know[2] + 1)
+                for c in range(dim):
+                    for j in range(n):
+                        for l in range(B):
+                            hist[slot, c, j, t0 + l] = X[c][j, t0 + l]
+            _lanes_law(
+                k,
+                t0,
+                t1,
+                X,
+                lam,
+                dist,
+                cs,
+                adj,
+                newton,
+                gradient,
+                consensus,
+                coincide_tol,
+                know,
+                radius2,
+                keys,
+                hist,
+                x_init,
+                held,
+                acc,
+                nbuf,
+                err,
+                dmin,
+                ndeg,
+                move,
+                direction,
+                err_i,
+                dmin_i,
+                ndeg_i,
+                bad_i,
+            )
+            if know is not None or radius2 is not None:
+                _lanes_true(t0, t1, X, dist, cs, adj, terr, tdmin)
+            else:
+                for l in range(B):
+                    terr[l] = 0.0
+                    tdmin[l] = np.inf
+                for i in range(n):
+                    for l in range(B):
+                        terr[l] = max(terr[l], err_i[i, l])
+                        tdmin[l] = min(tdmin[l], dmin_i[i, l])
+            for l in range(B):
+                max_error[t0 + l, k] = terr[l]
+                mind[l] = min(mind[l], tdmin[l])
+            if k == n_steps:
+                continue
+            # every loop below runs over the lanes, so that it vectorizes too
+            for l in range(B):
+                frozen[l] = False
+            for i in range(n):
+                for l in range(B):
+                    frozen[l] = frozen[l] | bad_i[i, l]
+                    ndtot[l] += ndeg_i[i, l]
+            for l in range(B):
+                fail[l] = fail[l] | frozen[l]
+            halve = rule == 1
+            for i in range(n):
+                for l in range(B):
+                    active = True
+                    if async_p is not None:  # robots that do not update hold still and keep lambda
+                        active = lane_uniform(keys[t0 + l], k, i, 0, STREAM_SCHEDULE) < async_p
+                    go = active & (not frozen[l])
+                    step2 = 0.0
+                    for c in range(dim):
+                        mv = move[c, i, l] if go else 0.0
+                        step2 += mv * mv
+                        X[c][i, t0 + l] += mv
+                    path[i, l] += np.sqrt(step2)
+                    lm = lam[i, t0 + l]
+                    lam[i, t0 + l] = 0.5 * lm if (halve & active & (err_i[i, l] < 2.0 * lm)) else lm
+            rec = rec_index[k + 1]
+            tail_slot = k + 1 - tail_start if has_tail else -1
+            if rec >= 0 or tail_slot >= 0:
+                for l in range(B):
+                    t = t0 + l
+                    for i in range(n):
+                        if rec >= 0:
+                            sizes[t, rec, i] = lam[i, t]
+                            for c in range(fdim):
+                                positions[t, rec, i, c] = X[c][i, t]
+                        if tail_slot >= 0:
+                            for c in range(fdim):
+                                tail_positions[t, tail_slot, i, c] = X[c][i, t]
+        for l in range(B):
+            t = t0 + l
+            min_distance[t] = mind[l]
+            n_degenerate[t] += ndtot[l]
+            failed[t] = failed[t] or fail[l]
+            for i in range(n):
+                path_length[t, i] = path[i, l]
+
+
+@njit(**PJIT)
+def lanes_step(
+    X,
+    lam,
+    dist,
+    cs,
+    adj,
+    newton,
+    gradient,
+    consensus,
+    coincide_tol,
+    lanes,
+    direction,
+    move,
+    err_i,
+    dmin_i,
+    ndeg_i,
+    bad_i,
+):
+    """One step of every robot (no state changes), trials in the lanes: what ``Law.step`` runs.
+
+    ``direction``, ``move``: ``(dim, n, n_trials)``; ``err_i``, ``dmin_i``, ``ndeg_i``, ``bad_i``:
+    ``(n, n_trials)``; the same numbers as a step of :func:`run_lanes`.
+    """
+    dim = len(X)
+    n, n_trials = X[0].shape
+    n_blocks = (n_trials + lanes - 1) // lanes
+    for blk in prange(n_blocks):
+        t0 = blk * lanes
+        t1 = min(n_trials, t0 + lanes)
+        B = t1 - t0
+        acc = np.empty((dim, B))
+        nbuf = np.empty((dim + 1, B))
+        err = np.empty(B)
+        dmin = np.empty(B)
+        ndeg = np.empty(B, dtype=np.int64)
+        mv = np.empty((dim, n, B))
+        dr = np.empty((dim, n, B))
+        e_i = np.empty((n, B))
+        d_i = np.empty((n, B))
+        g_i = np.empty((n, B), dtype=np.int64)
+        b_i = np.empty((n, B), dtype=np.bool_)
+        _lanes_law(
+            0,
+            t0,
+            t1,
+            X,
+            lam,
+            dist,
+            cs,
+            adj,
+            newton,
+            gradient,
+            consensus,
+            coincide_tol,
+            None,
+            None,
+            None,
+            None,
+            None,
+            None,
+            acc,
+            nbuf,
+            err,
+            dmin,
+            ndeg,
+            mv,
+            dr,
+            e_i,
+            d_i,
+            g_i,
+            b_i,
+        )
+        for i in range(n):
+            for l in range(B):
+                for c in range(dim):
+                    direction[c, i, t0 + l] = dr[c, i, l]
+                    move[c, i, t0 + l] = mv[c, i, l]
+                err_i[i, t0 + l] = e_i[i, l]
+                dmin_i[i, t0 + l] = d_i[i, l]
+                ndeg_i[i, t0 + l] = g_i[i, l]
+                bad_i[i, t0 + l] = b_i[i, l]

@@ -27,7 +27,15 @@ from .step import (
     template_tuple,
 )
 
-__all__ = ["EngineResult", "run_batch", "observe", "warmup"]
+__all__ = [
+    "EngineResult",
+    "LANE_MAX_ROBOTS",
+    "lane_layout",
+    "lane_width",
+    "run_batch",
+    "observe",
+    "warmup",
+]
 
 
 @dataclass
@@ -146,6 +154,40 @@ def run_batch(
     chunk = n_steps + 1 if progress is None else max(1, (n_steps + 1) // 100)
     laws = law_args(spec, farr)
     cs = template_tuple(farr)
+    if n <= LANE_MAX_ROBOTS:
+        _run_lanes_batch(
+            spec,
+            farr,
+            x0,
+            lam0,
+            n_steps,
+            int(rule),
+            rec_index,
+            tail,
+            positions,
+            sizes,
+            tail_positions,
+            max_error,
+            min_distance,
+            path_length,
+            n_degenerate,
+            failed,
+            sensing,
+            update_prob,
+            keys,
+            chunk,
+            progress,
+        )
+        return EngineResult(
+            positions=positions,
+            step_sizes=sizes,
+            max_error=max_error,
+            min_distance=min_distance,
+            path_length=path_length,
+            n_degenerate=n_degenerate,
+            failed=failed,
+            tail_positions=tail_positions if tail else None,
+        )
     run = run_trials if block >= n else run_blocks
     sens, sched, state = _conditions(sensing, update_prob, keys, p, n_trials, n)
     for k0 in range(0, n_steps + 1, chunk):
@@ -190,6 +232,117 @@ def run_batch(
         failed=failed,
         tail_positions=tail_positions if tail else None,
     )
+
+
+#: Formations of at most this many robots run with the trials in the SIMD lanes
+#: (:func:`._loops.run_lanes`); larger ones with the other robots in the lanes. The
+#: two give the same numbers (every sum over the other robots runs in index order in
+#: the lanes engine; the other sums in SIMD partial sums, see the module docstring of
+#: :mod:`._loops`), so only the speed depends on this.
+LANE_MAX_ROBOTS = 32
+
+
+def lane_width(n_trials: int) -> int:
+    """Trials per SIMD block of the lanes engine: wide, with a few blocks per thread (speed only)."""
+    import numba
+
+    per = -(-n_trials // (4 * numba.get_num_threads()))
+    return int(min(256, max(8, per)))
+
+
+def lane_layout(x: np.ndarray) -> tuple:
+    """``(n_trials, n, dim)`` -> a tuple of ``max(dim, 2)`` C arrays ``(n, n_trials)`` (zero-padded)."""
+    n_trials, n, dim = x.shape
+    out = np.zeros((max(dim, 2), n, n_trials))
+    out[:dim] = np.transpose(x, (2, 1, 0))
+    return tuple(out[c] for c in range(len(out)))
+
+
+def _run_lanes_batch(
+    spec,
+    farr,
+    x0,
+    lam0,
+    n_steps,
+    rule,
+    rec_index,
+    tail,
+    positions,
+    sizes,
+    tail_positions,
+    max_error,
+    min_distance,
+    path_length,
+    n_degenerate,
+    failed,
+    sensing,
+    update_prob,
+    keys,
+    chunk,
+    progress,
+):
+    """:func:`run_batch` through the lanes engine (formations of up to LANE_MAX_ROBOTS robots)."""
+    from ._loops import run_lanes
+
+    n_trials, n, dim = x0.shape
+    X = lane_layout(x0)
+    dimp = len(X)
+    lam = np.ascontiguousarray(np.asarray(lam0, dtype=np.float64).T)
+    keys = np.zeros(n_trials, dtype=np.uint64) if keys is None else np.ascontiguousarray(keys, np.uint64)
+    know = radius2 = None
+    hist = np.empty((1, dimp, 1, 1))
+    x_init = np.empty((dimp, 1, 1))
+    held = np.empty((dimp, 1, 1, 1))
+    if sensing is not None:
+        delay = int(sensing[2])
+        sens = (float(sensing[0]), float(sensing[1]), delay, float(sensing[3]), float(sensing[4]))
+        if sens[0] > 0.0 or sens[1] > 0.0 or delay > 0 or sens[3] > 0.0:
+            know = sens
+        if np.isfinite(sens[4]):
+            radius2 = sens[4]
+        if delay:
+            hist = np.empty((delay + 1, dimp, n, n_trials))
+            x_init = np.stack(X).copy()
+        if sens[3] > 0.0:
+            held = np.empty((dimp, n, n, n_trials))
+    sched = None if update_prob is None or update_prob >= 1.0 else float(update_prob)
+    laws = law_args(spec, farr)
+    lanes = lane_width(n_trials)
+    for k0 in range(0, n_steps + 1, chunk):
+        k1 = min(n_steps + 1, k0 + chunk)
+        run_lanes(
+            X,
+            lam,
+            farr.distances,
+            template_tuple(farr),
+            farr.adjacency,
+            *laws,
+            COINCIDE_TOL,
+            lanes,
+            rule,
+            k0,
+            k1,
+            n_steps,
+            rec_index,
+            n_steps - tail,
+            positions,
+            sizes,
+            tail_positions,
+            max_error,
+            min_distance,
+            path_length,
+            n_degenerate,
+            failed,
+            know,
+            radius2,
+            sched,
+            keys,
+            hist,
+            x_init,
+            held,
+        )
+        if progress is not None:
+            progress(min(k1, n_steps) - min(k0, n_steps))
 
 
 def _conditions(sensing, update_prob, keys, p, n_trials: int, n: int):
