@@ -1265,7 +1265,7 @@ def _base(X, hist, x_init, delay, k, c, j, t):
 def _lanes_knowledge(k, i, j, t0, t1, X, sens, keys, hist, x_init, held, nbuf):
     """Robot ``i``'s knowledge of robot ``j`` in trials ``t0..t1-1`` at step ``k``, into ``nbuf``.
 
-    ``nbuf[c, l]`` gets coordinate ``c`` for lane ``l``; lost updates keep ``held``. Each
+    ``nbuf[c, ln]`` gets coordinate ``c`` for lane ``ln``; lost updates keep ``held``. Each
     condition is one loop over the lanes, so that every loop vectorizes.
     """
     noise, rnoise, delay, loss, _ = sens
@@ -1274,60 +1274,60 @@ def _lanes_knowledge(k, i, j, t0, t1, X, sens, keys, hist, x_init, held, nbuf):
     if delay == 0:
         for c in range(dim):
             src = X[c][j]
-            for l in range(B):
-                nbuf[c, l] = src[t0 + l]
+            for ln in range(B):
+                nbuf[c, ln] = src[t0 + ln]
     elif k < delay:
         for c in range(dim):
-            for l in range(B):
-                nbuf[c, l] = x_init[c, j, t0 + l]
+            for ln in range(B):
+                nbuf[c, ln] = x_init[c, j, t0 + ln]
     else:
         slot = (k - delay) % (delay + 1)
         for c in range(dim):
-            for l in range(B):
-                nbuf[c, l] = hist[slot, c, j, t0 + l]
+            for ln in range(B):
+                nbuf[c, ln] = hist[slot, c, j, t0 + ln]
     if noise > 0.0:
         for q in range((dim + 1) // 2):
             stream = STREAM_NOISE + 8 * q
             if 2 * q + 1 < dim:
-                for l in range(B):
-                    n1, n2 = lane_normals(lane_bits(keys[t0 + l], k, i, j, stream))
-                    nbuf[2 * q, l] += noise * n1
-                    nbuf[2 * q + 1, l] += noise * n2
+                for ln in range(B):
+                    n1, n2 = lane_normals(lane_bits(keys[t0 + ln], k, i, j, stream))
+                    nbuf[2 * q, ln] += noise * n1
+                    nbuf[2 * q + 1, ln] += noise * n2
             else:
-                for l in range(B):
-                    n1, n2 = lane_normals(lane_bits(keys[t0 + l], k, i, j, stream))
-                    nbuf[2 * q, l] += noise * n1
+                for ln in range(B):
+                    n1, n2 = lane_normals(lane_bits(keys[t0 + ln], k, i, j, stream))
+                    nbuf[2 * q, ln] += noise * n1
     if rnoise > 0.0:
-        for l in range(B):
+        for ln in range(B):
             r2 = 0.0
             for c in range(dim):
-                e = nbuf[c, l] - X[c][i, t0 + l]
+                e = nbuf[c, ln] - X[c][i, t0 + ln]
                 r2 += e * e
             r = np.sqrt(r2)
-            eps = rnoise * lane_normals(lane_bits(keys[t0 + l], k, i, j, STREAM_RANGE))[0]
+            eps = rnoise * lane_normals(lane_bits(keys[t0 + ln], k, i, j, STREAM_RANGE))[0]
             s = (r + eps) / r if r > 0.0 else 1.0
             for c in range(dim):
-                nbuf[c, l] = X[c][i, t0 + l] + s * (nbuf[c, l] - X[c][i, t0 + l])
+                nbuf[c, ln] = X[c][i, t0 + ln] + s * (nbuf[c, ln] - X[c][i, t0 + ln])
     if loss > 0.0:
         if k == 0:
             for c in range(dim):
-                for l in range(B):
-                    held[c, i, j, t0 + l] = nbuf[c, l]
+                for ln in range(B):
+                    held[c, i, j, t0 + ln] = nbuf[c, ln]
         else:
-            for l in range(B):
-                got = lane_uniform(keys[t0 + l], k, i, j, STREAM_LOSS) >= loss
+            for ln in range(B):
+                got = lane_uniform(keys[t0 + ln], k, i, j, STREAM_LOSS) >= loss
                 for c in range(dim):
-                    v = nbuf[c, l] if got else held[c, i, j, t0 + l]
-                    held[c, i, j, t0 + l] = v
-                    nbuf[c, l] = v
+                    v = nbuf[c, ln] if got else held[c, i, j, t0 + ln]
+                    held[c, i, j, t0 + ln] = v
+                    nbuf[c, ln] = v
 
 
 @njit(inline="always", **JIT)
-def _known(know, nbuf, X, c, j, l, t):
+def _known(know, nbuf, X, c, j, ln, t):
     """Coordinate ``c`` of robot ``j`` as the lane's observer knows it (exact when ``know`` is None)."""
     if know is None:
         return X[c][j, t]
-    return nbuf[c, l]
+    return nbuf[c, ln]
 
 
 @njit(**JIT)
@@ -1375,12 +1375,12 @@ def _lanes_robot(
     dim = len(X)
     n = X[0].shape[0]
     B = t1 - t0
-    for l in range(B):
+    for ln in range(B):
         for c in range(dim):
-            acc[c, l] = 0.0
-        err[l] = 0.0
-        dmin[l] = np.inf
-        ndeg[l] = 0
+            acc[c, ln] = 0.0
+        err[ln] = 0.0
+        dmin[ln] = np.inf
+        ndeg[ln] = 0
     if newton is not None:
         werr = newton[0] == W_ERROR
         wsum = newton[0] == W_SUM
@@ -1396,13 +1396,13 @@ def _lanes_robot(
         if cs is not None:
             d = _template_distance(cs, i, j)
         nbij = adj[i, j]
-        for l in range(B):
-            t = t0 + l
-            dx0 = X[0][i, t] - _known(know, nbuf, X, 0, j, l, t)
-            dx1 = X[1][i, t] - _known(know, nbuf, X, 1, j, l, t)
+        for ln in range(B):
+            t = t0 + ln
+            dx0 = X[0][i, t] - _known(know, nbuf, X, 0, j, ln, t)
+            dx1 = X[1][i, t] - _known(know, nbuf, X, 1, j, ln, t)
             s = dx1 * dx1
             for c in range(2, dim):
-                e = X[c][i, t] - _known(know, nbuf, X, c, j, l, t)
+                e = X[c][i, t] - _known(know, nbuf, X, c, j, ln, t)
                 s += e * e
             r2 = dx0 * dx0 + s
             delta = np.sqrt(r2)
@@ -1437,47 +1437,47 @@ def _lanes_robot(
                     )
                     c0 *= fv
                     ck *= fv
-                    acc[0, l] += c0
-                    acc[1, l] += ck * u1
+                    acc[0, ln] += c0
+                    acc[1, ln] += ck * u1
                     for c in range(2, dim):
-                        acc[c, l] += ck * (0.0 if coinc else X[c][i, t] - _known(know, nbuf, X, c, j, l, t))
-                    ndeg[l] += np.int64(nb & (singular | coinc) & (fv > 0.0))
+                        acc[c, ln] += ck * (0.0 if coinc else X[c][i, t] - _known(know, nbuf, X, c, j, ln, t))
+                    ndeg[ln] += np.int64(nb & (singular | coinc) & (fv > 0.0))
                 else:
                     c0, ck, singular = _newton_pair(
                         gap, dx0, dx1, s, delta, r2, nb, werr, wsum, newton[1], tol2
                     )
                     c0 *= fv
                     ck *= fv
-                    acc[0, l] += c0
-                    acc[1, l] += ck * dx1
+                    acc[0, ln] += c0
+                    acc[1, ln] += ck * dx1
                     for c in range(2, dim):
-                        acc[c, l] += ck * (X[c][i, t] - _known(know, nbuf, X, c, j, l, t))
-                    ndeg[l] += np.int64(nb & singular & (fv > 0.0))
+                        acc[c, ln] += ck * (X[c][i, t] - _known(know, nbuf, X, c, j, ln, t))
+                    ndeg[ln] += np.int64(nb & singular & (fv > 0.0))
             if gradient is not None:
                 u0 = (1.0 if j < i else -1.0) if coinc else dx0
                 u1 = 0.0 if coinc else dx1
                 c_sq = -(delta * delta - d * d) * (delta if coinc else 1.0)
                 c_dist = (d - delta) / (1.0 if coinc else delta)
                 cc = (c_sq if gradient[0] else c_dist) * (np.float64(nb) * fv)
-                acc[0, l] += cc * u0
-                acc[1, l] += cc * u1
+                acc[0, ln] += cc * u0
+                acc[1, ln] += cc * u1
                 for c in range(2, dim):
-                    acc[c, l] += cc * (0.0 if coinc else X[c][i, t] - _known(know, nbuf, X, c, j, l, t))
-                ndeg[l] += np.int64(nb & coinc & (fv > 0.0))
+                    acc[c, ln] += cc * (0.0 if coinc else X[c][i, t] - _known(know, nbuf, X, c, j, ln, t))
+                ndeg[ln] += np.int64(nb & coinc & (fv > 0.0))
             if consensus is not None:
                 m = np.float64(nb) * fv
-                acc[0, l] += dx0 * m
-                acc[1, l] += dx1 * m
+                acc[0, ln] += dx0 * m
+                acc[1, ln] += dx1 * m
                 for c in range(2, dim):
-                    acc[c, l] += (X[c][i, t] - _known(know, nbuf, X, c, j, l, t)) * m
-            err[l] = max(err[l], abs(gap) * fv if nb else 0.0)
-            dmin[l] = min(dmin[l], delta)
+                    acc[c, ln] += (X[c][i, t] - _known(know, nbuf, X, c, j, ln, t)) * m
+            err[ln] = max(err[ln], abs(gap) * fv if nb else 0.0)
+            dmin[ln] = min(dmin[ln], delta)
     # finish: the move of each lane (as _robot_block)
-    for l in range(B):
-        t = t0 + l
+    for ln in range(B):
+        t = t0 + ln
         if consensus is not None:
             for c in range(dim):
-                acc[c, l] = consensus[0][i, c] - acc[c, l]
+                acc[c, ln] = consensus[0][i, c] - acc[c, ln]
         scale = 1.0
         if gradient is not None:
             scale = gradient[1]
@@ -1485,13 +1485,13 @@ def _lanes_robot(
             scale = consensus[1]
         norm2 = 0.0
         for c in range(dim):
-            v = scale * acc[c, l]
+            v = scale * acc[c, ln]
             norm2 += v * v
-        nd = ndeg[l]
+        nd = ndeg[ln]
         finite = np.isfinite(norm2)
         if not finite:
             for c in range(dim):
-                acc[c, l] = 0.0
+                acc[c, ln] = 0.0
             norm2 = 0.0
             nd += 1
         norm = np.sqrt(norm2)
@@ -1501,12 +1501,12 @@ def _lanes_robot(
         else:
             f = lm / norm if norm > lm else 1.0
         for c in range(dim):
-            direction[c, i, l] = acc[c, l]
-            move[c, i, l] = (scale * acc[c, l]) * f
-        bad_i[i, l] = not finite
-        err_i[i, l] = err[l]
-        dmin_i[i, l] = dmin[l]
-        ndeg_i[i, l] = nd
+            direction[c, i, ln] = acc[c, ln]
+            move[c, i, ln] = (scale * acc[c, ln]) * f
+        bad_i[i, ln] = not finite
+        err_i[i, ln] = err[ln]
+        dmin_i[i, ln] = dmin[ln]
+        ndeg_i[i, ln] = nd
 
 
 @njit(**JIT)
@@ -1579,8 +1579,8 @@ def _lanes_law(
         )
         if newton is not None:
             again = False
-            for l in range(t1 - t0):
-                again = again or dmin_i[i, l] < coincide_tol
+            for ln in range(t1 - t0):
+                again = again or dmin_i[i, ln] < coincide_tol
             if again:
                 _lanes_robot(
                     k,
@@ -1625,9 +1625,9 @@ def _lanes_true(t0, t1, X, dist, cs, adj, terr, tdmin):
     """
     dim = len(X)
     n = X[0].shape[0]
-    for l in range(t1 - t0):
-        terr[l] = 0.0
-        tdmin[l] = np.inf
+    for ln in range(t1 - t0):
+        terr[ln] = 0.0
+        tdmin[ln] = np.inf
     for i in range(n):
         for j in range(i + 1, n):
             d = 0.0
@@ -1636,15 +1636,15 @@ def _lanes_true(t0, t1, X, dist, cs, adj, terr, tdmin):
             if cs is not None:
                 d = _template_distance(cs, i, j)
             a = adj[i, j]
-            for l in range(t1 - t0):
-                t = t0 + l
+            for ln in range(t1 - t0):
+                t = t0 + ln
                 s = 0.0
                 for c in range(dim):
                     e = X[c][i, t] - X[c][j, t]
                     s += e * e
                 delta = np.sqrt(s)
-                terr[l] = max(terr[l], abs(d - delta) if a else 0.0)
-                tdmin[l] = min(tdmin[l], delta)
+                terr[ln] = max(terr[ln], abs(d - delta) if a else 0.0)
+                tdmin[ln] = min(tdmin[ln], delta)
 
 
 @njit(**PJIT)
@@ -1716,17 +1716,17 @@ def run_lanes(
         mind = np.empty(B)
         ndtot = np.zeros(B, dtype=np.int64)
         path = np.empty((n, B))
-        for l in range(B):
-            mind[l] = min_distance[t0 + l]
+        for ln in range(B):
+            mind[ln] = min_distance[t0 + ln]
             for i in range(n):
-                path[i, l] = path_length[t0 + l, i]
+                path[i, ln] = path_length[t0 + ln, i]
         for k in range(k_start, k_stop):
             if know is not None and know[2] > 0:
                 slot = k % (know[2] + 1)
                 for c in range(dim):
                     for j in range(n):
-                        for l in range(B):
-                            hist[slot, c, j, t0 + l] = X[c][j, t0 + l]
+                        for ln in range(B):
+                            hist[slot, c, j, t0 + ln] = X[c][j, t0 + ln]
             _lanes_law(
                 k,
                 t0,
@@ -1761,47 +1761,47 @@ def run_lanes(
             if know is not None or radius2 is not None:
                 _lanes_true(t0, t1, X, dist, cs, adj, terr, tdmin)
             else:
-                for l in range(B):
-                    terr[l] = 0.0
-                    tdmin[l] = np.inf
+                for ln in range(B):
+                    terr[ln] = 0.0
+                    tdmin[ln] = np.inf
                 for i in range(n):
-                    for l in range(B):
-                        terr[l] = max(terr[l], err_i[i, l])
-                        tdmin[l] = min(tdmin[l], dmin_i[i, l])
-            for l in range(B):
-                max_error[t0 + l, k] = terr[l]
-                mind[l] = min(mind[l], tdmin[l])
+                    for ln in range(B):
+                        terr[ln] = max(terr[ln], err_i[i, ln])
+                        tdmin[ln] = min(tdmin[ln], dmin_i[i, ln])
+            for ln in range(B):
+                max_error[t0 + ln, k] = terr[ln]
+                mind[ln] = min(mind[ln], tdmin[ln])
             if k == n_steps:
                 continue
             # every loop below runs over the lanes, so that it vectorizes too
-            for l in range(B):
-                frozen[l] = False
+            for ln in range(B):
+                frozen[ln] = False
             for i in range(n):
-                for l in range(B):
-                    frozen[l] = frozen[l] | bad_i[i, l]
-                    ndtot[l] += ndeg_i[i, l]
-            for l in range(B):
-                fail[l] = fail[l] | frozen[l]
+                for ln in range(B):
+                    frozen[ln] = frozen[ln] | bad_i[i, ln]
+                    ndtot[ln] += ndeg_i[i, ln]
+            for ln in range(B):
+                fail[ln] = fail[ln] | frozen[ln]
             halve = rule == 1
             for i in range(n):
-                for l in range(B):
+                for ln in range(B):
                     active = True
                     if async_p is not None:  # robots that do not update hold still and keep lambda
-                        active = lane_uniform(keys[t0 + l], k, i, 0, STREAM_SCHEDULE) < async_p
-                    go = active & (not frozen[l])
+                        active = lane_uniform(keys[t0 + ln], k, i, 0, STREAM_SCHEDULE) < async_p
+                    go = active & (not frozen[ln])
                     step2 = 0.0
                     for c in range(dim):
-                        mv = move[c, i, l] if go else 0.0
+                        mv = move[c, i, ln] if go else 0.0
                         step2 += mv * mv
-                        X[c][i, t0 + l] += mv
-                    path[i, l] += np.sqrt(step2)
-                    lm = lam[i, t0 + l]
-                    lam[i, t0 + l] = 0.5 * lm if (halve & active & (err_i[i, l] < 2.0 * lm)) else lm
+                        X[c][i, t0 + ln] += mv
+                    path[i, ln] += np.sqrt(step2)
+                    lm = lam[i, t0 + ln]
+                    lam[i, t0 + ln] = 0.5 * lm if (halve & active & (err_i[i, ln] < 2.0 * lm)) else lm
             rec = rec_index[k + 1]
             tail_slot = k + 1 - tail_start if has_tail else -1
             if rec >= 0 or tail_slot >= 0:
-                for l in range(B):
-                    t = t0 + l
+                for ln in range(B):
+                    t = t0 + ln
                     for i in range(n):
                         if rec >= 0:
                             sizes[t, rec, i] = lam[i, t]
@@ -1810,13 +1810,13 @@ def run_lanes(
                         if tail_slot >= 0:
                             for c in range(fdim):
                                 tail_positions[t, tail_slot, i, c] = X[c][i, t]
-        for l in range(B):
-            t = t0 + l
-            min_distance[t] = mind[l]
-            n_degenerate[t] += ndtot[l]
-            failed[t] = failed[t] or fail[l]
+        for ln in range(B):
+            t = t0 + ln
+            min_distance[t] = mind[ln]
+            n_degenerate[t] += ndtot[ln]
+            failed[t] = failed[t] or fail[ln]
             for i in range(n):
-                path_length[t, i] = path[i, l]
+                path_length[t, i] = path[i, ln]
 
 
 @njit(**PJIT)
@@ -1893,11 +1893,11 @@ def lanes_step(
             b_i,
         )
         for i in range(n):
-            for l in range(B):
+            for ln in range(B):
                 for c in range(dim):
-                    direction[c, i, t0 + l] = dr[c, i, l]
-                    move[c, i, t0 + l] = mv[c, i, l]
-                err_i[i, t0 + l] = e_i[i, l]
-                dmin_i[i, t0 + l] = d_i[i, l]
-                ndeg_i[i, t0 + l] = g_i[i, l]
-                bad_i[i, t0 + l] = b_i[i, l]
+                    direction[c, i, t0 + ln] = dr[c, i, ln]
+                    move[c, i, t0 + ln] = mv[c, i, ln]
+                err_i[i, t0 + ln] = e_i[i, ln]
+                dmin_i[i, t0 + ln] = d_i[i, ln]
+                ndeg_i[i, t0 + ln] = g_i[i, ln]
+                bad_i[i, t0 + ln] = b_i[i, ln]
