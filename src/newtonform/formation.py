@@ -194,12 +194,18 @@ class Formation:
         ``adjacency[i, j]`` is True when robot ``i`` controls its distance to
         ``j``; symmetric, False diagonal. All True off the diagonal by default.
     name : str
+    robot_radius : float, default 0
+        The radius of every robot (a disc in 2-D, a ball in 3-D). Two robots
+        collide when their centres are closer than ``2 robot_radius``; a formation
+        whose desired distance ``d_ij`` of some pair is below ``2 robot_radius``
+        is refused (its robots could not reach it without overlapping). 0: points.
     """
 
     distances: np.ndarray
     template: np.ndarray
     adjacency: np.ndarray
     name: str = "formation"
+    robot_radius: float = 0.0
 
     def __post_init__(self):
         for field in ("template", "adjacency"):
@@ -208,6 +214,37 @@ class Formation:
             object.__setattr__(self, "distances", _readonly(np.asarray(self.distances)))
         elif not np.array_equal(self.distances.points, self.template):
             raise FormationError("a formation with TemplateDistances must use their points as its template")
+        object.__setattr__(self, "robot_radius", self._check_radius(self.robot_radius))
+
+    def _check_radius(self, radius) -> float:
+        """``radius`` as a float, or FormationError naming the first pair whose ``d_ij < 2 radius``."""
+        if isinstance(radius, bool) or not isinstance(radius, (int, float, np.integer, np.floating)):
+            raise FormationError(f"robot_radius must be a number >= 0; got {radius!r}")
+        r = float(radius)
+        if not (np.isfinite(r) and r >= 0.0):
+            raise FormationError(f"robot_radius must be a finite number >= 0; got {radius!r}")
+        if r == 0.0:
+            return r
+        if isinstance(self.distances, TemplateDistances):
+            low = self.distances.range()[0]
+            if low >= 2.0 * r:
+                return r
+            from .kernels._points import first_pair_within
+
+            i, j = first_pair_within(self.distances.points, 2.0 * r * (1 - 1e-15))
+            dij = float(np.linalg.norm(self.template[i] - self.template[j]))
+        else:
+            d = np.asarray(self.distances)
+            close = np.argwhere((d < 2.0 * r) & ~np.eye(d.shape[0], dtype=bool))
+            if not len(close):
+                return r
+            i, j = (int(v) for v in close[0])
+            dij = float(d[i, j])
+        raise FormationError(
+            f"robot_radius {r:g} is too large for formation {self.name!r}: robots {i} and {j} should "
+            f"be {dij:.6g} apart, less than twice the radius ({2 * r:.6g}), so they would overlap; "
+            f"use a radius of at most {dij / 2:.6g}"
+        )
 
     # -- constructors -------------------------------------------------------------
     @classmethod
@@ -409,3 +446,9 @@ class Formation:
 
     def with_name(self, name: str) -> Formation:
         return dataclasses.replace(self, name=name)
+
+    def with_robot_radius(self, robot_radius: float) -> Formation:
+        """The same formation with robots of radius ``robot_radius`` (validated like the constructor)."""
+        if robot_radius == self.robot_radius:
+            return self
+        return dataclasses.replace(self, robot_radius=robot_radius)

@@ -33,7 +33,7 @@ __all__ = [
     "write_json",
 ]
 
-_FORMATION_KEYS = {"name", "dim", "points", "distances", "edges"}
+_FORMATION_KEYS = {"name", "dim", "points", "distances", "edges", "robot_radius"}
 
 
 def read_formation_file(path) -> Formation:
@@ -74,22 +74,29 @@ def read_formation_file(path) -> Formation:
     if not isinstance(name, str) or not name:
         raise FormationError(f"{where}, key 'name': must be a non-empty string; got {name!r}")
     edges = data.get("edges")
+    radius = data.get("robot_radius", 0.0)
+    if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not radius >= 0:
+        raise FormationError(f"{where}, key 'robot_radius': must be a number >= 0; got {radius!r}")
     try:
         if "points" in data:
             f = Formation.from_points(_matrix(data["points"], where, "points"), name=name, edges=edges)
             if "dim" in data and data["dim"] != f.dim:
                 raise FormationError(f"key 'dim' is {data['dim']!r} but the points have {f.dim} coordinates")
-            return f
-        dim = data.get("dim", 2)
-        return Formation.from_distances(
-            _matrix(data["distances"], where, "distances"), dim=dim, name=name, edges=edges
-        )
+        else:
+            dim = data.get("dim", 2)
+            f = Formation.from_distances(
+                _matrix(data["distances"], where, "distances"), dim=dim, name=name, edges=edges
+            )
     except FormationError as exc:
         key = "points" if "points" in data else "distances"
         msg = str(exc)
         if msg.startswith(where):
             raise
         raise FormationError(f"{where}, key {key!r}: {msg}") from None
+    try:
+        return f.with_robot_radius(float(radius))
+    except FormationError as exc:
+        raise FormationError(f"{where}, key 'robot_radius': {exc}") from None
 
 
 def _matrix(value, where: str, key: str) -> np.ndarray:
