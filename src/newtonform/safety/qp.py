@@ -108,7 +108,9 @@ __all__ = [
     "speed_polytope",
     "workspace",
     "cbf_filter_trial",
+    "cbf_filter_trial_listed",
     "filter_moves",
+    "GRID_MIN_ROBOTS",
     "obstacle_distance",
 ]
 
@@ -124,6 +126,10 @@ INVALID = 3
 #: Over-relaxation factor of the Hildreth updates (1: plain coordinate ascent; any value in
 #: (0, 2) converges).
 OMEGA = 1.0
+
+#: From this many robots per trial :func:`filter_moves` finds the candidate pairs on a cell
+#: grid (``pairs="auto"``).
+GRID_MIN_ROBOTS = 64
 
 #: Length of the ``info`` array of :func:`cbf_filter_trial`: rows kept after pruning,
 #: rows of the unpruned QP, sweeps, rows with a positive multiplier, robots stopped.
@@ -206,14 +212,19 @@ def speed_polytope(dim: int, n_faces: int | None = None) -> tuple[np.ndarray, fl
     return normals, ratio
 
 
-def workspace(n_robots: int, dim: int, n_obstacles: int, n_faces: int, decentralized: bool = False):
+def workspace(
+    n_robots: int, dim: int, n_obstacles: int, n_faces: int, decentralized: bool = False, n_pairs=None
+):
     """Work arrays ``(iwork, fwork)`` for :func:`cbf_filter_trial` (reusable across calls).
 
     ``n_obstacles`` counts all obstacles (balls, boxes and polygons); ``n_faces`` is the
-    number of rows of the speed polytope.
+    number of rows of the speed polytope. ``n_pairs``: the candidate pairs of
+    :func:`cbf_filter_trial_listed` (``len(nbr) // 2``); default every pair.
     """
     if decentralized:
         m = max(n_robots - 1, 0) + n_obstacles + n_faces
+    elif n_pairs is not None:
+        m = (2 * int(n_pairs) + 1) // 2 + n_robots * (n_obstacles + n_faces)
     else:
         m = n_robots * (n_robots - 1) // 2 + n_robots * (n_obstacles + n_faces)
     return np.empty(2 * m + n_robots, dtype=np.int64), np.empty(m * (dim + 3) + n_robots + dim)
@@ -498,11 +509,17 @@ def _central(
     iwork,
     fwork,
     info,
+    start,
+    nbr,
 ):
     n, dim = p.shape
     n_obs = balls.shape[0] + boxes.shape[0] + counts.shape[0]
     nf = dirs.shape[0]
-    m_max = n * (n - 1) // 2 + n * (n_obs + nf)
+    listed = start.shape[0] == n + 1
+    if listed:
+        m_max = (nbr.shape[0] + 1) // 2 + n * (n_obs + nf)
+    else:
+        m_max = n * (n - 1) // 2 + n * (n_obs + nf)
     ri, rj, act, coef, b, nrm2, mu, rad, g = _split_work(m_max, n, dim, iwork, fwork)
     for i in range(n):
         rad[i] = vratio * face_scale * lam[i]
@@ -510,7 +527,12 @@ def _central(
     m = 0
     impossible = False
     for i in range(n):
-        for j in range(i + 1, n):
+        a0 = start[i] if listed else i + 1
+        a1 = start[i + 1] if listed else n
+        for a in range(a0, a1):
+            j = nbr[a] if listed else a
+            if j <= i:
+                continue
             dn2 = 0.0
             for c in range(dim):
                 dv = p[i, c] - p[j, c]
@@ -615,10 +637,13 @@ def _decentral(
     iwork,
     fwork,
     info,
+    start,
+    nbr,
 ):
     n, dim = p.shape
     n_obs = balls.shape[0] + boxes.shape[0] + counts.shape[0]
     nf = dirs.shape[0]
+    listed = start.shape[0] == n + 1
     m_max = max(n - 1, 0) + n_obs + nf
     ri, rj, act, coef, b, nrm2, mu, rad, g = _split_work(m_max, n, dim, iwork, fwork)
     worst = OK
@@ -632,7 +657,10 @@ def _decentral(
             act[a] = 0
         m = 0
         impossible = False
-        for j in range(n):
+        a0 = start[i] if listed else 0
+        a1 = start[i + 1] if listed else n
+        for a in range(a0, a1):
+            j = nbr[a] if listed else a
             if j == i:
                 continue
             dn2 = 0.0
@@ -716,7 +744,7 @@ def _decentral(
 
 
 @njit(**JIT)
-def cbf_filter_trial(
+def cbf_filter_trial_listed(
     p,
     u_nom,
     lam,
@@ -738,8 +766,18 @@ def cbf_filter_trial(
     iwork,
     fwork,
     info,
+    start,
+    nbr,
 ):
-    """Filter the moves of one trial; the compiled entry point for the engine.
+    """:func:`cbf_filter_trial` with the candidate pairs given as neighbour lists.
+
+    ``start`` (n_robots + 1,) and ``nbr`` int64 are the CSR lists of
+    :func:`newtonform.safety.grid.neighbor_lists` (every pair within
+    :func:`newtonform.safety.grid.pair_cutoff`, both directions); pairs outside them are
+    taken as pruned, which is exact when ``prune`` is True and the lists cover the cutoff.
+    ``start`` of another length than ``n_robots + 1`` (an empty array) means every pair.
+    The work arrays come from :func:`workspace` with ``n_pairs = len(nbr) // 2``.
+    The other arguments and the result are those of :func:`cbf_filter_trial`.
 
     Parameters
     ----------
@@ -825,6 +863,8 @@ def cbf_filter_trial(
             iwork,
             fwork,
             info,
+            start,
+            nbr,
         )
     status = _central(
         p,
@@ -847,6 +887,8 @@ def cbf_filter_trial(
         iwork,
         fwork,
         info,
+        start,
+        nbr,
     )
     if status != OK:
         for i in range(n):
@@ -854,6 +896,105 @@ def cbf_filter_trial(
                 out_u[i, c] = 0.0
         info[4] = n
     return status
+
+
+@njit(**JIT)
+def cbf_filter_trial(
+    p,
+    u_nom,
+    lam,
+    robot_radius,
+    margin,
+    gamma,
+    balls,
+    boxes,
+    polys,
+    counts,
+    dirs,
+    face_scale,
+    vertex_ratio,
+    prune,
+    decentralized,
+    tol,
+    max_sweeps,
+    out_u,
+    iwork,
+    fwork,
+    info,
+):
+    """Filter the moves of one trial; the compiled entry point for the engine.
+
+    Parameters
+    ----------
+    p, u_nom : (n_robots, dim) float64
+        Positions and nominal moves (the law's step, ``||u_nom_i|| <= lam_i`` normally).
+    lam : (n_robots,) float64
+        Step sizes, ``>= 0``.
+    robot_radius, margin, gamma : float
+        ``D_s = 2 robot_radius + margin``, obstacle clearance ``robot_radius + margin``,
+        barrier gain ``0 < gamma <= 1``.
+    balls : (n_balls, dim + 1)
+        Circles (2-D) or spheres (3-D), rows ``[c_1, ..., c_dim, r]``.
+    boxes : (n_boxes, 2, dim)
+        Axis-aligned boxes, ``[lo, hi]``.
+    polys : (n_polygons, max_vertices, 2)
+        Convex polygons, counter-clockwise, zero-padded (2-D only; ``(0, 1, 2)`` otherwise).
+    counts : (n_polygons,) int64
+        Vertices of each polygon.
+    dirs : (n_faces, dim)
+        Unit normals of the speed polytope (:func:`speed_polytope`).
+    face_scale, vertex_ratio : float
+        Faces at ``face_scale * lam_i`` (1 outer, ``1 / vertex_ratio`` inner); the
+        polytope's circumradius over its inradius.
+    prune : bool
+        Drop the rows that cannot bind (exact, module docstring).
+    decentralized : bool
+        Each robot solves its own QP with the other robots' moves fixed at 0 and half
+        the pair budget, ``-2 d_ij^T u_i <= gamma h_ij / 2`` (obstacle rows unchanged).
+        The two halves add up to the centralized pair row, so the guarantee is the same,
+        and a robot whose QP fails stops alone: with ``u_i = 0`` the pair row still holds
+        through the other robot's half.
+    tol : float
+        Relative KKT tolerance (1e-12).
+    max_sweeps : int
+        Cap on Hildreth sweeps (per robot when decentralized).
+    out_u : (n_robots, dim)
+        Out: the filtered moves (zero for the robots stopped by the fallback).
+    iwork, fwork : int64 and float64 1-D work arrays from :func:`workspace`.
+    info : (INFO_SIZE,) int64
+        Out: rows kept, rows of the unpruned QP, sweeps (max), rows with a positive
+        multiplier, robots stopped.
+
+    Returns
+    -------
+    status : int
+        OK, INFEASIBLE, MAX_ITER or INVALID (non-finite input or negative step size).
+    """
+    return cbf_filter_trial_listed(
+        p,
+        u_nom,
+        lam,
+        robot_radius,
+        margin,
+        gamma,
+        balls,
+        boxes,
+        polys,
+        counts,
+        dirs,
+        face_scale,
+        vertex_ratio,
+        prune,
+        decentralized,
+        tol,
+        max_sweeps,
+        out_u,
+        iwork,
+        fwork,
+        info,
+        np.empty(0, dtype=np.int64),
+        np.empty(0, dtype=np.int64),
+    )
 
 
 @njit(**JIT)
@@ -958,6 +1099,7 @@ def filter_moves(
     tol: float = 1e-12,
     max_sweeps: int = 10_000,
     return_info: bool = False,
+    pairs: str = "auto",
 ):
     """Filter the nominal moves of a batch of trials through the barrier QP.
 
@@ -988,6 +1130,11 @@ def filter_moves(
     return_info : bool
         Also return ``info`` (n_trials, INFO_SIZE): rows kept, rows unpruned, sweeps,
         rows with a positive multiplier, robots stopped.
+    pairs : {"auto", "all", "grid"}
+        How the candidate pairs are found: ``"all"`` tests every pair (O(n^2) per
+        trial), ``"grid"`` takes them from a cell grid of side
+        :func:`newtonform.safety.grid.pair_cutoff` (O(n); exact with ``prune``, the
+        same moves), ``"auto"`` the grid from :data:`GRID_MIN_ROBOTS` robots on.
 
     Returns
     -------
@@ -1002,13 +1149,51 @@ def filter_moves(
     )
     tol = check_float(tol, "tol", where, low=0.0, low_open=True)
     max_sweeps = check_int(max_sweeps, "max_sweeps", where, low=1)
+    check_choice(pairs, "pairs", where, ("auto", "all", "grid"))
     n_trials, n, dim = pos.shape
     obs = _empty_obstacles(dim) if world is None else world.kernel_arrays()
     n_obs = 0 if world is None else world.n_obstacles
-    iwork, fwork = workspace(n, dim, n_obs, dirs.shape[0], bool(decentralized))
     moves = np.empty_like(pos)
     status = np.empty(n_trials, dtype=np.int64)
     infos = np.zeros((n_trials, INFO_SIZE), dtype=np.int64)
+    use_grid = bool(prune) and (pairs == "grid" or (pairs == "auto" and n >= GRID_MIN_ROBOTS))
+    if use_grid:
+        from .grid import neighbor_lists, pair_cutoff
+
+        for t in range(n_trials):
+            lam_t = np.ascontiguousarray(lam[t])
+            if not (np.all(np.isfinite(pos[t])) and np.all(np.isfinite(lam_t))):
+                start = nbr = np.empty(0, dtype=np.int64)  # INVALID: the kernel stops the trial
+            else:
+                cut = pair_cutoff(r, mg, gm, ratio * face_scale * float(lam_t.max(initial=0.0)))
+                start, nbr = neighbor_lists(pos[t], cut * (1.0 + 1e-9) + 1e-300)
+            iwork, fwork = workspace(n, dim, n_obs, dirs.shape[0], bool(decentralized), n_pairs=len(nbr) // 2)
+            status[t] = cbf_filter_trial_listed(
+                np.ascontiguousarray(pos[t]),
+                np.ascontiguousarray(nom[t]),
+                lam_t,
+                r,
+                mg,
+                gm,
+                *obs,
+                dirs,
+                face_scale,
+                ratio,
+                True,
+                bool(decentralized),
+                tol,
+                max_sweeps,
+                moves[t],
+                iwork,
+                fwork,
+                infos[t],
+                start,
+                nbr,
+            )
+        if return_info:
+            return moves, status, infos
+        return moves, status
+    iwork, fwork = workspace(n, dim, n_obs, dirs.shape[0], bool(decentralized))
     _filter_batch(
         np.ascontiguousarray(pos),
         np.ascontiguousarray(nom),
