@@ -322,6 +322,17 @@ class World:
     def n_obstacles(self) -> int:
         return len(self.obstacles)
 
+    def fingerprint(self) -> str:
+        """SHA-256 of the obstacles' geometry (dimension and kernel arrays): what results depend on."""
+        import hashlib
+
+        h = hashlib.sha256(str(self.dim).encode())
+        for a in self._arrays:
+            a = np.ascontiguousarray(a)
+            h.update(str((a.dtype.str, a.shape)).encode())
+            h.update(a.tobytes())
+        return h.hexdigest()
+
     # ------------------------------------------------------------------ geometry
     def _points(self, points, name: str) -> np.ndarray:
         p = np.asarray(points, dtype=float)

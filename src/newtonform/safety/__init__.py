@@ -1,6 +1,9 @@
 """The safety stage: a filter between the law's moves and the vehicles.
 
-``none`` (the default) passes the law's moves through unchanged. The barrier
+``none`` (the default) passes the law's moves through unchanged; ``cbf``
+(:class:`CbfFilter`, :mod:`newtonform.safety.cbf`) filters them through the barrier QP
+each step. Both take the scene options (robot radius, world, reference path;
+:mod:`newtonform.safety.scene`). The barrier
 QP filter (:func:`filter_moves`, compiled, :mod:`newtonform.safety.qp`) and its
 reference (:func:`reference_filter_moves`, a dense QP through DAQP or quadprog,
 :mod:`newtonform.safety.reference`) are imported when first used, so that the
@@ -11,6 +14,7 @@ assumptions.
 from importlib import import_module
 
 from ..options import Registry
+from .cbf import CbfFilter
 from .identity import NoFilter
 
 __all__ = [
@@ -20,9 +24,12 @@ __all__ = [
     "MAX_ITER",
     "OK",
     "FilterStatus",
+    "CbfFilter",
+    "GRID_MIN_ROBOTS",
     "NoFilter",
     "SAFETY_FILTERS",
     "cbf_filter_trial",
+    "cbf_filter_trial_listed",
     "filter_moves",
     "obstacle_distance",
     "reference_filter_moves",
@@ -34,13 +41,29 @@ __all__ = [
 #: The registered safety filters.
 SAFETY_FILTERS = Registry("safety", default="none")
 SAFETY_FILTERS.register(NoFilter)
+SAFETY_FILTERS.register(CbfFilter)
 
 _LAZY = {
     "reference_filter_moves": ".reference",
     "reference_qp": ".reference",
-    **{name: ".qp" for name in ("INFEASIBLE", "INFO_SIZE", "INVALID", "MAX_ITER", "OK", "FilterStatus",
-                                "cbf_filter_trial", "filter_moves", "obstacle_distance", "speed_polytope",
-                                "workspace")},
+    **{
+        name: ".qp"
+        for name in (
+            "INFEASIBLE",
+            "INFO_SIZE",
+            "INVALID",
+            "MAX_ITER",
+            "OK",
+            "FilterStatus",
+            "cbf_filter_trial",
+            "cbf_filter_trial_listed",
+            "filter_moves",
+            "GRID_MIN_ROBOTS",
+            "obstacle_distance",
+            "speed_polytope",
+            "workspace",
+        )
+    },
 }
 
 

@@ -1,0 +1,137 @@
+"""``cbf``: the barrier-QP safety filter as a pipeline stage.
+
+Each step, between the law (and the path's tracking term) and the vehicles, the moves of
+the whole batch go through :func:`newtonform.safety.qp.filter_moves` (compiled): for
+each trial, the moves closest to the nominal ones such that every pair keeps
+``D_s = 2 robot_radius + margin`` between centres and every robot ``robot_radius +
+margin`` from every obstacle, with ``h(k + 1) >= (1 - gamma) h(k)`` (``docs/safety.md``).
+A trial whose QP is infeasible or does not converge stops for that step (every robot's
+move is zero, or only the failing robot's with ``qp="robot"``); the simulation counts
+these steps (``n_filter_stops``) and the steps in which the filter changed a move
+(``n_filter_active``).
+
+``kernel()`` is None: the compiled engine has no filter slot yet, so a simulation with
+``cbf`` runs the NumPy step loop, with the compiled law step and this compiled filter
+each step. numba is imported only when the filter first runs.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from ..options import Option
+from .scene import SCENE_OPTIONS, SceneStage
+
+__all__ = ["CbfFilter", "DEFAULT_MARGIN"]
+
+#: Default extra distance between robots (and to obstacles): it absorbs the solver's
+#: tolerance, so that no pair ends up a rounding error below ``2 robot_radius``.
+DEFAULT_MARGIN = 1e-3
+
+#: A filtered move counts as changed when it differs from the nominal one by more than
+#: this fraction of the robot's step size.
+CHANGED_RTOL = 1e-9
+
+
+class CbfFilter(SceneStage):
+    """``cbf``: the discrete-time barrier QP filter (``docs/safety.md``).
+
+    Parameters
+    ----------
+    margin : float >= 0, default 1e-3
+    gamma : float in (0, 1], default 0.5
+    qp : {"trial", "robot"}, default "trial"
+        One QP over all robots of a trial, or one per robot (the decentralized variant).
+    speed_polytope : {"outer", "inner"}, default "outer"
+    n_faces : int, optional
+        Faces of the speed polytope (default 8 in 2-D, 26 in 3-D).
+    max_sweeps : int, default 10000
+    **scene options
+        ``robot_radius``, ``world``, ``path``, ... (:mod:`newtonform.safety.scene`).
+    """
+
+    name: ClassVar[str] = "cbf"
+    options: ClassVar[tuple] = (
+        *SCENE_OPTIONS,
+        Option(
+            "margin",
+            float,
+            DEFAULT_MARGIN,
+            "cbf: extra distance kept between robots (centres 2 robot_radius + margin apart) "
+            "and to obstacles",
+            low=0.0,
+        ),
+        Option(
+            "gamma",
+            float,
+            0.5,
+            "cbf: barrier gain, h(k + 1) >= (1 - gamma) h(k)",
+            low=0.0,
+            high=1.0,
+            low_open=True,
+        ),
+        Option(
+            "qp",
+            str,
+            "trial",
+            "cbf: one QP over every robot of a trial, or one QP per robot",
+            choices=("trial", "robot"),
+        ),
+        Option(
+            "speed_polytope",
+            str,
+            "outer",
+            "cbf: speed polytope with faces at the step size (outer) or vertices on it (inner)",
+            choices=("outer", "inner"),
+        ),
+        Option("n_faces", int, None, "cbf: faces of the speed polytope (default 8 in 2-D, 26 in 3-D)", low=3),
+        Option("max_sweeps", int, 10_000, "cbf: cap on the QP solver's sweeps per step", low=1),
+    )
+
+    def kernel(self):
+        """None: the compiled engine has no filter slot (the NumPy loop runs, module docstring)."""
+        return None
+
+    def filter_status(self, positions, moves, step_sizes, *, robot_radius=None, world=None):
+        """Filter the moves of a batch.
+
+        Parameters
+        ----------
+        positions, moves : (n_trials, n_robots, dim)
+        step_sizes : (n_trials, n_robots)
+        robot_radius : float, optional
+            Default the ``robot_radius`` option (0 when unset).
+        world : World, optional
+            Default the ``world`` option's.
+
+        Returns
+        -------
+        moves : (n_trials, n_robots, dim)
+            Zero for the robots the fallback stopped.
+        status : (n_trials,) int64
+            :class:`newtonform.safety.FilterStatus` codes; not OK: stopped.
+        """
+        from .qp import filter_moves
+
+        v = self.values
+        r = robot_radius if robot_radius is not None else (v["robot_radius"] or 0.0)
+        out, status = filter_moves(
+            positions,
+            moves,
+            step_sizes,
+            robot_radius=r,
+            margin=v["margin"],
+            gamma=v["gamma"],
+            world=world if world is not None else self.world,
+            speed=v["speed_polytope"],
+            n_faces=v["n_faces"],
+            decentralized=v["qp"] == "robot",
+            max_sweeps=v["max_sweeps"],
+        )
+        return out, status
+
+    def filter(self, positions: np.ndarray, moves: np.ndarray, step_sizes: np.ndarray) -> np.ndarray:
+        """The filtered moves ``(n_trials, n_robots, dim)`` (:meth:`filter_status` without the status)."""
+        return self.filter_status(positions, moves, step_sizes)[0]
