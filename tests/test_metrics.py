@@ -64,7 +64,10 @@ def test_batch_metrics_agree_with_trajectory_metrics(rng):
     for t in range(3):
         tm = metrics.trajectory_metrics(b.trajectory(t), window=50)
         for k in metrics.METRIC_COLUMNS:
-            assert m[k][t] == pytest.approx(tm[k], rel=1e-12, abs=1e-12), k
+            if isinstance(tm[k], str):
+                assert m[k][t] == tm[k], k
+            else:
+                assert m[k][t] == pytest.approx(tm[k], rel=1e-12, abs=1e-12, nan_ok=True), k
         full = b.trajectory(t).positions
         assert m["min_distance"][t] == pytest.approx(metrics.closest_approach(full))
         np.testing.assert_allclose(b.path_length[t], metrics.path_lengths(full), rtol=1e-12)
@@ -76,4 +79,4 @@ def test_batch_metrics_do_not_depend_on_the_batch_size(rng):
     m4 = metrics.batch_metrics(nf.simulate_batch(TRI, x, n_steps=60, record_every=None, tail=20))
     m1 = metrics.batch_metrics(nf.simulate_batch(TRI, x[2:3], n_steps=60, record_every=None, tail=20))
     for k in metrics.METRIC_COLUMNS:
-        assert m1[k][0] == m4[k][2], k
+        assert m1[k][0] == m4[k][2] or (np.isnan(m1[k][0]) and np.isnan(m4[k][2])), k

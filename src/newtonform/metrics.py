@@ -22,6 +22,8 @@ __all__ = [
     "fit_template",
     "path_lengths",
     "closest_approach",
+    "contact_pairs",
+    "contact_counts",
     "batch_metrics",
     "trajectory_metrics",
     "METRIC_COLUMNS",
@@ -43,7 +45,37 @@ METRIC_COLUMNS = (
     "min_distance",
     "n_degenerate",
     "failed",
+    "status",
+    "n_collisions",
+    "n_colliding_pairs",
+    "first_collision_step",
+    "min_clearance",
+    "n_obstacle_collisions",
+    "min_obstacle_clearance",
+    "n_filter_stops",
+    "n_filter_active",
+    "tracking_error_mean",
+    "tracking_error_final",
+    "motion_shape_error_mean",
 )
+
+#: What the scene columns of :data:`METRIC_COLUMNS` mean (``docs/safety.md``). A contact
+#: is a pair of robots closer than ``2 robot_radius`` (a robot closer than
+#: ``robot_radius`` to an obstacle) at one of the steps ``0..n_steps``.
+SCENE_METRICS = {
+    "status": "converged, deadlock, stalled, not_converged or failed (trajectory.STATUS_MESSAGES)",
+    "n_collisions": "(step, pair) contacts: pairs closer than 2 robot_radius, summed over the steps",
+    "n_colliding_pairs": "distinct pairs that were in contact at some step",
+    "first_collision_step": "first step with a robot-robot or robot-obstacle contact, -1 if none",
+    "min_clearance": "smallest pair distance over the run minus 2 robot_radius (negative: overlap)",
+    "n_obstacle_collisions": "(step, robot) contacts with an obstacle: signed distance < robot_radius",
+    "min_obstacle_clearance": "smallest signed distance to an obstacle minus robot_radius (inf: no world)",
+    "n_filter_stops": "steps in which the safety filter's QP failed and the robots were stopped",
+    "n_filter_active": "steps in which the safety filter changed some robot's move",
+    "tracking_error_mean": "mean over the steps of ||centroid - reference point|| (NaN without a path)",
+    "tracking_error_final": "||centroid - reference point|| at the last step (NaN without a path)",
+    "motion_shape_error_mean": "mean over the steps of the Procrustes shape error (NaN without a path)",
+}
 
 
 def pair_distances(positions: np.ndarray) -> np.ndarray:
@@ -195,6 +227,47 @@ def closest_approach(history: np.ndarray) -> np.ndarray:
     return d[..., off].min(axis=-1).min(axis=-1)
 
 
+def contact_counts(positions: np.ndarray, robot_radius: float) -> np.ndarray:
+    """Pairs ``i < j`` closer than ``2 robot_radius``: positions ``(..., n, dim)`` -> ``(...)`` int."""
+    d = pair_distances(positions)
+    n = d.shape[-1]
+    iu, ju = np.triu_indices(n, 1)
+    return (d[..., iu, ju] < 2.0 * float(robot_radius)).sum(axis=-1)
+
+
+def contact_pairs(positions: np.ndarray, robot_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs ``(i, j)``, ``i < j``, of one configuration ``(n, dim)`` closer than ``2 robot_radius``.
+
+    All pairs are tested up to 64 robots; above, the candidates come from a cell grid
+    (:func:`newtonform.safety.grid.neighbor_lists`, O(n)). Returns two int arrays,
+    sorted by ``i`` then ``j``.
+    """
+    p = np.asarray(positions, dtype=float)
+    n = p.shape[0]
+    r2 = 2.0 * float(robot_radius)
+    if r2 <= 0 or n < 2:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    if n <= 64:
+        d = pair_distances(p)
+        i, j = np.nonzero(np.triu(d < r2, 1))
+        return i.astype(np.int64), j.astype(np.int64)
+    from .safety.grid import neighbor_lists
+
+    start, nbr = neighbor_lists(p, r2)
+    i = np.repeat(np.arange(n), np.diff(start))
+    keep = nbr > i
+    i, j = i[keep], nbr[keep]
+    d = np.sqrt(((p[i] - p[j]) ** 2).sum(axis=1))
+    close = d < r2
+    return i[close], j[close]
+
+
+def _path_means(err):
+    if err is None:
+        return None
+    return err.mean(axis=-1), err[..., -1]
+
+
 def batch_metrics(batch) -> dict[str, np.ndarray]:
     """Per-trial metrics of a batch, one array of shape ``(n_trials,)`` per column.
 
@@ -228,7 +301,35 @@ def batch_metrics(batch) -> dict[str, np.ndarray]:
         "min_distance": batch.min_distance,
         "n_degenerate": batch.n_degenerate,
         "failed": batch.failed,
+        **_scene_columns(batch, batch.n_trials),
     }
+
+
+def _scene_columns(res, n_trials) -> dict:
+    """The scene columns of a BatchResult (arrays) or a Trajectory (scalars)."""
+    nan = np.full(n_trials, np.nan) if n_trials is not None else float("nan")
+    path = _path_means(res.tracking_error)
+    shape = None if res.motion_shape_error is None else res.motion_shape_error.mean(axis=-1)
+    out = {
+        "status": res.status,
+        "n_collisions": res.n_collisions,
+        "n_colliding_pairs": res.n_colliding_pairs,
+        "first_collision_step": res.first_collision_step,
+        "min_clearance": res.min_distance - 2.0 * res.formation.robot_radius,
+        "n_obstacle_collisions": res.n_obstacle_collisions,
+        "min_obstacle_clearance": res.min_obstacle_clearance,
+        "n_filter_stops": res.n_filter_stops,
+        "n_filter_active": res.n_filter_active,
+        "tracking_error_mean": nan if path is None else path[0],
+        "tracking_error_final": nan if path is None else path[1],
+        "motion_shape_error_mean": nan if shape is None else shape,
+    }
+    if n_trials is None:
+        out = {
+            k: (v if isinstance(v, str) else v.item() if isinstance(v, np.generic | np.ndarray) else v)
+            for k, v in out.items()
+        }
+    return out
 
 
 def trajectory_metrics(traj, *, window: int = 100) -> dict[str, float]:
@@ -251,4 +352,5 @@ def trajectory_metrics(traj, *, window: int = 100) -> dict[str, float]:
         "min_distance": traj.min_distance,
         "n_degenerate": traj.n_degenerate,
         "failed": traj.failed,
+        **_scene_columns(traj, None),
     }

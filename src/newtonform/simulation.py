@@ -35,12 +35,14 @@ the step rule see what the robots measure.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ._rng import trial_keys
 from ._tolerances import DEFAULT_TOLERANCE
 from ._validation import check_array, check_float, check_int
-from .exceptions import InputError
+from .exceptions import FormationError, InputError
 from .formation import Formation
 from .pipeline import Pipeline, build_pipeline
 from .trajectory import BatchResult, Trajectory
@@ -49,6 +51,10 @@ __all__ = ["simulate", "simulate_batch", "random_initial_positions", "DEFAULT_BO
 
 #: Default region of random initial positions: uniform in ``[0, 10]^dim``.
 DEFAULT_BOX = (0.0, 10.0)
+
+#: A filtered move counts as changed when it differs from the nominal move by more than
+#: this fraction of the robot's step size (``n_filter_active``).
+_CHANGED_RTOL = 1e-9
 
 #: Default number of final steps over which steady-state errors are measured
 #: (and over which a noisy run must stay below tolerance to count as converged).
@@ -66,7 +72,13 @@ def _resolve_formation(formation) -> Formation:
 
 
 def random_initial_positions(
-    formation, *, n_trials: int | None = None, box=DEFAULT_BOX, rng=None
+    formation,
+    *,
+    n_trials: int | None = None,
+    box=DEFAULT_BOX,
+    rng=None,
+    world=None,
+    robot_radius: float | None = None,
 ) -> np.ndarray:
     """Uniform random initial positions in the box ``[low, high]^dim``.
 
@@ -79,16 +91,81 @@ def random_initial_positions(
     box : (float, float), default (0, 10)
     rng : None, int, numpy.random.SeedSequence or numpy.random.Generator
         Normalized with ``numpy.random.default_rng``.
+    world : World or str, optional
+        Obstacles (a :class:`~newtonform.world.World` or a world file): every robot's
+        disc lies outside them.
+    robot_radius : float, optional
+        Default the formation's. With a radius > 0 no two robots overlap (centres at
+        least ``2 robot_radius`` apart).
+
+    With neither obstacles nor a radius the draws are the plain uniform ones. Otherwise
+    each configuration is drawn robot by robot by rejection (uniform candidates until one
+    fits, :meth:`newtonform.world.World.sample_free`), the whole configuration again when
+    a robot finds no room; the result still depends only on ``rng``.
+
+    Raises
+    ------
+    InputError
+        When no configuration fits after many draws (the box is too small).
     """
     f = _resolve_formation(formation)
     low, high = _check_box(box, "random_initial_positions")
     rng = np.random.default_rng(rng)
-    shape = (
-        (f.n_robots, f.dim)
-        if n_trials is None
-        else (check_int(n_trials, "n_trials", "random_initial_positions", low=1), f.n_robots, f.dim)
+    count = None if n_trials is None else check_int(n_trials, "n_trials", "random_initial_positions", low=1)
+    r = (
+        f.robot_radius
+        if robot_radius is None
+        else check_float(robot_radius, "robot_radius", "random_initial_positions", low=0.0)
     )
-    return rng.uniform(low, high, size=shape)
+    w = _resolve_world(world, f.dim)
+    if r == 0.0 and (w is None or w.n_obstacles == 0):
+        shape = (f.n_robots, f.dim) if count is None else (count, f.n_robots, f.dim)
+        return rng.uniform(low, high, size=shape)
+    out = np.stack([_free_configuration(f, low, high, rng, w, r) for _ in range(count or 1)])
+    return out[0] if count is None else out
+
+
+def _resolve_world(world, dim: int):
+    """A World from a World, a world file path or None; its dimension checked."""
+    if world is None:
+        return None
+    from .world import World
+
+    w = world if isinstance(world, World) else World.from_file(world)
+    if w.dim != dim:
+        raise InputError(f"the world is {w.dim}-D but the formation is {dim}-D")
+    return w
+
+
+def _free_configuration(f: Formation, low: float, high: float, rng, world, r: float) -> np.ndarray:
+    """One configuration ``(n_robots, dim)`` outside ``world`` with centres ``2 r`` apart (rejection)."""
+    n, dim = f.n_robots, f.dim
+    batch = 64
+    for _ in range(200):
+        out = np.empty((n, dim))
+        for i in range(n):
+            placed = False
+            for _ in range(16):
+                cand = rng.uniform(low, high, size=(batch, dim))
+                ok = np.ones(batch, dtype=bool)
+                if world is not None and world.n_obstacles:
+                    ok &= world.clearance(cand) >= r
+                if i and r > 0:
+                    d2 = ((cand[:, None, :] - out[None, :i, :]) ** 2).sum(axis=-1)
+                    ok &= d2.min(axis=1) >= (2.0 * r) ** 2
+                if ok.any():
+                    out[i] = cand[int(np.argmax(ok))]
+                    placed = True
+                    break
+            if not placed:
+                break
+        else:
+            return out
+    raise InputError(
+        f"could not draw {n} robots of radius {r:g} outside the obstacles in the box "
+        f"[{low:g}, {high:g}]^{dim} in 200 attempts: enlarge the box, or use a smaller radius or "
+        "fewer obstacles"
+    )
 
 
 def _check_box(box, where: str) -> tuple[float, float]:
@@ -200,6 +277,8 @@ def simulate_batch(
         step_rule=step_rule,
         **options,
     )
+    scene = _scene(pipe, f, x, n_steps)
+    f = scene.formation
     random = pipe.sensing.needs_knowledge or not pipe.schedule.is_synchronous
     keys = trial_keys(seed, n_trials) if random else np.zeros(n_trials, dtype=np.uint64)
 
@@ -215,7 +294,7 @@ def simulate_batch(
         pipe.sensing.memory_bytes(n_trials, f.n_robots, f.dim),
     )
     rec_steps = sorted(set(range(0, n_steps + 1, every)) | {0, n_steps})
-    compiled = pipe.compiled()
+    compiled = None if scene.active else pipe.compiled()
     if compiled is not None:
         from .kernels import check_magnitude
 
@@ -251,9 +330,10 @@ def simulate_batch(
                 n_degenerate=run.n_degenerate,
                 failed=run.failed,
                 tail_positions=run.tail_positions,
+                **_no_scene_stats(n_trials),
             )
         else:
-            arrays = _run_numpy(pipe, f, x, lam, keys, n_steps, rec_steps, tail, bar)
+            arrays = _run_numpy(pipe, f, x, lam, keys, n_steps, rec_steps, tail, bar, scene)
     finally:
         if bar is not None:
             bar.close()
@@ -261,7 +341,7 @@ def simulate_batch(
         formation=f,
         method=pipe.law.name,
         config=pipe.law.config,
-        params=pipe.params(),
+        params={**pipe.params(), "robot_radius": f.robot_radius},
         tolerance=tolerance,
         window=window,
         stochastic=pipe.is_stochastic,
@@ -271,9 +351,142 @@ def simulate_batch(
     )
 
 
-def _run_numpy(pipe: Pipeline, f: Formation, x, lam, keys, n_steps: int, rec_steps, tail: int, bar) -> dict:
+@dataclass(frozen=True)
+class _Scene:
+    """The robots' size, the obstacles and the reference points of a run."""
+
+    formation: Formation
+    world: object = None
+    reference: np.ndarray | None = None  # (n_steps + 1, dim)
+    tracking_gain: float = 0.0
+
+    @property
+    def radius(self) -> float:
+        return self.formation.robot_radius
+
+    @property
+    def active(self) -> bool:
+        """Whether the run needs the NumPy loop's per-step collision, obstacle or path work."""
+        return self.radius > 0 or self.world is not None or self.reference is not None
+
+
+def _scene(pipe: Pipeline, f: Formation, x: np.ndarray, n_steps: int) -> _Scene:
+    """The scene of the safety stage's options, checked against the formation and the starts."""
+    safety = pipe.safety
+    if not hasattr(safety, "robot_radius"):  # a safety stage of another kind: no scene
+        return _Scene(f)
+    try:
+        f = f.with_robot_radius(safety.robot_radius(f))
+    except FormationError as exc:
+        raise InputError(str(exc)) from None
+    world = safety.world
+    if world is not None:
+        if world.dim != f.dim:
+            raise InputError(f"the world is {world.dim}-D but formation {f.name!r} is {f.dim}-D")
+        for t in range(x.shape[0]):
+            try:
+                world.check_starts(x[t], f.robot_radius)
+            except InputError as exc:
+                where = f"trial {t}: " if x.shape[0] > 1 else ""
+                raise InputError(f"{where}{exc}") from None
+    ref = None
+    path = safety.path
+    if path is not None:
+        if path.dim != f.dim:
+            raise InputError(f"the path is {path.dim}-D but formation {f.name!r} is {f.dim}-D")
+        ref = path.points(n_steps, safety.values["formation_speed"])
+    return _Scene(f, world, ref, float(safety.values["tracking_gain"]))
+
+
+def _no_scene_stats(n_trials: int) -> dict:
+    """The scene statistics of a run without radius, obstacles or path."""
+    return dict(
+        n_collisions=np.zeros(n_trials, dtype=np.int64),
+        n_colliding_pairs=np.zeros(n_trials, dtype=np.int64),
+        first_collision_step=np.full(n_trials, -1, dtype=np.int64),
+        n_obstacle_collisions=np.zeros(n_trials, dtype=np.int64),
+        min_obstacle_clearance=np.full(n_trials, np.inf),
+        n_filter_stops=np.zeros(n_trials, dtype=np.int64),
+        n_filter_active=np.zeros(n_trials, dtype=np.int64),
+        last_filter_step=np.full(n_trials, -1, dtype=np.int64),
+        tracking_error=None,
+        motion_shape_error=None,
+    )
+
+
+class _Contacts:
+    """Per-step counting of robot-robot and robot-obstacle contacts (metrics.contact_pairs)."""
+
+    def __init__(self, n_trials: int, scene: _Scene):
+        self.scene = scene
+        self.stats = _no_scene_stats(n_trials)
+        n = scene.formation.n_robots
+        self.dense = n <= 64
+        if self.dense:
+            self.iu, self.ju = np.triu_indices(n, 1)
+            self.hit = np.zeros((n_trials, len(self.iu)), dtype=bool)
+        else:
+            self.sets = {}
+
+    def record(self, k: int, x: np.ndarray, min_distance: np.ndarray) -> None:
+        from .metrics import contact_pairs, pair_distances
+
+        st, r = self.stats, self.scene.radius
+        touched = np.zeros(x.shape[0], dtype=bool)
+        if r > 0:
+            sel = np.flatnonzero(min_distance < 2.0 * r)
+            if sel.size:
+                if self.dense:
+                    d = pair_distances(x[sel])[:, self.iu, self.ju]
+                    hit = d < 2.0 * r
+                    st["n_collisions"][sel] += hit.sum(axis=1)
+                    self.hit[sel] |= hit
+                    touched[sel] = hit.any(axis=1)
+                else:
+                    n = x.shape[1]
+                    for t in sel:
+                        i, j = contact_pairs(x[t], r)
+                        st["n_collisions"][t] += len(i)
+                        self.sets.setdefault(int(t), set()).update((i * n + j).tolist())
+                        touched[t] = len(i) > 0
+        w = self.scene.world
+        if w is not None and w.n_obstacles:
+            c = w.clearance(x)  # (n_trials, n_robots)
+            inside = c < r
+            st["n_obstacle_collisions"] += inside.sum(axis=1)
+            touched |= inside.any(axis=1)
+            np.minimum(st["min_obstacle_clearance"], (c - r).min(axis=1), out=st["min_obstacle_clearance"])
+        first = st["first_collision_step"]
+        first[touched & (first < 0)] = k
+
+    def finish(self) -> dict:
+        st = self.stats
+        if self.dense:
+            st["n_colliding_pairs"] = self.hit.sum(axis=1).astype(np.int64)
+        else:
+            for t, pairs in self.sets.items():
+                st["n_colliding_pairs"][t] = len(pairs)
+        return st
+
+
+def _run_numpy(
+    pipe: Pipeline, f: Formation, x, lam, keys, n_steps: int, rec_steps, tail: int, bar, scene: _Scene
+) -> dict:
     """The step loop in NumPy, with each stage's NumPy reference (see the module docstring)."""
     n_trials = x.shape[0]
+    contacts = _Contacts(n_trials, scene) if scene.active else None
+    ref = scene.reference
+    tracking = motion_shape = None
+    if ref is not None:
+        from .metrics import shape_error
+
+        tracking = np.empty((n_trials, n_steps + 1))
+        motion_shape = np.empty((n_trials, n_steps + 1))
+    filter_status = getattr(pipe.safety, "filter_status", None)
+    filtering = pipe.safety.name != "none"
+    n_stops = np.zeros(n_trials, dtype=np.int64)
+    n_active = np.zeros(n_trials, dtype=np.int64)
+    last_active = np.full(n_trials, -1, dtype=np.int64)
     rec_index = {s: r for r, s in enumerate(rec_steps)}
     positions = np.empty((n_trials, len(rec_steps), f.n_robots, f.dim))
     sizes = np.empty((n_trials, len(rec_steps), f.n_robots))
@@ -294,15 +507,34 @@ def _run_numpy(pipe: Pipeline, f: Formation, x, lam, keys, n_steps: int, rec_ste
         out = pipe.law.step(x, lam, observed=observed, visible=visible)
         if sensed is None:
             max_error[:, k] = out.max_error.max(axis=1)
-            np.minimum(min_distance, out.min_distance, out=min_distance)
+            dmin = out.min_distance
         else:
             err, dmin = _true_stats(x, f)
             max_error[:, k] = err
-            np.minimum(min_distance, dmin, out=min_distance)
+        np.minimum(min_distance, dmin, out=min_distance)
+        if contacts is not None:
+            contacts.record(k, x, dmin)
+        if ref is not None:
+            tracking[:, k] = np.linalg.norm(x.mean(axis=1) - ref[k], axis=-1)
+            motion_shape[:, k] = shape_error(x, f.template)
         if k == n_steps:
             break
         n_degenerate += out.n_degenerate
-        disp = pipe.safety.filter(x, out.displacement, lam)
+        nominal = out.displacement
+        if ref is not None:
+            from .reference import tracking_moves
+
+            nominal = tracking_moves(nominal, x, lam, ref[k], ref[k + 1], scene.tracking_gain)
+        if not filtering:
+            disp = nominal
+        elif filter_status is not None:
+            disp, status = filter_status(x, nominal, lam, robot_radius=scene.radius, world=scene.world)
+            n_stops += status != 0
+            changed = (np.abs(disp - nominal).max(axis=2) > _CHANGED_RTOL * lam).any(axis=1)
+            n_active += changed
+            last_active[changed] = k
+        else:
+            disp = pipe.safety.filter(x, nominal, lam)
         bad = ~np.isfinite(disp).all(axis=(1, 2))
         if bad.any():
             disp[bad] = 0.0
@@ -334,7 +566,20 @@ def _run_numpy(pipe: Pipeline, f: Formation, x, lam, keys, n_steps: int, rec_ste
         n_degenerate=n_degenerate,
         failed=failed,
         tail_positions=tail_positions,
+        **_scene_stats(
+            contacts, n_trials, filtering, (n_stops, n_active, last_active), tracking, motion_shape
+        ),
     )
+
+
+def _scene_stats(contacts, n_trials: int, filtering: bool, counts, tracking, motion_shape) -> dict:
+    """The scene statistics of :func:`_run_numpy`: contacts, filter counts, path errors."""
+    out = contacts.finish() if contacts is not None else _no_scene_stats(n_trials)
+    if filtering:
+        out["n_filter_stops"], out["n_filter_active"], out["last_filter_step"] = counts
+    if tracking is not None:
+        out["tracking_error"], out["motion_shape_error"] = tracking, motion_shape
+    return out
 
 
 def _true_stats(x: np.ndarray, f: Formation) -> tuple[np.ndarray, np.ndarray]:

@@ -28,7 +28,11 @@ from .exceptions import InputError
 from .formation import Formation
 from .metrics import convergence_steps, edge_errors, pair_distances, steady_state_error
 
-__all__ = ["Trajectory", "BatchResult", "STATUS_MESSAGES"]
+__all__ = ["Trajectory", "BatchResult", "STATUS_MESSAGES", "STALL_FRACTION", "classify_status"]
+
+#: A run that has not converged is *stuck* when its max pair error fell by less than this
+#: fraction of the tolerance over its last ``window`` steps (:func:`classify_status`).
+STALL_FRACTION = 0.1
 
 
 STATUS_MESSAGES = {
@@ -37,7 +41,47 @@ STATUS_MESSAGES = {
     "{n_steps} steps{advice}",
     "failed": "failed: a non-finite move appeared and the trial was frozen; please report the "
     "initial positions",
+    "deadlock": "deadlock: the max pair error is stuck at {err:.3g} > tolerance {tol:g} while the safety "
+    "filter holds the robots back; try another start, a smaller robot radius or margin, or a larger gamma",
+    "stalled": "stalled: the max pair error is stuck at {err:.3g} > tolerance {tol:g} without the safety "
+    "filter acting (a local minimum or a persistent oscillation of the law){advice}",
 }
+
+
+def classify_status(max_error, tolerance: float, window: int, converged, failed, last_filter_step):
+    """The status of each run: converged, deadlock, stalled, not_converged or failed.
+
+    A run that has neither converged nor failed is *stuck* when it has at least
+    ``window`` steps and its max pair error fell by less than ``STALL_FRACTION *
+    tolerance`` over the last ``window`` steps (``max_error[n - window] - max_error[n]``).
+    A stuck run is a ``deadlock`` when the safety filter changed some move in that window
+    (``last_filter_step >= n - window``), else ``stalled`` (a local minimum of the law
+    without the filter); a run still making progress is ``not_converged``.
+
+    Parameters
+    ----------
+    max_error : (..., n_steps + 1)
+    converged, failed : bool (...)
+    last_filter_step : int (...)
+        Last step whose moves the filter changed, -1 if none.
+
+    Returns
+    -------
+    ndarray of str (object), shape (...)
+    """
+    err = np.asarray(max_error, dtype=float)
+    n = err.shape[-1] - 1
+    w = int(window)
+    out = np.where(
+        np.asarray(failed), "failed", np.where(np.asarray(converged), "converged", "not_converged")
+    )
+    out = np.asarray(out, dtype=object)
+    if n >= w and n > 0:
+        progress = err[..., n - w] - err[..., n]
+        stuck = (out == "not_converged") & ~(progress >= STALL_FRACTION * tolerance)
+        acting = np.asarray(last_filter_step) >= n - w
+        out = np.where(stuck & acting, "deadlock", np.where(stuck, "stalled", out)).astype(object)
+    return out
 
 
 @dataclass
@@ -76,6 +120,14 @@ class Trajectory:
         Final steps of the steady-state statistics (and of the noisy convergence test).
     stochastic : bool
         Whether the observations were noisy (see the module docstring).
+    n_collisions, n_colliding_pairs, first_collision_step, n_obstacle_collisions : int
+        Contacts against ``formation.robot_radius`` (:data:`newtonform.metrics.SCENE_METRICS`).
+    min_obstacle_clearance : float
+    n_filter_stops, n_filter_active, last_filter_step : int
+        Steps the safety filter stopped the robots / changed a move; the last such step.
+    tracking_error, motion_shape_error : ndarray, shape (n_steps + 1,), or None
+        With a reference path: ``||centroid - reference point||`` and the Procrustes
+        shape error at every step.
     """
 
     formation: Formation
@@ -94,6 +146,16 @@ class Trajectory:
     meta: dict = field(default_factory=dict)
     window: int = 100
     stochastic: bool = False
+    n_collisions: int = 0
+    n_colliding_pairs: int = 0
+    first_collision_step: int = -1
+    n_obstacle_collisions: int = 0
+    min_obstacle_clearance: float = float("inf")
+    n_filter_stops: int = 0
+    n_filter_active: int = 0
+    last_filter_step: int = -1
+    tracking_error: np.ndarray | None = None
+    motion_shape_error: np.ndarray | None = None
 
     # -- derived ------------------------------------------------------------------
     @property
@@ -140,10 +202,25 @@ class Trajectory:
 
     @property
     def status(self) -> str:
-        """``"converged"``, ``"not_converged"`` or ``"failed"``."""
-        if self.failed:
-            return "failed"
-        return "converged" if self.converged else "not_converged"
+        """``"converged"``, ``"deadlock"``, ``"stalled"``, ``"not_converged"`` or ``"failed"``.
+
+        See :func:`classify_status`.
+        """
+        return str(
+            classify_status(
+                self.max_error,
+                self.tolerance,
+                self.window,
+                self.converged,
+                self.failed,
+                self.last_filter_step,
+            )
+        )
+
+    @property
+    def min_clearance(self) -> float:
+        """Closest approach minus ``2 robot_radius`` (negative: two robots overlapped)."""
+        return self.min_distance - 2.0 * self.formation.robot_radius
 
     @property
     def message(self) -> str:
@@ -205,6 +282,24 @@ class Trajectory:
             "min_distance": self.min_distance,
             "path_length_mean": float(self.path_length.mean()),
             "n_degenerate": self.n_degenerate,
+            "robot_radius": self.formation.robot_radius,
+            "n_collisions": self.n_collisions,
+            "n_colliding_pairs": self.n_colliding_pairs,
+            "first_collision_step": self.first_collision_step,
+            "min_clearance": self.min_clearance,
+            "n_obstacle_collisions": self.n_obstacle_collisions,
+            "min_obstacle_clearance": self.min_obstacle_clearance,
+            "n_filter_stops": self.n_filter_stops,
+            "n_filter_active": self.n_filter_active,
+            **(
+                {}
+                if self.tracking_error is None
+                else {
+                    "tracking_error_mean": float(self.tracking_error.mean()),
+                    "tracking_error_final": float(self.tracking_error[-1]),
+                    "motion_shape_error_mean": float(self.motion_shape_error.mean()),
+                }
+            ),
             "message": self.message,
             **self.meta,
         }
@@ -225,7 +320,12 @@ class Trajectory:
             "failed": self.failed,
             "meta": self.meta,
             "formation_name": self.formation.name,
+            "robot_radius": self.formation.robot_radius,
+            "scene": {k: getattr(self, k) for k in _SCENE_SCALARS},
         }
+        extra = {}
+        if self.tracking_error is not None:
+            extra = {"tracking_error": self.tracking_error, "motion_shape_error": self.motion_shape_error}
         np.savez_compressed(
             path,
             header=np.array(json.dumps(header)),
@@ -237,6 +337,7 @@ class Trajectory:
             distances=self.formation.distances,
             template=self.formation.template,
             adjacency=self.formation.adjacency,
+            **extra,
         )
         return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
 
@@ -252,7 +353,9 @@ class Trajectory:
                     template=z["template"],
                     adjacency=z["adjacency"],
                     name=h["formation_name"],
+                    robot_radius=h.get("robot_radius", 0.0),
                 )
+                extra = {k: z[k] for k in ("tracking_error", "motion_shape_error") if k in z}
                 return cls(
                     formation=formation,
                     method=h["method"],
@@ -270,6 +373,8 @@ class Trajectory:
                     n_degenerate=h["n_degenerate"],
                     failed=h["failed"],
                     meta=h["meta"],
+                    **h.get("scene", {}),
+                    **extra,
                 )
         except (OSError, KeyError, ValueError) as exc:
             raise InputError(f"cannot read trajectory file {str(path)!r}: {exc}") from None
@@ -311,6 +416,11 @@ class BatchResult:
     meta : list of dict, one per trial
     tail_positions : ndarray, shape (n_trials, tail + 1, n_robots, dim), or None
         Positions of the last ``tail`` steps and the final one (``simulate_batch(tail=...)``).
+    n_collisions, n_colliding_pairs, first_collision_step, n_obstacle_collisions : ndarray of int
+    min_obstacle_clearance : ndarray
+    n_filter_stops, n_filter_active, last_filter_step : ndarray of int
+        Each of shape (n_trials,), as in :class:`Trajectory` (zeros, -1 or inf by default).
+    tracking_error, motion_shape_error : ndarray, shape (n_trials, n_steps + 1), or None
     """
 
     formation: Formation
@@ -330,6 +440,35 @@ class BatchResult:
     tail_positions: np.ndarray | None = None
     window: int = 100
     stochastic: bool = False
+    n_collisions: np.ndarray | None = None
+    n_colliding_pairs: np.ndarray | None = None
+    first_collision_step: np.ndarray | None = None
+    n_obstacle_collisions: np.ndarray | None = None
+    min_obstacle_clearance: np.ndarray | None = None
+    n_filter_stops: np.ndarray | None = None
+    n_filter_active: np.ndarray | None = None
+    last_filter_step: np.ndarray | None = None
+    tracking_error: np.ndarray | None = None
+    motion_shape_error: np.ndarray | None = None
+
+    def __post_init__(self):
+        n = self.positions.shape[0]
+        for k in _SCENE_SCALARS:
+            if getattr(self, k) is None:
+                fill = np.inf if k == "min_obstacle_clearance" else -1 if "step" in k else 0
+                setattr(self, k, np.full(n, fill, dtype=float if k == "min_obstacle_clearance" else np.int64))
+
+    @property
+    def status(self) -> np.ndarray:
+        """Shape ``(n_trials,)``: each trial's status (:func:`classify_status`)."""
+        return classify_status(
+            self.max_error, self.tolerance, self.window, self.converged, self.failed, self.last_filter_step
+        )
+
+    @property
+    def min_clearance(self) -> np.ndarray:
+        """Closest approach minus ``2 robot_radius``, shape ``(n_trials,)``."""
+        return self.min_distance - 2.0 * self.formation.robot_radius
 
     @property
     def adaptive(self) -> bool:
@@ -390,10 +529,26 @@ class BatchResult:
             n_degenerate=int(self.n_degenerate[t]),
             failed=bool(self.failed[t]),
             meta=dict(self.meta[t]) if self.meta else {},
+            **{k: getattr(self, k)[t].item() for k in _SCENE_SCALARS},
+            tracking_error=None if self.tracking_error is None else self.tracking_error[t],
+            motion_shape_error=None if self.motion_shape_error is None else self.motion_shape_error[t],
         )
 
     def with_tolerance(self, tolerance: float) -> BatchResult:
         return dataclasses.replace(self, tolerance=float(tolerance))
+
+
+#: The per-trial scalar statistics of the scene (collisions, obstacles, filter).
+_SCENE_SCALARS = (
+    "n_collisions",
+    "n_colliding_pairs",
+    "first_collision_step",
+    "n_obstacle_collisions",
+    "min_obstacle_clearance",
+    "n_filter_stops",
+    "n_filter_active",
+    "last_filter_step",
+)
 
 
 def _advice(traj: Trajectory) -> str:
