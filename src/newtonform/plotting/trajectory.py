@@ -3,6 +3,12 @@
 ``plot_paths`` (figs 3, 9), ``plot_final`` (figs 4, 10), ``plot_distances``
 (figs 5, 7, 11) and ``plot_distances_zoom`` (figs 6, 8). Each takes a
 :class:`~newtonform.trajectory.Trajectory` and ``ax=None``.
+
+In 2-D, ``plot_paths`` and ``plot_final`` also draw the scene of the run: robots of a
+positive radius as discs (at the start and the end), the obstacles of its world and
+its reference path (read from the files named in ``traj.params``, or given as
+``world=`` / ``path=``). :func:`plot_world`, :func:`plot_reference` and
+:func:`plot_discs` draw them on any axes.
 """
 
 from __future__ import annotations
@@ -16,6 +22,9 @@ __all__ = [
     "plot_final",
     "plot_distances",
     "plot_distances_zoom",
+    "plot_world",
+    "plot_reference",
+    "plot_discs",
     "zoom_figure",
     "save_run_figures",
     "new_axes",
@@ -53,12 +62,106 @@ def _is_3d(ax) -> bool:
     return getattr(ax, "name", "") == "3d"
 
 
-def plot_paths(traj, ax=None, *, max_robots_labelled: int = 12):
-    """Paths of the robots (first two coordinates; 3-D axes get three), start o, end x."""
+def plot_world(world, ax=None, *, color="0.55"):
+    """The obstacles of a 2-D :class:`~newtonform.world.World` as filled patches; returns them."""
+    from matplotlib.patches import Circle, Polygon, Rectangle
+
+    ax = new_axes(ax)
+    artists = []
+    for o in world.obstacles:
+        if o.kind == "circle":
+            patch = Circle(o.center, o.radius)
+        elif o.kind == "polygon":
+            patch = Polygon(o.vertices, closed=True)
+        elif o.kind == "box" and o.dim == 2:
+            patch = Rectangle(o.lo, *(o.hi - o.lo))
+        else:
+            continue
+        patch.set(facecolor=color, edgecolor="0.3", alpha=0.6, zorder=1)
+        artists.append(ax.add_patch(patch))
+    corners = []
+    for o in world.obstacles:
+        if o.kind == "circle":
+            corners += [o.center - o.radius, o.center + o.radius]
+        elif o.kind == "polygon":
+            corners += list(o.vertices)
+        elif o.kind == "box" and o.dim == 2:
+            corners += [o.lo, o.hi]
+    if corners:
+        ax.update_datalim(np.array(corners))
+    return artists
+
+
+def plot_reference(points, ax=None, *, color="k"):
+    """A reference path ``(n_points, 2)``: a dotted line, its start ``>`` and end ``*``."""
+    ax = new_axes(ax)
+    pts = np.asarray(points, dtype=float)
+    artists = ax.plot(pts[:, 0], pts[:, 1], ls=":", lw=1.2, color=color, label="reference path")
+    artists.append(ax.scatter(pts[:1, 0], pts[:1, 1], marker=">", color=color, s=40))
+    artists.append(ax.scatter(pts[-1:, 0], pts[-1:, 1], marker="*", color=color, s=60))
+    return artists
+
+
+def plot_discs(positions, radius: float, ax=None, *, colors=None, alpha: float = 0.35):
+    """Robots of radius ``radius`` at ``positions`` ``(n_robots, 2)`` as discs; returns the patches."""
+    from matplotlib.patches import Circle
+
+    ax = new_axes(ax)
+    pos = np.asarray(positions, dtype=float)
+    cols = colors or _colors(len(pos))
+    out = [
+        ax.add_patch(Circle(p[:2], radius, facecolor=c, edgecolor=c, alpha=alpha, zorder=2))
+        for p, c in zip(pos, cols, strict=True)
+    ]
+    ax.update_datalim(np.r_[pos[:, :2] - radius, pos[:, :2] + radius])
+    return out
+
+
+def _scene_of(traj, world=None, path=None):
+    """The run's world and reference points (from its params' files when not given), or None."""
+    from pathlib import Path
+
+    params = traj.params or {}
+    if world is None and isinstance(params.get("world"), str) and Path(params["world"]).is_file():
+        from ..world import World
+
+        world = World.from_file(params["world"])
+    ref = None
+    if path is None and isinstance(params.get("path"), str) and Path(params["path"]).is_file():
+        from ..reference import ReferencePath
+
+        path = ReferencePath.from_file(params["path"])
+    if path is not None:
+        ref = path.waypoints if path.waypoints is not None else path.points(traj.n_steps, 0.0)
+    return world, ref
+
+
+def _draw_scene(traj, ax, world, path, which) -> list:
+    if traj.dim != 2 or _is_3d(ax):
+        return []
+    world, ref = _scene_of(traj, world, path)
+    artists = []
+    if world is not None:
+        artists += plot_world(world, ax)
+    if ref is not None:
+        artists += plot_reference(ref, ax)
+    r = traj.formation.robot_radius
+    if r > 0:
+        cols = _colors(traj.n_robots)
+        for k in which:
+            artists += plot_discs(traj.positions[k], r, ax, colors=cols, alpha=0.15 if k == 0 else 0.35)
+    return artists
+
+
+def plot_paths(traj, ax=None, *, max_robots_labelled: int = 12, world=None, path=None):
+    """Paths of the robots (first two coordinates; 3-D axes get three), start o, end x.
+
+    In 2-D also the scene (module docstring): discs at the start and the end, obstacles, path.
+    """
     ax = new_axes(ax, projection="3d" if traj.dim == 3 else None)
     pos = traj.positions
     cols = _colors(traj.n_robots)
-    artists = []
+    artists = _draw_scene(traj, ax, world, path, (0, -1))
     three = _is_3d(ax) and traj.dim >= 3
     for i in range(traj.n_robots):
         coords = [pos[:, i, k] for k in range(3 if three else 2)]
@@ -78,18 +181,19 @@ def plot_paths(traj, ax=None, *, max_robots_labelled: int = 12):
     return artists
 
 
-def plot_final(traj, ax=None):
+def plot_final(traj, ax=None, *, world=None, path=None):
     """Final positions with the desired shape fitted over them (orthogonal Procrustes).
 
     The template is moved rigidly (reflection allowed) onto the final positions
     and drawn as open circles; dashed lines join template points at the shortest
     desired distance (the shape's outline; for sparse graphs, the graph's edges).
+    In 2-D also the scene: the robots as discs, the obstacles and the path.
     """
     ax = new_axes(ax)
     final = traj.final_positions
     fitted = fit_template(final, traj.formation.template)
     cols = _colors(traj.n_robots)
-    artists = []
+    artists = _draw_scene(traj, ax, world, path, (-1,))
     f = traj.formation
     edges = f.edges
     if f.is_complete:
