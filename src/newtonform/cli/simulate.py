@@ -80,7 +80,8 @@ def add_parser(sub) -> None:
         type=positive_float,
         default=10.0,
         metavar="L",
-        help="random starts are uniform in [0, L]^dim (default: 10)",
+        help="random starts are uniform in [0, L]^dim, outside the obstacles of --world and at least "
+        "twice the robot radius apart (default: 10)",
     )
     add_stage_arguments(p, lists=False)
     p.add_argument("--output-dir", required=True, metavar="DIR")
@@ -95,7 +96,13 @@ def run(args) -> int:
     if args.init:
         x0 = read_positions_csv(args.init, n_robots=formation.n_robots, dim=formation.dim)
     else:
-        x0 = random_initial_positions(formation, rng=seed, box=(0.0, args.box))
+        x0 = random_initial_positions(
+            formation,
+            rng=seed,
+            box=(0.0, args.box),
+            world=stages.get("world"),
+            robot_radius=stages.get("robot_radius"),
+        )
     from ..pipeline import build_pipeline
 
     build_pipeline(formation, method=args.method, **stages)  # refuse bad options before any output

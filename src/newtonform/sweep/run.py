@@ -97,7 +97,9 @@ def seed_key(spec: SweepSpec, formation_index: int, trial: int) -> str:
     return f"{spec.seed}/f{int(formation_index)}/t{int(trial)}"
 
 
-def initial_positions(spec: SweepSpec, formation_index: int, box: float, trials) -> np.ndarray:
+def initial_positions(
+    spec: SweepSpec, formation_index: int, box: float, trials, *, world=None, robot_radius=None
+) -> np.ndarray:
     """The initial positions of some trials of formation ``formation_index``.
 
     Parameters
@@ -108,6 +110,11 @@ def initial_positions(spec: SweepSpec, formation_index: int, box: float, trials)
     box : float
         Box size ``L`` (need not be one of ``spec.boxes``).
     trials : sequence of int, length n_trials
+    world : World or str, optional
+    robot_radius : float, optional
+        With obstacles or a radius (default the formation's) the starts are drawn outside
+        the obstacles and apart (:func:`newtonform.random_initial_positions`), from the
+        same seed.
 
     Returns
     -------
@@ -118,7 +125,7 @@ def initial_positions(spec: SweepSpec, formation_index: int, box: float, trials)
     out = np.empty((len(trials), f.n_robots, f.dim))
     for i, t in enumerate(trials):
         ss = np.random.SeedSequence(spec.seed, spawn_key=(int(formation_index), int(t)))
-        out[i] = random_initial_positions(f, box=(0.0, box), rng=ss)
+        out[i] = random_initial_positions(f, box=(0.0, box), rng=ss, world=world, robot_radius=robot_radius)
     return out
 
 
@@ -164,7 +171,14 @@ def run_trials(spec: SweepSpec, cell: int | SweepCell, trials):
         raise InputError("The 'trials' parameter of run_trials must list at least one trial.")
     batch = simulate_batch(
         spec.formation_objects()[cell.formation_index],
-        initial_positions(spec, cell.formation_index, cell.box, trials),
+        initial_positions(
+            spec,
+            cell.formation_index,
+            cell.box,
+            trials,
+            world=cell.options.get("world"),
+            robot_radius=cell.options.get("robot_radius"),
+        ),
         n_steps=spec.n_steps,
         step_size=cell.step_size,
         method=cell.method,
@@ -265,9 +279,11 @@ def run_sweep(
 def _manifest(spec: SweepSpec) -> dict:
     from .. import __version__
 
+    scene = _scene_fingerprints(spec)
     return {
         "spec": spec.to_dict(),
         "formations": {f.name: formation_fingerprint(f) for f in spec.formation_objects()},
+        **scene,
         "formation_names": list(spec.formation_names),
         "n_cells": len(spec.cells()),
         "n_chunks": len(spec.chunks()),
@@ -277,6 +293,23 @@ def _manifest(spec: SweepSpec) -> dict:
         "x0 = random_initial_positions(formation, box=(0, L), rng=that)",
         "newtonform_version": __version__,
     }
+
+
+def _scene_fingerprints(spec: SweepSpec) -> dict:
+    """``worlds`` and ``paths``: the SHA-256 of the geometry of every world and path file of the grid.
+
+    Recorded in the manifest (only when the grid has some), so that a sweep resumed after
+    a file's obstacles or waypoints changed is refused like one whose formation changed.
+    """
+    from ..reference import ReferencePath
+    from ..world import World
+
+    out: dict = {}
+    for key, read in (("world", World.from_file), ("path", ReferencePath.from_file)):
+        names = sorted({c.options[key] for c in spec.cells() if c.options.get(key) is not None})
+        if names:
+            out[key + "s"] = {name: read(name).fingerprint() for name in names}
+    return out
 
 
 def _progress_bar(total: int, initial: int, enabled: bool):
