@@ -20,3 +20,16 @@ def test_sweep_example_is_the_documented_comparison():
 def test_formation_examples_load(path):
     f = nf.Formation.from_file(path)
     assert f.n_robots >= 2
+
+
+def test_triangle_crossing_example_runs_without_collisions():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("triangle_crossing", EXAMPLES / "triangle_crossing.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    traj = mod.run()
+    assert traj.n_collisions == 0 and traj.n_obstacle_collisions == 0
+    assert traj.min_clearance >= 0 and traj.min_obstacle_clearance >= 0
+    assert traj.n_filter_active > 0 and traj.n_filter_stops == 0
+    assert traj.converged and traj.tracking_error[-1] < 0.05
