@@ -113,12 +113,18 @@ def chunk_file_name(cell_index: int, start: int, stop: int) -> str:
 
 
 def formation_fingerprint(formation: Formation) -> str:
-    """SHA-256 of a formation's distances, adjacency and template (its geometry)."""
+    """SHA-256 of a formation's distances, adjacency and template (its geometry), and its robot radius.
+
+    The radius enters only when it is positive, so the fingerprints of point robots are
+    those of before radii existed.
+    """
     h = hashlib.sha256()
     for arr in (formation.distances, formation.adjacency, formation.template):
         a = np.ascontiguousarray(arr)
         h.update(str((a.dtype.str, a.shape)).encode())
         h.update(a.tobytes())
+    if getattr(formation, "robot_radius", 0.0) > 0:
+        h.update(f"robot_radius={formation.robot_radius!r}".encode())
     return h.hexdigest()
 
 
