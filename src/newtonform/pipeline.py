@@ -3,7 +3,7 @@
 :func:`build_pipeline` turns the keywords of :func:`newtonform.simulate` (stage
 names or objects, plus options of any stage) into a :class:`Pipeline`. Each
 option goes to the one stage kind that declares it
-(:func:`newtonform.options.option_table`), so ``noise_std=0.05`` reaches the
+(:func:`newtonform.pipeline.option_table`), so ``noise_std=0.05`` reaches the
 sensing stage and ``weighting="sum"`` the law, with no special case for either.
 :meth:`Pipeline.params` is what results record: the stage names (columns
 ``method``, ``sensing``, ``safety``, ``vehicle``, ``schedule``, ``step_rule``) and

@@ -89,7 +89,7 @@ def prepare_output_dir(path: str) -> Path:
 def add_stage_arguments(parser, *, lists: bool) -> None:
     """Add a flag for every stage choice and every option of every registered stage.
 
-    The flags come from the registries (:func:`newtonform.options.option_table`):
+    The flags come from the registries (:func:`newtonform.pipeline.option_table`):
     ``--sensing``, ``--safety``, ``--vehicle``, ``--schedule``, ``--step-rule`` and
     one per option (``--weighting``, ``--gain``, ``--noise-std``, ...). With
     ``lists`` each takes a comma-separated list (a sweep axis).

@@ -5,7 +5,7 @@ fastest): formation, box, method, the options of the laws (``weighting``,
 ``gain``, ...), step size, then each other stage kind of the pipeline
 (sensing, safety, vehicle, schedule, step_rule) followed by its options
 (``noise_std``, ``delay_steps``, ..., ``update_prob``). Any stage choice and any
-option of any registered stage (:func:`newtonform.options.option_table`) can be
+option of any registered stage (:func:`newtonform.pipeline.option_table`) can be
 an axis: a list of values. An option axis is crossed only with the cells whose
 stage takes the option (``weighting`` only with ``newton-pairwise``, ``gain`` only
 with the baselines); the other cells leave it unset. Every cell runs the same
