@@ -1,0 +1,52 @@
+"""Animations of a run: GIF, MP4 and a self-contained HTML player.
+
+``save_animation(traj, "run.gif")`` writes one; the format follows the extension
+(:mod:`.save`). :class:`FormationFrames` holds the artists of one frame (robots as
+discs, headings, edges coloured by their error, trails, obstacles, step counter) and
+can be used on any axes; :func:`draw_obstacles` is the hook that draws a world's
+obstacles; :func:`load_run` reads a ``newtonform simulate`` output directory.
+matplotlib is imported only when something is drawn.
+"""
+
+from .frames import (
+    DEFAULT_MAX_FRAMES,
+    DEFAULT_RADIUS_FRACTION,
+    FormationFrames,
+    draw_obstacles,
+    edge_arrays,
+    frame_indices,
+    robot_radius,
+)
+from .rundir import RUN_TRAJECTORY, RUN_WORLD, load_run, load_world
+from .save import (
+    DEFAULT_DPI,
+    DEFAULT_FPS,
+    FORMATS,
+    MissingDependencyError,
+    animation_figure,
+    check_animation_path,
+    offline_html,
+    save_animation,
+)
+
+__all__ = [
+    "save_animation",
+    "FormationFrames",
+    "frame_indices",
+    "robot_radius",
+    "draw_obstacles",
+    "edge_arrays",
+    "load_run",
+    "load_world",
+    "animation_figure",
+    "check_animation_path",
+    "offline_html",
+    "MissingDependencyError",
+    "FORMATS",
+    "DEFAULT_FPS",
+    "DEFAULT_DPI",
+    "DEFAULT_MAX_FRAMES",
+    "DEFAULT_RADIUS_FRACTION",
+    "RUN_TRAJECTORY",
+    "RUN_WORLD",
+]
