@@ -17,7 +17,7 @@ from ..exceptions import NewtonformError
 __all__ = ["main", "build_parser", "COMMAND_MODULES"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMAND_MODULES = ("simulate", "reproduce", "navigate", "formations", "sweep", "report")
+COMMAND_MODULES = ("simulate", "animate", "reproduce", "navigate", "formations", "sweep", "report")
 
 
 class CLIError(Exception):

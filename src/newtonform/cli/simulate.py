@@ -23,7 +23,8 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         "simulate",
         help="simulate one formation run",
-        description="Simulate one run and write trajectory.csv, summary.json and figures to DIR. Every "
+        description="Simulate one run and write trajectory.csv, trajectory.npz (what 'newtonform animate' "
+        "reads), summary.json and figures to DIR. Every "
         "stage of the step pipeline (sensing, law, safety, vehicle, schedule, step rule) and each of "
         "its options can be set.",
     )
@@ -85,6 +86,13 @@ def add_parser(sub) -> None:
     add_stage_arguments(p, lists=False)
     p.add_argument("--output-dir", required=True, metavar="DIR")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--animation",
+        metavar="FILE",
+        default=None,
+        help="also write an animation of the run: FILE.gif, FILE.mp4 (extra 'video') or FILE.html, "
+        "with the defaults of 'newtonform animate'",
+    )
     p.set_defaults(run=run)
 
 
@@ -99,6 +107,10 @@ def run(args) -> int:
     from ..pipeline import build_pipeline
 
     build_pipeline(formation, method=args.method, **stages)  # refuse bad options before any output
+    if args.animation is not None:
+        from ..animation import check_animation_path
+
+        check_animation_path(args.animation)
     out = prepare_output_dir(args.output_dir)
     traj = simulate(
         formation,
@@ -120,11 +132,16 @@ def run(args) -> int:
         **stages,
     )
     write_trajectory_csv(traj.steps, traj.positions, out / "trajectory.csv")
+    traj.save(out / "trajectory.npz")
     write_json(traj.summary(), out / "summary.json")
     if not args.no_figures:
         _figures(traj, out)
     print(f"{traj.message}")
     print(f"wrote {out}")
+    if args.animation is not None:
+        from ..animation import save_animation
+
+        print(f"wrote {save_animation(traj, args.animation, progress=True)}")
     return 0
 
 

@@ -1,0 +1,104 @@
+"""``newtonform animate``: a run directory as a GIF, an MP4 or an offline HTML player."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ._common import nonneg_int, positive_float, positive_int
+
+
+def _max_frames(text: str) -> int:
+    import argparse
+
+    v = positive_int(text)
+    if v < 2:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 2 (first and last step); got {text!r}")
+    return v
+
+
+def add_parser(sub) -> None:
+    from ..animation import DEFAULT_DPI, DEFAULT_FPS, DEFAULT_MAX_FRAMES
+
+    p = sub.add_parser(
+        "animate",
+        help="animate a simulate run as .gif, .mp4 or .html",
+        description="Draw every frame of a 'newtonform simulate' run (robots as discs, edges coloured by "
+        "their error, trails, obstacles, step counter) and write a GIF, an MP4 (needs the 'video' extra: "
+        "pip install 'newtonform[video]') or a self-contained HTML player that works offline. The format "
+        "follows the extension of --output.",
+    )
+    p.add_argument("run_dir", metavar="RUN_DIR", help="a 'newtonform simulate' output directory")
+    p.add_argument(
+        "--output",
+        metavar="FILE",
+        default=None,
+        help="FILE.gif, FILE.mp4 or FILE.html (default: RUN_DIR/animation.gif)",
+    )
+    p.add_argument(
+        "--max-frames",
+        type=_max_frames,
+        default=DEFAULT_MAX_FRAMES,
+        metavar="N",
+        help="thin longer runs to N evenly spaced steps, first and last included "
+        f"(default: {DEFAULT_MAX_FRAMES})",
+    )
+    p.add_argument(
+        "--fps", type=positive_int, default=DEFAULT_FPS, help=f"frames per second (default: {DEFAULT_FPS})"
+    )
+    p.add_argument(
+        "--dpi",
+        type=positive_int,
+        default=DEFAULT_DPI,
+        help=f"pixels per inch of the 6.4 x 5.6 inch frames (default: {DEFAULT_DPI})",
+    )
+    p.add_argument(
+        "--trail",
+        type=nonneg_int,
+        default=None,
+        metavar="N",
+        help="recorded steps of trail behind each robot, 0 for none (default: the whole path so far)",
+    )
+    p.add_argument(
+        "--robot-radius",
+        type=positive_float,
+        default=None,
+        metavar="R",
+        help="radius of the robots' discs (default: the run's robot radius, else 4%% of the formation's "
+        "largest desired distance)",
+    )
+    p.add_argument(
+        "--world",
+        metavar="FILE.yaml",
+        default=None,
+        help="obstacles to draw (world file; default: RUN_DIR/world.yaml when present)",
+    )
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from ..animation import check_animation_path, load_run, load_world, save_animation
+
+    output = Path(args.run_dir) / "animation.gif" if args.output is None else Path(args.output)
+    check_animation_path(output)  # an unknown extension or a missing extra fails before any work
+    traj = load_run(args.run_dir)
+    if args.world is not None:
+        from ..world import World
+
+        world = World.from_file(args.world)
+    else:
+        world = getattr(traj, "world", None)
+        if world is None:
+            world = load_world(args.run_dir)
+    path = save_animation(
+        traj,
+        output,
+        fps=args.fps,
+        dpi=args.dpi,
+        max_frames=args.max_frames,
+        world=world,
+        radius=args.robot_radius,
+        trail=args.trail,
+        progress=True,
+    )
+    print(f"wrote {path}")
+    return 0
