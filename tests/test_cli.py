@@ -223,10 +223,18 @@ def test_reproduce_small(tmp_path, capsys):
         "fig6_triangle-fixed_zoom.png",
         "fig8_triangle-adaptive_zoom.png",
         "fig11_parallelogram-adaptive_distances.png",
+        "fig1_paper-triangle_shape.png",
+        "fig2_paper-triangle_moving_targets.png",
+        "navigation_eq9-10.png",
+        "navigation_eq9-10.gif",
+        "triangle-fixed_animation.gif",
+        "triangle-adaptive_animation.gif",
+        "parallelogram-adaptive_animation.gif",
     ):
         assert (tmp_path / "figures" / fig).stat().st_size > 0
         assert f"figures/{fig}" in report
     assert (tmp_path / "runs" / "triangle-fixed" / "trajectory.csv").exists()
+    assert (tmp_path / "runs" / "triangle-fixed" / "trajectory.npz").exists()  # for newtonform animate
 
 
 def test_no_command(capsys):

@@ -14,6 +14,14 @@ The paper does not say where its random starts came from. Here start ``s`` is
 run shown in the figures is the first start, in seed order, on which the
 fixed-step triangle (for both triangle runs) or the parallelogram converges;
 the report says which and how often the others converge.
+
+Besides figs 3-11 the report shows the paper's explanatory figures, fig. 1 (the
+triangle's shape) and fig. 2 (each robot's moving targets, at the first step of the
+shown triangle run), the navigation example of eq. 9-10 (the Newton path from
+(2.5, 2) to the targets (1, 1), (2, 3), (3, 8)) and a GIF of each shown run
+(:func:`newtonform.animation.save_animation`, thinned to :data:`ANIMATION_FRAMES`
+frames). Each run directory ``runs/KEY`` also gets ``trajectory.npz``, so that
+``newtonform animate runs/KEY`` works on it.
 """
 
 from __future__ import annotations
@@ -39,6 +47,12 @@ OSC_WINDOW = 200
 #: Unconverged starts are continued for this many times the run's steps, to tell slow
 #: convergence from a wrong final configuration.
 EXTEND_FACTOR = 4
+#: Frame budget and resolution of the shown runs' GIFs.
+ANIMATION_FRAMES = 150
+ANIMATION_DPI = 72
+#: The navigation example of eq. 9-10 (the paper's targets, eq. 8, and the CLI's default start).
+NAVIGATION_TARGETS = ((1.0, 1.0), (2.0, 3.0), (3.0, 8.0))
+NAVIGATION_START = (2.5, 2.0)
 
 
 @dataclass(frozen=True)
@@ -201,12 +215,80 @@ def reproduce_paper(output_dir, *, n_trials: int = 100, progress: bool = False) 
         names = {
             kind: f"{f'fig{num}_' if num else ''}{key}_{kind}.png" for kind, num in oc.run.figures.items()
         }
+        oc.shown.save(rdir / "trajectory.npz")
         save_run_figures(oc.shown, out / "figures", names)
         figures[key] = [(kind, oc.run.figures[kind], name) for kind, name in names.items()]
-    text = _report_text(outcomes, figures, n_trials)
+    extras = _paper_extras(out / "figures", outcomes, progress=progress)
+    text = _report_text(outcomes, figures, n_trials) + "\n".join(extras)
     path = out / "report.md"
     path.write_text(text, encoding="utf-8")
     return path
+
+
+def _paper_extras(fig_dir: Path, outcomes: dict[str, RunOutcome], *, progress: bool) -> list[str]:
+    """Figs 1-2, the navigation example (eq. 9-10) and the runs' GIFs; returns the report's lines."""
+    from .animation import save_animation
+    from .animation.navigation import save_navigation_animation
+    from .navigation import navigate
+    from .plotting.navigation import plot_navigation
+    from .plotting.paper import moving_targets_figure, plot_formation_shape
+    from .plotting.trajectory import new_axes, save_figure
+
+    tri = get_formation("paper-triangle")
+    ax = new_axes()
+    plot_formation_shape(tri, ax=ax)
+    save_figure(ax, fig_dir / "fig1_paper-triangle_shape.png")
+    shown = outcomes["triangle-fixed"].shown
+    moving_targets_figure(shown.positions[0], tri, step=int(shown.steps[0])).savefig(
+        fig_dir / "fig2_paper-triangle_moving_targets.png", dpi=120
+    )
+    nav = navigate(np.array(NAVIGATION_TARGETS), np.array(NAVIGATION_START))
+    ax = new_axes()
+    plot_navigation(nav, ax=ax)
+    save_figure(ax, fig_dir / "navigation_eq9-10.png")
+    save_navigation_animation(nav, fig_dir / "navigation_eq9-10.gif")
+    gifs = []
+    for key, oc in outcomes.items():
+        name = f"{key}_animation.gif"
+        save_animation(
+            oc.shown, fig_dir / name, max_frames=ANIMATION_FRAMES, dpi=ANIMATION_DPI, progress=progress
+        )
+        gifs.append((key, oc, name))
+    start = ", ".join(f"{v:g}" for v in NAVIGATION_START)
+    lines = [
+        "",
+        "## The paper's explanatory figures and the navigation example",
+        "",
+        "Fig. 1: the equilateral triangle of side 6 and its six robots (vertices 0-2, edge "
+        "midpoints 3-5); the solid edges are the shortest desired distances.",
+        "",
+        "![fig. 1: the triangle's shape](figures/fig1_paper-triangle_shape.png)",
+        "",
+        f"Fig. 2: each robot's moving targets at step {int(shown.steps[0])} of the shown triangle run "
+        f"(seed {outcomes['triangle-fixed'].shown_seed}): for robot i and each other robot j the star "
+        "is Z_ij = X_j + d_ij (X_i - X_j)/||X_i - X_j||, the point at the desired distance from j on the "
+        "line joining them.",
+        "",
+        "![fig. 2: moving targets](figures/fig2_paper-triangle_moving_targets.png)",
+        "",
+        f"Navigation (eq. 9-10): full Newton steps from ({start}) on the target function of the "
+        f"targets {', '.join(str(t) for t in NAVIGATION_TARGETS)} (eq. 8): {nav.message}. The "
+        "animation adds one iterate per frame.",
+        "",
+        "![navigation, eq. 9-10](figures/navigation_eq9-10.png)",
+        "",
+        "![navigation animation](figures/navigation_eq9-10.gif)",
+        "",
+        "## Animations of the shown runs",
+        "",
+        f"Each GIF is thinned to at most {ANIMATION_FRAMES} evenly spaced steps (first and last kept); "
+        "edges are coloured by their error |‖X_i − X_j‖ − d_ij| on a log scale with the tolerance "
+        "marked. Make others with `newtonform animate runs/KEY --output FILE.gif|.mp4|.html`.",
+        "",
+    ]
+    for key, oc, name in gifs:
+        lines += [f"### {key} (seed {oc.shown_seed})", "", f"![{key} animation](figures/{name})", ""]
+    return lines
 
 
 def _fmt_steps(steps: np.ndarray) -> str:
