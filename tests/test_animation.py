@@ -1,0 +1,312 @@
+"""Animations: frame thinning, the three formats, the frame artists and the ``animate`` command."""
+
+from __future__ import annotations
+
+import re
+import sys
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import newtonform as nf
+from newtonform.animation import (
+    DEFAULT_RADIUS_FRACTION,
+    FormationFrames,
+    MissingDependencyError,
+    animation_figure,
+    check_animation_path,
+    draw_obstacles,
+    frame_indices,
+    load_run,
+    offline_html,
+    robot_radius,
+    save_animation,
+)
+from newtonform.cli import main
+from newtonform.exceptions import InputError
+from newtonform.world import Box, Circle, Polygon, World
+
+
+@pytest.fixture(scope="module")
+def traj():
+    f = nf.get_formation("paper-triangle")
+    return nf.simulate(f, nf.random_initial_positions(f, rng=0), n_steps=60, step_size=0.05)
+
+
+def _one_line_error(capsys, argv):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("newtonform: error: ") and "Traceback" not in err
+    return err
+
+
+# -- thinning -----------------------------------------------------------------------
+@pytest.mark.parametrize("n_records, budget", [(1, 200), (2, 2), (5, 200), (61, 20), (1401, 200), (3001, 7)])
+def test_frame_indices_keep_first_and_last_and_fit_the_budget(n_records, budget):
+    idx = frame_indices(n_records, budget)
+    assert idx[0] == 0 and idx[-1] == n_records - 1
+    assert len(idx) == min(n_records, budget)
+    assert np.all(np.diff(idx) >= 1)  # strictly increasing: no record drawn twice
+
+
+def test_frame_indices_without_budget_and_bad_budgets():
+    assert np.array_equal(frame_indices(10, None), np.arange(10))
+    with pytest.raises(InputError, match="max_frames"):
+        frame_indices(10, 1)
+    with pytest.raises(InputError, match="n_records"):
+        frame_indices(0, 10)
+
+
+# -- formats ------------------------------------------------------------------------
+def test_gif_has_the_requested_number_of_frames(traj, tmp_path):
+    path = save_animation(traj, tmp_path / "run.gif", max_frames=20, dpi=40, fps=10)
+    with Image.open(path) as im:
+        assert im.n_frames == 20
+        assert im.size == (256, 224)  # 6.4 x 5.6 inches at 40 dpi
+        first = np.asarray(im.convert("RGB"))
+        im.seek(19)
+        last = np.asarray(im.convert("RGB"))
+    assert np.any(first != last)
+    assert not list(tmp_path.glob(".*partial*"))  # written through a temporary name
+
+
+def test_mp4_frame_count(traj, tmp_path):
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    path = save_animation(traj, tmp_path / "run.mp4", max_frames=20, dpi=40, fps=10)
+    n_frames, secs = imageio_ffmpeg.count_frames_and_secs(str(path))
+    assert n_frames == 20
+    assert secs == pytest.approx(2.0, abs=0.11)
+
+
+def test_mp4_without_the_extra_names_it(traj, tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # import raises ImportError
+    with pytest.raises(MissingDependencyError, match=r"'video' extra.*newtonform\[video\]"):
+        save_animation(traj, tmp_path / "run.mp4")
+    assert isinstance(MissingDependencyError("x"), ImportError)
+    assert not (tmp_path / "run.mp4").exists()
+
+
+def test_html_player_is_self_contained(traj, tmp_path):
+    path = save_animation(traj, tmp_path / "run.html", max_frames=12, dpi=40)
+    text = path.read_text(encoding="utf-8")
+    assert text.startswith("<!DOCTYPE html>")
+    assert "http://" not in text and "https://" not in text
+    assert not re.search(r"<(script|link|img)\b[^>]*\b(src|href)\s*=\s*[\"']?(?!data:)[^\"'\s>]+", text)
+    assert len(re.findall(r"data:image/png;base64,", text)) == 12
+    assert 'title="Next frame"' in text and "anim-slider" in text
+    assert "fa fa-" not in text  # icon font replaced by characters
+
+
+def test_offline_html_refuses_an_unknown_external_resource():
+    with pytest.raises(nf.NewtonformError, match="still loads"):
+        offline_html('<script src="https://cdn.example.org/x.js"></script>')
+
+
+def test_unknown_extension(traj, tmp_path):
+    with pytest.raises(InputError, match=r"\.gif, \.mp4 or \.html.*'\.avi'"):
+        save_animation(traj, tmp_path / "run.avi")
+    with pytest.raises(InputError, match="no extension"):
+        check_animation_path(tmp_path / "run")
+
+
+# -- frame artists ------------------------------------------------------------------
+def test_frames_draw_discs_edges_trails_counter(traj):
+    fig, ax = animation_figure()
+    fr = FormationFrames(traj, ax)
+    n, n_edges = traj.n_robots, len(traj.formation.edges)
+    assert fr.discs.get_offsets().shape == (n, 2)
+    assert len(fr.edges.get_segments()) == n_edges
+    assert len(fr.trails) == n
+    assert fr.arrows is None  # a Trajectory has no headings
+    last = traj.positions.shape[0] - 1
+    fr.update(last)
+    assert np.allclose(fr.discs.get_offsets(), traj.positions[-1])
+    assert f"step {traj.n_steps} / {traj.n_steps}" in fr.counter.get_text()
+    desired = traj.formation.distances[fr.ii, fr.jj]
+    dist = np.linalg.norm(traj.positions[-1][fr.ii] - traj.positions[-1][fr.jj], axis=1)
+    assert np.allclose(fr.edge_errors(last), np.abs(dist - desired))
+    assert fr.colorbar is not None
+    fig.canvas.draw()
+
+
+def test_frames_headings_obstacles_and_3d_projection(tmp_path):
+    f = nf.get_formation("tetrahedron")
+    pos = np.random.default_rng(0).uniform(0, 2, size=(5, 4, 3))
+    run = SimpleNamespace(
+        positions=pos,
+        steps=np.arange(5),
+        formation=f,
+        max_error=np.ones(5),
+        tolerance=0.05,
+        method="demo",
+        headings=np.linspace(0, np.pi, 20).reshape(5, 4),
+        world=World(3, (Box(np.zeros(3), np.ones(3)),)),
+    )
+    fig, ax = animation_figure()
+    fr = FormationFrames(run, ax, trail=2)
+    assert fr.arrows is not None and len(fr.obstacles) == 1
+    assert "projected on x1-x2" in ax.get_title()
+    fr.update(4)
+    assert np.allclose(fr.arrows.U, 1.6 * fr.radius * np.cos(run.headings[4]))
+    assert len(fr.trails[0].get_xdata()) == 3  # records 2..4
+    fig.canvas.draw()
+    run.headings = np.zeros((5, 3))
+    with pytest.raises(InputError, match="headings"):
+        FormationFrames(run, animation_figure()[1])
+
+
+def test_draw_obstacles_protocol():
+    _, ax = animation_figure()
+    assert draw_obstacles(ax, None) == []
+    world = World(
+        2,
+        (
+            Circle(np.array([1.0, 1.0]), 0.5),
+            Polygon(np.array([[3.0, 0.0], [4.0, 0.0], [3.5, 1.0]])),
+            Box(np.array([0.0, 3.0]), np.array([1.0, 4.0])),
+        ),
+    )
+    patches = draw_obstacles(ax, world)
+    assert [type(p).__name__ for p in patches] == ["Circle", "Polygon", "Rectangle"]
+
+    class Custom:
+        def draw(self, ax):
+            return ax.plot([0, 1], [0, 1])
+
+    assert len(draw_obstacles(ax, SimpleNamespace(obstacles=[Custom()]))) == 1
+    with pytest.raises(InputError, match="cannot draw obstacle 0"):
+        draw_obstacles(ax, SimpleNamespace(obstacles=[object()]))
+
+
+def test_robot_radius_sources(traj):
+    assert robot_radius(traj) == pytest.approx(DEFAULT_RADIUS_FRACTION * 6.0)  # largest distance 6
+    assert robot_radius(traj, default=0.3) == 0.3
+    assert robot_radius(SimpleNamespace(robot_radius=0.2, formation=traj.formation)) == 0.2
+    run = SimpleNamespace(params={"robot_radius": 0.15}, formation=traj.formation)
+    assert robot_radius(run) == 0.15
+
+
+# -- run directories and the CLI ------------------------------------------------------
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    argv = ["simulate", "--formation", "paper-triangle", "--steps", "40", "--no-figures"]
+    assert main([*argv, "--output-dir", str(out)]) == 0
+    return out
+
+
+def test_simulate_writes_what_animate_reads(run_dir):
+    traj = load_run(run_dir)
+    csv_steps, csv_pos = nf.io.read_trajectory_csv(run_dir / "trajectory.csv")
+    assert np.array_equal(traj.positions, csv_pos) and np.array_equal(traj.steps, csv_steps)
+    assert traj.formation.name == "paper-triangle"
+
+
+def test_animate_cli_gif_and_html(run_dir, tmp_path, capsys):
+    out = tmp_path / "a.gif"
+    assert main(["animate", str(run_dir), "--output", str(out), "--max-frames", "10", "--dpi", "30"]) == 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    with Image.open(out) as im:
+        assert im.n_frames == 10
+    html = tmp_path / "sub" / "a.html"
+    assert main(["animate", str(run_dir), "--output", str(html), "--max-frames", "5", "--dpi", "30"]) == 0
+    assert html.read_text(encoding="utf-8").count("data:image/png;base64,") == 5
+
+
+def test_animate_defaults_to_run_dir_gif_and_draws_world_yaml(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["simulate", "--formation", "polygon-3", "--steps", "5", "--no-figures", "--output-dir", str(out)]
+    assert main(argv) == 0
+    (out / "world.yaml").write_text("dim: 2\nobstacles:\n  - {type: circle, center: [5, 5], radius: 1}\n")
+    assert nf.animation.load_world(out).n_obstacles == 1
+    assert main(["animate", str(out), "--dpi", "30"]) == 0
+    with Image.open(out / "animation.gif") as im:
+        assert im.n_frames == 6
+
+
+def test_animate_falls_back_to_csv_and_summary(run_dir, tmp_path):
+    import shutil
+
+    d = tmp_path / "old"
+    d.mkdir()
+    for name in ("trajectory.csv", "summary.json"):
+        shutil.copy(run_dir / name, d / name)
+    traj = load_run(d)
+    full = load_run(run_dir)
+    assert np.array_equal(traj.positions, full.positions)
+    assert np.allclose(traj.max_error, full.max_error)
+    assert (
+        main(["animate", str(d), "--output", str(tmp_path / "o.gif"), "--max-frames", "3", "--dpi", "30"])
+        == 0
+    )
+
+
+def test_simulate_animation_option(tmp_path, capsys):
+    out, gif = tmp_path / "run", tmp_path / "movie.gif"
+    argv = ["simulate", "--formation", "paper-triangle", "--steps", "12", "--no-figures"]
+    assert main([*argv, "--output-dir", str(out), "--animation", str(gif)]) == 0
+    assert f"wrote {gif}" in capsys.readouterr().out
+    with Image.open(gif) as im:
+        assert im.n_frames == 13
+    # a bad extension is refused before the run writes anything
+    err = _one_line_error(capsys, [*argv, "--output-dir", str(tmp_path / "no"), "--animation", "x.avi"])
+    assert ".gif, .mp4 or .html" in err
+    assert not (tmp_path / "no").exists()
+
+
+def test_animate_cli_errors(run_dir, tmp_path, capsys):
+    err = _one_line_error(capsys, ["animate", str(tmp_path / "missing")])
+    assert "does not exist" in err
+    err = _one_line_error(capsys, ["animate", str(run_dir), "--output", str(tmp_path / "a.webm")])
+    assert "'.webm'" in err
+    (tmp_path / "empty").mkdir()
+    err = _one_line_error(capsys, ["animate", str(tmp_path / "empty")])
+    assert "holds no trajectory" in err and "newtonform simulate" in err
+    (tmp_path / "file").write_text("x")
+    assert "is not a directory" in _one_line_error(capsys, ["animate", str(tmp_path / "file")])
+    d = tmp_path / "custom"
+    d.mkdir()
+    (d / "trajectory.csv").write_text((run_dir / "trajectory.csv").read_text())
+    (d / "summary.json").write_text('{"formation": "my-shape"}')
+    assert "not a built-in" in _one_line_error(capsys, ["animate", str(d)])
+    assert main(["animate", str(run_dir), "--max-frames", "1"]) == 2
+    assert ">= 2" in capsys.readouterr().err
+
+
+def test_animate_mp4_without_the_extra(run_dir, tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)
+    err = _one_line_error(capsys, ["animate", str(run_dir), "--output", str(tmp_path / "a.mp4")])
+    assert "pip install 'newtonform[video]'" in err
+
+
+# -- the paper's explanatory figures and the navigation animation ---------------------
+def test_shape_and_moving_target_figures():
+    from newtonform.laws.literal import moving_target
+    from newtonform.plotting.paper import moving_targets_figure, plot_formation_shape, plot_moving_targets
+    from newtonform.plotting.trajectory import new_axes
+
+    f = nf.get_formation("paper-triangle")
+    assert plot_formation_shape(f, ax=new_axes())
+    x = nf.random_initial_positions(f, rng=0)
+    ax = new_axes()
+    artists = plot_moving_targets(x, f, 2, ax=ax)
+    stars = [a for a in artists if getattr(a, "get_label", lambda: "")() == "targets of robot 2"][0]
+    z = stars.get_offsets()
+    assert z.shape == (5, 2)
+    for k, j in enumerate([0, 1, 3, 4, 5]):
+        assert np.allclose(z[k], moving_target(x[2], x[j], f.distances[2, j], 2, j)[0])
+        assert np.linalg.norm(z[k] - x[j]) == pytest.approx(f.distances[2, j])
+    fig = moving_targets_figure(x, f, step=0)
+    assert len([a for a in fig.axes if a.axison]) == 6
+
+
+def test_navigation_animation(tmp_path):
+    from newtonform.animation.navigation import save_navigation_animation
+
+    res = nf.navigate([[1, 1], [2, 3], [3, 8]], [2.5, 2])
+    path = save_navigation_animation(res, tmp_path / "nav.gif", dpi=30, hold=2)
+    with Image.open(path) as im:
+        # Pillow merges the identical held frames at the end into one longer frame
+        assert im.n_frames == len(res.path)
