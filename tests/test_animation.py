@@ -6,6 +6,7 @@ import re
 import sys
 from types import SimpleNamespace
 
+import matplotlib
 import numpy as np
 import pytest
 from PIL import Image
@@ -72,9 +73,10 @@ def test_gif_has_the_requested_number_of_frames(traj, tmp_path):
     assert not list(tmp_path.glob(".*partial*"))  # written through a temporary name
 
 
-def test_mp4_frame_count(traj, tmp_path):
+@pytest.mark.parametrize("dpi", [40, 33])  # 6.4 x 5.6 in at 33 dpi is 211 x 185 px: made even for H.264
+def test_mp4_frame_count(traj, tmp_path, dpi):
     imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
-    path = save_animation(traj, tmp_path / "run.mp4", max_frames=20, dpi=40, fps=10)
+    path = save_animation(traj, tmp_path / "run.mp4", max_frames=20, dpi=dpi, fps=10)
     n_frames, secs = imageio_ffmpeg.count_frames_and_secs(str(path))
     assert n_frames == 20
     assert secs == pytest.approx(2.0, abs=0.11)
@@ -155,6 +157,28 @@ def test_frames_headings_obstacles_and_3d_projection(tmp_path):
     run.headings = np.zeros((5, 3))
     with pytest.raises(InputError, match="headings"):
         FormationFrames(run, animation_figure()[1])
+
+
+def test_frames_over_the_frozen_background_equal_full_redraws(traj):
+    from newtonform.animation import freeze_static
+
+    world = World(2, (Circle(np.array([5.0, 5.0]), 1.0),))
+    full_fig, full_ax = animation_figure()
+    full = FormationFrames(traj, full_ax, world=world)
+    full_fig.canvas.draw()
+    with matplotlib.rc_context({"figure.constrained_layout.use": False}):
+        full_fig.set_layout_engine(None)
+    fast_fig, fast_ax = animation_figure()
+    fast = FormationFrames(traj, fast_ax, world=world)
+    freeze_static(fast_fig, fast.artists, dpi=int(full_fig.dpi))
+    for r in (0, 30, traj.positions.shape[0] - 1):
+        images = []
+        for fig, fr in ((full_fig, full), (fast_fig, fast)):
+            fr.update(r)
+            fig.canvas.draw()
+            images.append(np.asarray(fig.canvas.buffer_rgba()).copy())
+        assert images[0].shape == images[1].shape
+        assert np.array_equal(images[0], images[1])  # pixel for pixel
 
 
 def test_draw_obstacles_protocol():

@@ -25,6 +25,7 @@ from .save import (
     MissingDependencyError,
     animation_figure,
     check_animation_path,
+    freeze_static,
     offline_html,
     save_animation,
 )
@@ -40,6 +41,7 @@ __all__ = [
     "load_world",
     "animation_figure",
     "check_animation_path",
+    "freeze_static",
     "offline_html",
     "MissingDependencyError",
     "FORMATS",

@@ -308,7 +308,8 @@ class FormationFrames:
     # -- animation --------------------------------------------------------------
     @property
     def artists(self) -> list:
-        out = [*self.obstacles, *self.trails, self.edges, self.discs, self.counter]
+        """The artists that :meth:`update` moves (the obstacles and the axes stay)."""
+        out = [*self.trails, self.edges, self.discs, self.counter]
         return out + ([self.arrows] if self.arrows is not None else [])
 
     def update(self, r: int) -> list:

@@ -19,7 +19,7 @@ def save_navigation_animation(result, path, *, fps: int = 2, dpi: int = 100, hol
     from matplotlib import animation
 
     from ..plotting.navigation import plot_navigation
-    from .save import _compact_html_writer, _ffmpeg_exe, animation_figure, check_animation_path
+    from .save import _compact_html_writer, _ffmpeg_exe, animation_figure, check_animation_path, freeze_static
 
     path, kind = check_animation_path(path)
     if result.target_function.n != 2:
@@ -42,8 +42,7 @@ def save_navigation_animation(result, path, *, fps: int = 2, dpi: int = 100, hol
         counter.set_text(f"step {k} / {len(pts) - 1}  ||F(X)|| = {result.residual[k]:.3g}")
         return [line, head, counter]
 
-    fig.canvas.draw()
-    fig.set_layout_engine("none")
+    freeze_static(fig, [line, head, counter], dpi=dpi)
     frames = list(range(len(pts))) + [len(pts) - 1] * int(hold)
     anim = animation.FuncAnimation(fig, update, frames=frames, interval=1000.0 / fps, repeat=False)
     rc = {}
