@@ -22,7 +22,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         "animate",
         help="animate a simulate run as .gif, .mp4 or .html",
-        description="Draw every frame of a 'newtonform simulate' run (robots as discs, edges coloured by "
+        description="Draw a 'newtonform simulate' run (robots as discs, edges coloured by "
         "their error, trails, obstacles, step counter) and write a GIF, an MP4 (needs the 'video' extra: "
         "pip install 'newtonform[video]') or a self-contained HTML player that works offline. The format "
         "follows the extension of --output.",
