@@ -6,6 +6,8 @@ from pathlib import Path
 
 from ._common import nonneg_int, positive_float, positive_int
 
+__all__ = ["add_parser", "run"]
+
 
 def _max_frames(text: str) -> int:
     import argparse
