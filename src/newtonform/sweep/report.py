@@ -301,10 +301,11 @@ def write_report(
             "",
         ]
     for p in numeric:
+        pslug = _slug(p, taken)
         for f in formations:
             fig, axes = psweep.new_axes_grid(2, ncols=2, panel_size=4.2)
             psweep.plot_against_parameter(summary, p, f, axes=axes)
-            name = f"against_{_slug(p, taken)}_{slugs[f]}.png"
+            name = f"against_{pslug}_{slugs[f]}.png"
             fig.savefig(out / name, dpi=dpi)
             text += [f"### {f}: {p}", "", f"![Success and steps against {p}, {f}]({name})", ""]
 
