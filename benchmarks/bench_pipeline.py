@@ -94,7 +94,8 @@ BASELINE_SCRIPT = textwrap.dedent("""
     for name in ("batch", "1000"):
         rng = np.random.default_rng(1)
         if name == "batch":
-            f = nf.get_formation("paper-triangle"); x0 = nf.random_initial_positions(f, n_trials=2000, rng=rng)
+            f = nf.get_formation("paper-triangle")
+            x0 = nf.random_initial_positions(f, n_trials=2000, rng=rng)
             n_steps = 300
         else:
             side = 3.0 * np.sqrt(1000)

@@ -9,7 +9,7 @@ from __future__ import annotations
 from ..exceptions import InputError
 from ..formation import Formation
 from ..options import Registry
-from .base import Law, StepOutput
+from .base import CompiledLaw, Law, StepOutput
 from .consensus import Consensus
 from .gradient import GradientDistance, GradientSquared
 from .newton_pairwise import WEIGHTINGS, NewtonPairwise
@@ -17,6 +17,7 @@ from .newton_single import NewtonSingle
 
 __all__ = [
     "LAWS",
+    "CompiledLaw",
     "Consensus",
     "GradientDistance",
     "GradientSquared",

@@ -20,7 +20,7 @@ from ..exceptions import InputError
 from ..formation import Formation
 from ..options import Stage
 
-__all__ = ["Law", "StepOutput"]
+__all__ = ["Law", "CompiledLaw", "StepOutput"]
 
 
 @dataclass
@@ -137,3 +137,20 @@ class Law(Stage):
     def __repr__(self) -> str:
         opts = "".join(f", {k}={v!r}" for k, v in self.config.items())
         return f"{type(self).__name__}({self.formation.name!r}{opts})"
+
+
+class CompiledLaw(Law):
+    """A law whose :meth:`step` runs the compiled kernel that :meth:`kernel` describes.
+
+    Subclasses implement :meth:`kernel` (a ``newtonform.kernels.LawSpec``); the fused
+    engine runs the same kernel, so one step here and one step there give the same
+    numbers.
+    """
+
+    def _step(self, positions, step_sizes, observed, visible) -> StepOutput:
+        from ..kernels.step import kernel_step
+
+        out = kernel_step(
+            self.kernel(), positions, step_sizes, self.formation, observed=observed, visible=visible
+        )
+        return StepOutput(out.displacement, out.max_error, out.min_distance, out.n_degenerate)

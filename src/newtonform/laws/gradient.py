@@ -31,12 +31,12 @@ import numpy as np
 from ..formation import Formation
 from ..options import Option
 from ._geometry import clipped_moves, pair_geometry, pair_summaries
-from .base import Law, StepOutput
+from .base import CompiledLaw, StepOutput
 
 __all__ = ["GradientSquared", "GradientDistance"]
 
 
-class _GradientLaw(Law):
+class _GradientLaw(CompiledLaw):
     options: ClassVar[tuple] = (
         Option(
             "gain",
@@ -68,14 +68,6 @@ class _GradientLaw(Law):
         from ..kernels.step import LawSpec
 
         return LawSpec.gradient(self.name, self.gain)
-
-    def _step(self, positions, step_sizes, observed, visible) -> StepOutput:
-        from ..kernels.step import kernel_step
-
-        out = kernel_step(
-            self.kernel(), positions, step_sizes, self.formation, observed=observed, visible=visible
-        )
-        return StepOutput(out.displacement, out.max_error, out.min_distance, out.n_degenerate)
 
     def _step_numpy(self, positions, step_sizes, observed=None, visible=None) -> StepOutput:
         """The NumPy-vectorized step, the reference for tests and benchmarks of :meth:`_step`."""

@@ -38,7 +38,7 @@ import numpy as np
 from .._tolerances import DEFAULT_SINGULAR_TOL, ON_TARGET_TOL
 from ..options import Option
 from ._geometry import normalized_moves, pair_geometry, pair_summaries
-from .base import Law, StepOutput
+from .base import CompiledLaw, StepOutput
 
 __all__ = ["NewtonPairwise", "WEIGHTINGS", "pairwise_directions_numpy"]
 
@@ -99,7 +99,7 @@ def pairwise_directions_numpy(
     return a_i, max_err, min_dist, n_deg
 
 
-class NewtonPairwise(Law):
+class NewtonPairwise(CompiledLaw):
     """``newton-pairwise``: one target function per pair (eq. 12-19).
 
     Parameters
@@ -143,14 +143,6 @@ class NewtonPairwise(Law):
         from ..kernels.step import LawSpec
 
         return LawSpec.newton(self.weighting, self.singular_tol)
-
-    def _step(self, positions, step_sizes, observed, visible) -> StepOutput:
-        from ..kernels.step import kernel_step
-
-        out = kernel_step(
-            self.kernel(), positions, step_sizes, self.formation, observed=observed, visible=visible
-        )
-        return StepOutput(out.displacement, out.max_error, out.min_distance, out.n_degenerate)
 
     def _step_numpy(self, positions, step_sizes, observed=None, visible=None) -> StepOutput:
         """The NumPy-vectorized step, the reference for tests and benchmarks of :meth:`_step`."""
