@@ -207,3 +207,25 @@ LAWS = {
     "lm-squared": lm_squared,
     "pairwise-squared": pairwise_squared,
 }
+
+
+def gradient_squared(positions, observed, template, distances, adjacency, step_size, gain=0.005):
+    """Baseline: ``u_i = -gain sum_j (||p_i - Y_ij||^2 - d_ij^2)(p_i - Y_ij)``, capped at lambda."""
+    y = _observations(positions, observed)
+    if y.shape[1] == 1:
+        y = np.broadcast_to(y, (y.shape[0], y.shape[2]) + y.shape[2:])
+    diff = positions[:, :, None, :] - y
+    g = ((diff**2).sum(-1) - distances[None] ** 2) * adjacency[None]
+    return cap(-np.einsum("tij,tijk->tik", g, diff), step_size, gain)
+
+
+def fixed_targets(targets):
+    """Reference (centralized, not a distributed law): capped straight moves to fixed targets."""
+
+    def step(positions, observed, template, distances, adjacency, step_size, gain=1.0):
+        return newton_step_to(targets, positions, step_size, gain)
+
+    return step
+
+
+LAWS["gradient-squared-np"] = gradient_squared
