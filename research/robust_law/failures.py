@@ -16,10 +16,15 @@ Classes (first match wins):
 ``converged``      ``e(K) < tol``.
 ``still-moving``   ``drop > rel_drop * e(K - W)`` (default 2 %): the error is still falling;
                    more steps would likely finish.
-``local-minimum``  ``path < stop_frac * W * lambda`` (default 5 %: the robots have almost
-                   stopped) and ``|drop| <= rel_drop * e(K - W)`` (the error plateaus).
-``oscillation``    ``path >= stop_frac * W * lambda`` and ``net < osc_frac * path`` (default
-                   0.5: the robots go back and forth) and no progress.
+``local-minimum``  the configuration has stopped and the error plateaus: ``net < stop_frac * W *
+                   lambda`` (default 5 %, i.e. 0.1 length units over 200 steps at lambda =
+                   0.01) and ``|drop| <= rel_drop * e(K - W)``. Sub-flag ``chatter``: the
+                   robots still travel (``path >= stop_frac * W * lambda``), e.g. the
+                   normalized eq. 16 step jittering at amplitude lambda around the stuck
+                   configuration.
+``oscillation``    no progress, the robots travel (``path >= stop_frac * W * lambda``) and go
+                   back and forth (``net < osc_frac * path``, default 0.5) with a net motion
+                   above the local-minimum threshold.
 ``drift``          anything else: the robots keep moving (mostly one way) without reducing
                    the error, e.g. a rigid drift or rotation in a wrong configuration.
 
@@ -78,13 +83,14 @@ def classify(
     drop = e0 - e1
     swing = e[:, -1 - w :].max(1) - e[:, -1 - w :].min(1)
     cls = np.full(e.shape[0], "drift", dtype=object)
-    moving = path >= stop_frac * w * step_size
+    thr = stop_frac * w * step_size
+    moving = path >= thr
     plateau = np.abs(drop) <= rel_drop * e0
-    cls[moving & ~plateau & (drop <= 0) & (net < osc_frac * path)] = "oscillation"
-    cls[moving & plateau & (net < osc_frac * path)] = "oscillation"
-    cls[~moving & plateau] = "local-minimum"
+    cls[moving & (drop <= rel_drop * e0) & (net < osc_frac * path)] = "oscillation"
+    cls[(net < thr) & plateau] = "local-minimum"
     cls[drop > rel_drop * e0] = "still-moving"
     cls[e1 < tol] = "converged"
+    chatter = (cls == "local-minimum") & moving
     e_o, e_so = shape_errors(tail[:, -1], template)
     return {
         "class": cls,
@@ -96,6 +102,7 @@ def classify(
         "shape_error_o": e_o,
         "shape_error_so": e_so,
         "mirrored": (e_so - e_o) > mirror_tol,
+        "chatter": chatter,
     }
 
 
@@ -107,5 +114,6 @@ def summarize(res) -> str:
         k = int((cls == c).sum())
         if k:
             sel = cls == c
-            parts.append(f"{c} {k} (final max err med {np.median(res['final_error'][sel]):.3f})")
+            extra = f", chatter {int(res['chatter'][sel].sum())}" if c == "local-minimum" else ""
+            parts.append(f"{c} {k} (final max err med {np.median(res['final_error'][sel]):.3f}{extra})")
     return "; ".join(parts) if parts else "none"
