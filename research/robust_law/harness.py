@@ -12,7 +12,7 @@ Run from the repository root with the project's virtual environment, e.g.
 Starts: ``newtonform.random_initial_positions(formation, n_trials=T, rng=seed)``
 (uniform in [0, 10]^dim), seed 12345 unless ``--seed``. lambda = 0.01, tolerance 0.05.
 "Steps" = the first step from which the max pair error stays below the tolerance
-(``newtonform.trajectory.convergence_steps``), median over the successful starts.
+(``newtonform.metrics.convergence_steps``), median over the successful starts.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import newtonform as nf  # noqa: E402
 from newtonform.shapes import octahedron, paper_parallelogram, paper_triangle  # noqa: E402
-from newtonform.trajectory import convergence_steps  # noqa: E402
+from newtonform.metrics import convergence_steps  # noqa: E402
 
 import failures  # noqa: E402
 import laws as L  # noqa: E402
@@ -126,7 +126,7 @@ def cmd_nominal(a):
         fixed = np.einsum("tab,nb->tna", rot, f.template) + sh[:, None]
         runs = [
             ("newton-pairwise (eq. 19, fixed lambda)", lambda: run_existing(f, x0, "newton-pairwise", 6000)),
-            ("newton-pairwise (eq. 19, adaptive)", lambda: run_existing(f, x0, "newton-pairwise", 6000, adaptive=True)),
+            ("newton-pairwise (eq. 19, adaptive)", lambda: run_existing(f, x0, "newton-pairwise", 6000, step_rule="adaptive")),
             ("gradient-squared (default gain)", lambda: run_existing(f, x0, "gradient-squared", 4000)),
             (f"gradient-squared (gain {gs:.5f} = 0.9*2/lmax)", lambda: run_existing(f, x0, "gradient-squared", 4000, gain=gs)),
             ("gradient-distance (default gain)", lambda: run_existing(f, x0, "gradient-distance", 4000)),
