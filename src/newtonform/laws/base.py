@@ -18,9 +18,21 @@ import numpy as np
 
 from ..exceptions import InputError
 from ..formation import Formation
-from ..options import Stage
+from ..options import Option, Stage
 
-__all__ = ["Law", "CompiledLaw", "StepOutput"]
+__all__ = ["Law", "CompiledLaw", "StepOutput", "GAIN_OPTION"]
+
+
+#: The gain option of the baselines (gradient laws, consensus): None means each law's
+#: default, 1 over a Gershgorin bound on the Hessian at the formation.
+GAIN_OPTION = Option(
+    "gain",
+    float,
+    None,
+    "gain of the baseline laws (default: 1 / a Gershgorin bound on the Hessian at the formation)",
+    low=0.0,
+    low_open=True,
+)
 
 
 @dataclass

@@ -29,24 +29,14 @@ from typing import ClassVar
 import numpy as np
 
 from ..formation import Formation
-from ..options import Option
 from ._geometry import clipped_moves, pair_geometry, pair_summaries
-from .base import CompiledLaw, StepOutput
+from .base import GAIN_OPTION, CompiledLaw, StepOutput
 
 __all__ = ["GradientSquared", "GradientDistance"]
 
 
 class _GradientLaw(CompiledLaw):
-    options: ClassVar[tuple] = (
-        Option(
-            "gain",
-            float,
-            None,
-            "gain of the baseline laws (default: 1 / a Gershgorin bound on the Hessian at the formation)",
-            low=0.0,
-            low_open=True,
-        ),
-    )
+    options: ClassVar[tuple] = (GAIN_OPTION,)
 
     def __init__(self, formation: Formation, **options):
         super().__init__(formation, **options)
