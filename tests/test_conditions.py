@@ -381,3 +381,22 @@ def test_every_law_runs_under_all_conditions_in_3d(method):
         seed=1,
     )
     assert np.isfinite(run.final_positions).all() and not run.failed.any()
+
+
+@pytest.mark.parametrize(
+    "conditions",
+    [
+        dict(noise_std=0.05, loss_prob=0.4, update_prob=0.7),
+        dict(delay_steps=3, sensing_radius=8.0),
+        dict(range_noise_std=0.05),
+    ],
+)
+def test_many_robot_engine_conditions_match_the_numpy_loop(conditions):
+    # 40 robots: the engine with the other robots in the SIMD lanes and a separate sensing pass
+    rng = np.random.default_rng(4)
+    f = nf.Formation.from_points(rng.uniform(0, 12, (40, 2)))
+    x0 = rng.uniform(0, 12, (2, 40, 2))
+    kw = dict(n_steps=8, seed=5, **conditions)
+    fused = nf.simulate_batch(f, x0, **kw)
+    loop = nf.simulate_batch(f, x0, method=_NumpyPairwise(f), **kw)
+    _same(fused, loop, exact=False, atol=1e-9)

@@ -643,55 +643,70 @@ def _sense_rows(t, k, lo, hi, xs, adj, sens, key, hist, x_init, obs, vis):
     """What robots ``lo..hi-1`` of trial ``t`` know of the others at step ``k`` (see newtonform.sensing).
 
     ``sens = (noise_std, range_noise_std, delay_steps, loss_prob, sensing_radius^2)``.
-    Fills ``obs[c][t, i, :]`` (kept where an update is lost) and ``vis[t, i, :]``.
+    Fills ``obs[c][t, i, :]`` (kept where an update is lost) and ``vis[t, i, :]``. Each
+    condition is one loop over the observed robots, so that every loop vectorizes.
     """
     noise, rnoise, delay, loss, r2max = sens
     dim = len(xs)
     n = xs[0].shape[1]
     slot = (k - delay) % (delay + 1)
+    buf = np.empty((dim, n))
     for i in range(lo, hi):
-        for j in range(n):
-            if j == i:
+        for c in range(dim):
+            if delay == 0:
+                src = xs[c][t]
+            elif k < delay:
+                src = x_init[c, t]
+            else:
+                src = hist[slot, c, t]
+            for j in range(n):
+                buf[c, j] = src[j]
+        if noise > 0.0:
+            for q in range((dim + 1) // 2):
+                stream = STREAM_NOISE + 8 * q
+                if 2 * q + 1 < dim:
+                    for j in range(n):
+                        n1, n2 = lane_normals(lane_bits(key, k, i, j, stream))
+                        buf[2 * q, j] += noise * n1
+                        buf[2 * q + 1, j] += noise * n2
+                else:
+                    for j in range(n):
+                        n1, n2 = lane_normals(lane_bits(key, k, i, j, stream))
+                        buf[2 * q, j] += noise * n1
+        if rnoise > 0.0:
+            for j in range(n):
+                r2 = 0.0
                 for c in range(dim):
-                    obs[c][t, i, i] = xs[c][t, i]
-                vis[t, i, i] = False
-                continue
-            if loss == 0.0 or k == 0 or lane_uniform(key, k, i, j, STREAM_LOSS) >= loss:
-                s = 1.0
-                if rnoise > 0.0:
-                    r2 = 0.0
-                    for c in range(dim):
-                        b = _delayed(xs, hist, x_init, delay, slot, k, c, t, j) - xs[c][t, i]
-                        r2 += b * b
-                    r = np.sqrt(r2)
-                    if r > 0.0:
-                        s = (r + rnoise * lane_normals(lane_bits(key, k, i, j, STREAM_RANGE))[0]) / r
+                    e = buf[c, j] - xs[c][t, i]
+                    r2 += e * e
+                r = np.sqrt(r2)
+                eps = rnoise * lane_normals(lane_bits(key, k, i, j, STREAM_RANGE))[0]
+                s = (r + eps) / r if r > 0.0 else 1.0
                 for c in range(dim):
-                    b = _delayed(xs, hist, x_init, delay, slot, k, c, t, j)
-                    if noise > 0.0:
-                        pair = lane_normals(lane_bits(key, k, i, j, STREAM_NOISE + 8 * (c // 2)))
-                        b += noise * (pair[0] if c % 2 == 0 else pair[1])
-                    if rnoise > 0.0:
-                        b = xs[c][t, i] + s * (b - xs[c][t, i])
-                    obs[c][t, i, j] = b
-            inrange = True
-            if r2max < np.inf:
+                    buf[c, j] = xs[c][t, i] + s * (buf[c, j] - xs[c][t, i])
+        if loss > 0.0 and k > 0:
+            for j in range(n):
+                got = lane_uniform(key, k, i, j, STREAM_LOSS) >= loss
+                for c in range(dim):
+                    obs[c][t, i, j] = buf[c, j] if got else obs[c][t, i, j]
+        else:
+            for c in range(dim):
+                row = obs[c][t, i]
+                for j in range(n):
+                    row[j] = buf[c, j]
+        for c in range(dim):
+            obs[c][t, i, i] = xs[c][t, i]  # a robot's own position is exact
+        if r2max < np.inf:
+            for j in range(n):
                 d2 = 0.0
                 for c in range(dim):
                     e = xs[c][t, i] - xs[c][t, j]
                     d2 += e * e
-                inrange = d2 <= r2max
-            vis[t, i, j] = adj[i, j] and inrange
-
-
-@njit(inline="always", **JIT)
-def _delayed(xs, hist, x_init, delay, slot, k, c, t, j):
-    """``X_j(k - D)`` (``X_j(0)`` while ``k < D``), coordinate ``c`` of trial ``t``."""
-    if delay == 0:
-        return xs[c][t, j]
-    if k < delay:
-        return x_init[c, t, j]
-    return hist[slot, c, t, j]
+                vis[t, i, j] = adj[i, j] & (d2 <= r2max)
+        else:
+            for j in range(n):
+                vis[t, i, j] = adj[i, j]
+        vis[t, i, i] = False
 
 
 @njit(**JIT_EXACT)
@@ -702,9 +717,7 @@ def _true_rows(t, lo, hi, xs, dist, cs, adj, err_out, dmin_out):
     for i in range(lo, hi):
         emax = 0.0
         dmin = np.inf
-        for j in range(n):
-            if j == i:
-                continue
+        for j in range(n):  # branch-free, so that it vectorizes (adj[i, i] is False)
             s = 0.0
             for c in range(dim):
                 e = xs[c][t, i] - xs[c][t, j]
@@ -715,9 +728,8 @@ def _true_rows(t, lo, hi, xs, dist, cs, adj, err_out, dmin_out):
                 d = dist[i, j]
             if cs is not None:
                 d = _template_distance(cs, i, j)
-            if adj[i, j]:
-                emax = max(emax, abs(d - delta))
-            dmin = min(dmin, delta)
+            emax = max(emax, abs(d - delta) if adj[i, j] else 0.0)
+            dmin = min(dmin, delta if j != i else np.inf)
         err_out[t, i] = emax
         dmin_out[t, i] = dmin
 
