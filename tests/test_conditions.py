@@ -400,3 +400,13 @@ def test_many_robot_engine_conditions_match_the_numpy_loop(conditions):
     fused = nf.simulate_batch(f, x0, **kw)
     loop = nf.simulate_batch(f, x0, method=_NumpyPairwise(f), **kw)
     _same(fused, loop, exact=False, atol=1e-9)
+
+
+def test_a_noisy_run_that_does_not_converge_says_why():
+    f = nf.get_formation("paper-triangle")
+    x0 = nf.random_initial_positions(f, rng=0)
+    run = nf.simulate(f, x0, n_steps=1500, method="gradient-squared", noise_std=0.1, seed=3)
+    assert not run.converged
+    mean, p95 = run.steady_error
+    assert p95 >= run.tolerance  # the noise floor keeps it above tolerance some of the time
+    assert run.message.startswith("not converged: with noisy observations") and f"{p95:.3g}" in run.message

@@ -225,7 +225,16 @@ class Trajectory:
     @property
     def message(self) -> str:
         """A sentence on the status and what to do about it."""
-        return STATUS_MESSAGES[self.status].format(
+        status = self.status
+        if self.stochastic and status in ("not_converged", "stalled"):
+            mean, p95 = self.steady_error
+            return (
+                "not converged: with noisy observations the max pair error must stay below "
+                f"{self.tolerance:g} for the last {self.window} steps; over them its mean is {mean:.3g} and "
+                "its 95th percentile "
+                f"{p95:.3g} (the noise floor); run more steps, lower the noise or raise the tolerance"
+            )
+        return STATUS_MESSAGES[status].format(
             advice=_advice(self),
             tol=self.tolerance,
             step=self.convergence_step,
