@@ -513,7 +513,25 @@ def test_cli_report_default_output_keeps_results_readable(results_df, tmp_path, 
 def test_cli_report_single_file_default_output(results_dir, capsys):
     f = results_dir / "part-0.parquet"
     assert main(["report", str(f)]) == 0
-    assert capsys.readouterr().out.strip() == str(results_dir / "part-0-report" / "report.md")
+    report = results_dir.resolve().parent / f"{results_dir.name}-part-0-report" / "report.md"
+    assert capsys.readouterr().out.strip() == str(report)
+    # nothing is written inside the results folder: it still reads as one table
+    assert not (results_dir / "part-0-report").exists()
+    assert len(pd.read_parquet(results_dir)) > 0
+
+
+def test_cli_report_single_file_outside_a_results_folder(results_df, tmp_path, capsys):
+    f = tmp_path / "alone.parquet"
+    results_df.to_parquet(f, index=False)
+    assert main(["report", str(f)]) == 0
+    assert capsys.readouterr().out.strip() == str(tmp_path / "alone-report" / "report.md")
+
+
+def test_cli_report_refuses_output_inside_results_folder(results_dir, capsys):
+    assert main(["report", str(results_dir), "--output", str(results_dir / "rep")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--output" in err and "inside the results folder" in err
+    assert not (results_dir / "rep").exists()
 
 
 @pytest.mark.parametrize(

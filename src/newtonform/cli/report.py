@@ -25,7 +25,8 @@ def add_parser(sub) -> None:
         metavar="DIR",
         default=None,
         help="output directory (default: RESULTS/_report; for a single file "
-        "FILE.parquet: FILE-report beside it)",
+        "FILE.parquet: FILE-report beside it, or DIR-FILE-report beside its folder DIR when that is a "
+        "results folder)",
     )
     p.add_argument(
         "--confidence",
@@ -50,6 +51,7 @@ def run(args) -> int:
     results = Path(args.results)
     if args.output is not None:
         output = Path(args.output)
+        _refuse_inside_results(output)
     else:
         output = _default_output(results)
     path = write_report(results, output, confidence=args.confidence, n_failed_examples=args.failed_examples)
@@ -57,13 +59,44 @@ def run(args) -> int:
     return 0
 
 
+def _is_results_dir(path: Path, besides: Path | None = None) -> bool:
+    """A sweep's folder (``_sweep.json``) or a folder of Parquet files (other than ``besides``)."""
+    if not path.is_dir():
+        return False
+    return (path / "_sweep.json").exists() or any(
+        p.name != getattr(besides, "name", None) for p in path.glob("*.parquet")
+    )
+
+
 def _default_output(results: Path) -> Path:
     """``RESULTS/_report`` for a directory, ``<stem>-report`` beside a single file.
 
     The leading underscore keeps the report out of the results table: pyarrow's
     dataset discovery (``pandas.read_parquet(RESULTS)``) and the sweep's check
-    for foreign files both skip names starting with ``_``.
+    for foreign files both skip names starting with ``_``. A single file inside a
+    results folder (a sweep's chunk) gets ``<folder>-<stem>-report`` beside the
+    folder, never a folder inside it.
     """
     if results.is_file():
+        if _is_results_dir(results.parent, besides=results):
+            folder = results.parent.resolve()
+            return folder.with_name(f"{folder.name}-{results.stem}-report")
         return results.with_name(f"{results.stem}-report")
     return results / "_report"
+
+
+def _refuse_inside_results(output: Path) -> None:
+    """Refuse an ``--output`` inside a results folder unless its name there starts with ``_``."""
+    from ..exceptions import InputError
+
+    out = output.resolve()
+    for parent in out.parents:
+        if _is_results_dir(parent):
+            first = out.relative_to(parent).parts[0]
+            if not first.startswith("_"):
+                raise InputError(
+                    f"--output {str(output)!r} is inside the results folder {str(parent)!r}; the report "
+                    "would be read as results and stop the sweep from resuming. Choose a folder outside "
+                    f"it, or one whose name starts with '_' (like the default {str(parent / '_report')!r})"
+                )
+            return
