@@ -153,31 +153,66 @@ def _draw_scene(traj, ax, world, path, which) -> list:
     return artists
 
 
+def _run_label(traj) -> str:
+    """``formation, method, step rule, seed`` of a run, for titles."""
+    params = traj.params or {}
+    meta = getattr(traj, "meta", None) or {}
+    parts = [traj.formation.name, traj.method]
+    rule = params.get("step_rule")
+    if rule is not None:
+        parts.append(f"{rule} step")
+    seed = meta.get("seed", params.get("seed"))
+    if seed is not None:
+        parts.append(f"seed {seed}")
+    return ", ".join(str(p) for p in parts)
+
+
+def _marker_legend_handles():
+    from matplotlib.lines import Line2D
+
+    return [
+        Line2D([], [], ls="", marker="o", color="0.3", label="start"),
+        Line2D([], [], ls="", marker="x", color="0.3", label="end"),
+    ]
+
+
 def plot_paths(traj, ax=None, *, max_robots_labelled: int = 12, world=None, path=None):
     """Paths of the robots (first two coordinates; 3-D axes get three), start o, end x.
 
-    In 2-D also the scene (module docstring): discs at the start and the end, obstacles, path.
+    A 1-D run is drawn as ``x1`` against the step. In 2-D also the scene (module
+    docstring): discs at the start and the end, obstacles, path.
     """
     ax = new_axes(ax, projection="3d" if traj.dim == 3 else None)
     pos = traj.positions
     cols = _colors(traj.n_robots)
     artists = _draw_scene(traj, ax, world, path, (0, -1))
     three = _is_3d(ax) and traj.dim >= 3
+    one = traj.dim == 1
     for i in range(traj.n_robots):
-        coords = [pos[:, i, k] for k in range(3 if three else 2)]
+        if one:
+            coords = [np.asarray(traj.steps, dtype=float), pos[:, i, 0]]
+        else:
+            coords = [pos[:, i, k] for k in range(3 if three else 2)]
         label = f"robot {i}" if traj.n_robots <= max_robots_labelled else None
         artists += ax.plot(*coords, color=cols[i], lw=1.0, label=label)
         artists.append(ax.scatter(*[c[:1] for c in coords], color=cols[i], marker="o", s=25))
         artists.append(ax.scatter(*[c[-1:] for c in coords], color=cols[i], marker="x", s=40))
-    ax.set_xlabel("x1")
-    ax.set_ylabel("x2")
+    if one:
+        ax.set_xlabel("step")
+        ax.set_ylabel("x1")
+    else:
+        ax.set_xlabel("x1")
+        ax.set_ylabel("x2")
     if three:
         ax.set_zlabel("x3")
-    else:
+    elif not one:
         ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title(f"Paths: {traj.formation.name}, {traj.method}")
-    if traj.n_robots <= max_robots_labelled:
-        ax.legend(fontsize="small", loc="best")
+    if traj.dim > 3 or (traj.dim == 3 and not three):
+        ax.set_title(f"Paths (x1-x2 projection): {_run_label(traj)}")
+    else:
+        ax.set_title(f"Paths: {_run_label(traj)}")
+    handles = ax.get_legend_handles_labels()[0] if traj.n_robots <= max_robots_labelled else []
+    ax.legend(handles=[*handles, *_marker_legend_handles()], fontsize="small", loc="best")
     return artists
 
 
@@ -187,11 +222,17 @@ def plot_final(traj, ax=None, *, world=None, path=None):
     The template is moved rigidly (reflection allowed) onto the final positions
     and drawn as open circles; dashed lines join template points at the shortest
     desired distance (the shape's outline; for sparse graphs, the graph's edges).
-    In 2-D also the scene: the robots as discs, the obstacles and the path.
+    When the run did not converge, a thin line joins each robot to its place in the
+    fitted shape. A 1-D run is drawn on the ``x1`` axis; in 3-D and higher, the
+    ``x1``-``x2`` projection (so labelled). In 2-D also the scene: the robots as
+    discs, the obstacles and the path.
     """
     ax = new_axes(ax)
     final = traj.final_positions
     fitted = fit_template(final, traj.formation.template)
+    if traj.dim == 1:  # draw on the line x2 = 0
+        final = np.c_[final, np.zeros(len(final))]
+        fitted = np.c_[fitted, np.zeros(len(fitted))]
     cols = _colors(traj.n_robots)
     artists = _draw_scene(traj, ax, world, path, (-1,))
     f = traj.formation
@@ -201,6 +242,12 @@ def plot_final(traj, ax=None, *, world=None, path=None):
         edges = [(i, j) for i, j in edges if f.distances[i, j] <= dmin * (1 + 1e-9)]
     for i, j in edges:
         artists += ax.plot(fitted[[i, j], 0], fitted[[i, j], 1], ls="--", lw=0.8, color="0.6")
+    if traj.status != "converged":
+        for i in range(traj.n_robots):
+            label = "to its place" if i == 0 else None
+            artists += ax.plot(
+                [final[i, 0], fitted[i, 0]], [final[i, 1], fitted[i, 1]], lw=0.7, color=cols[i], label=label
+            )
     artists.append(
         ax.scatter(
             fitted[:, 0],
@@ -217,8 +264,14 @@ def plot_final(traj, ax=None, *, world=None, path=None):
             artists.append(ax.annotate(str(i), p[:2], textcoords="offset points", xytext=(5, 5)))
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x1")
-    ax.set_ylabel("x2")
-    ax.set_title(f"Final positions after {traj.n_steps} steps ({traj.status.replace('_', ' ')})")
+    title = f"Final positions after {traj.n_steps} steps ({traj.status.replace('_', ' ')})"
+    if traj.dim == 1:
+        ax.set_yticks([])
+    else:
+        ax.set_ylabel("x2")
+    if traj.dim >= 3:
+        title += f"\nx1-x2 projection of {traj.dim}-D positions"
+    ax.set_title(title)
     ax.legend(fontsize="small", loc="best")
     return artists
 
