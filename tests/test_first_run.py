@@ -1,5 +1,7 @@
 """What a new user meets on a first try: figures, messages and files of the command line."""
 
+import json
+
 import matplotlib
 import numpy as np
 import pytest
@@ -67,3 +69,76 @@ def test_final_plot_of_unconverged_run_joins_robots_to_their_places():
     ax = Figure().add_subplot()
     plot_final(t, ax=ax)
     assert "to its place" in [x.get_text() for x in ax.get_legend().get_texts()]
+
+
+# -- messages name what the user typed ------------------------------------------------
+
+
+def _error(capsys, argv) -> str:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    return err
+
+
+@pytest.fixture(scope="module")
+def sweep_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sweep") / "sweep-1"
+    argv = ["sweep", "--methods", "newton-pairwise", "--formations", "paper-triangle", "--trials", "2"]
+    assert main([*argv, "--steps", "5", "--workers", "0", "--results", str(d)]) == 0
+    return d
+
+
+@pytest.mark.parametrize(
+    ("flags", "flag"),
+    [(["--confidence", "2"], "--confidence"), (["--failed-examples", "-1"], "--failed-examples")],
+)
+def test_report_errors_name_the_flag(sweep_dir, tmp_path, capsys, flags, flag):
+    err = _error(capsys, ["report", str(sweep_dir), "--output", str(tmp_path / "r"), *flags])
+    assert f"error: {flag} must be" in err
+    assert not any(word in err for word in ("write_report", "normal_quantile", "parameter of"))
+
+
+@pytest.mark.parametrize(
+    ("flags", "flag"),
+    [
+        (["--trials", "0"], "--trials"),
+        (["--workers", "-1"], "--workers"),
+        (["--noise-std", "-1"], "--noise-std"),
+    ],
+)
+def test_sweep_errors_name_the_flag(tmp_path, capsys, flags, flag):
+    argv = ["sweep", "--methods", "newton-pairwise", "--formations", "paper-triangle", "--steps", "5"]
+    err = _error(capsys, [*argv, "--results", str(tmp_path / "s"), *flags])
+    assert f"error: {flag} must be" in err
+    assert not any(word in err for word in ("SweepSpec", "run_sweep", "parameter of", "option of"))
+
+
+def test_simulate_option_errors_name_the_flag(tmp_path, capsys):
+    argv = ["simulate", "--formation", "paper-triangle", "--output-dir", str(tmp_path), "--noise-std", "-1"]
+    assert "error: --noise-std must be a number in [0, inf)" in _error(capsys, argv)
+
+
+def test_unknown_formation_lists_families_with_their_sizes(capsys):
+    with pytest.raises(nf.FormationError) as info:
+        nf.get_formation("polygon-N")
+    text = str(info.value)
+    assert "polygon-<N> (N >= 3)" in text and "grid-<R>x<C>" in text and "polygon-6" in text
+    assert ", polygon-N," not in text
+
+
+@pytest.mark.parametrize("rule", sorted(nf.step_size.STEP_RULES.names()))
+def test_not_converged_advice_fits_the_step_rule(rule):
+    f = nf.get_formation("paper-triangle")
+    t = nf.simulate(f, nf.random_initial_positions(f, rng=0), n_steps=3, step_rule=rule)
+    assert t.status == "not_converged"
+    assert ("adaptive step size" in t.message) == (rule != "adaptive")
+
+
+def test_navigate_numbers_targets_from_1_like_the_paper(tmp_path, capsys):
+    assert main(["navigate", "--output-dir", str(tmp_path)]) == 0
+    assert "reached target Z_2 [2.0, 3.0]" in capsys.readouterr().out
+    nav = json.loads((tmp_path / "navigation.json").read_text())
+    assert nav["target"] == "Z_2" and nav["target_number"] == 2
+    res = nf.navigate([[1, 1], [2, 3], [3, 8]], [2.5, 2.0])
+    assert res.target_index == 1 and res.target_label == "Z_2"

@@ -89,11 +89,11 @@ def test_cli_config_file_and_overrides(tmp_path, capsys):
         ),
         (
             ["--methods", "consensus", "--formations", "paper-triangle", "--boxes", "-1"],
-            "--boxes: The 'boxes' parameter",
+            "--boxes must be",
         ),
         (
             ["--methods", "consensus", "--formations", "paper-triangle", "--trials", "0"],
-            "--trials: The 'trials' parameter",
+            "--trials must be an int",
         ),
         (
             [
@@ -110,10 +110,10 @@ def test_cli_config_file_and_overrides(tmp_path, capsys):
         ),
         (
             ["--methods", "consensus", "--formations", "paper-triangle", "--step-rule", "halving"],
-            "--step-rule: The 'step_rule' parameter of SweepSpec: unknown value 'halving'",
+            "--step-rule: unknown value 'halving'",
         ),
         (["--formations", "paper-triangle"], "needs --methods"),
-        (["--methods", "consensus", "--formations", "paper-triangle", "--workers", "-2"], "'workers'"),
+        (["--methods", "consensus", "--formations", "paper-triangle", "--workers", "-2"], "--workers must"),
         (["--config", "missing-sweep.yaml"], "missing-sweep.yaml"),
     ],
 )

@@ -34,7 +34,9 @@ class NavigationResult:
         singular; the path ends there) or ``"diverged"`` (the next Newton iterate
         or its residual overflowed; the path ends before it).
     target_index : int or None
-        The target reached (``status == "reached"``), else the nearest one.
+        The 0-based index into ``targets`` of the target reached (``status == "reached"``),
+        else of the nearest one. Messages number the targets from 1 like the paper:
+        index ``k`` is ``Z_{k+1}`` (:attr:`target_label`).
     distance : float
         Final distance to that target.
     residual : ndarray, shape (n_steps + 1,)
@@ -54,10 +56,15 @@ class NavigationResult:
         return int(self.path.shape[0] - 1)
 
     @property
+    def target_label(self) -> str | None:
+        """The paper's name of :attr:`target_index`: ``"Z_1"`` for index 0, ..., ``"Z_m"``."""
+        return None if self.target_index is None else f"Z_{self.target_index + 1}"
+
+    @property
     def message(self) -> str:
         if self.status == "reached":
             return (
-                f"reached target {self.target_index} "
+                f"reached target {self.target_label} "
                 f"{self.target_function.targets[self.target_index].tolist()} in {self.n_steps} "
                 f"steps (distance {self.distance:.3g})"
             )
@@ -74,7 +81,7 @@ class NavigationResult:
             )
         return (
             f"no target within tolerance after {self.n_steps} steps (nearest: target "
-            f"{self.target_index} at distance {self.distance:.3g}); allow more steps"
+            f"{self.target_label} at distance {self.distance:.3g}); allow more steps"
         )
 
 

@@ -177,6 +177,16 @@ _ENTRIES = [
 ]
 
 
+#: The parametrized names as messages show them: placeholder, and what it accepts.
+_PATTERN_TEXT = {
+    "polygon-N": "polygon-<N> (N >= 3)",
+    "line-N": "line-<N> (N >= 2)",
+    "grid-RxC": "grid-<R>x<C> (R x C >= 2)",
+    "helix-N": "helix-<N> (N >= 2)",
+}
+_EXAMPLES = {"polygon-N": "polygon-6", "line-N": "line-5", "grid-RxC": "grid-2x3", "helix-N": "helix-8"}
+
+
 def list_formations() -> list[FormationEntry]:
     """The built-in formation names and what they are."""
     return list(_ENTRIES)
@@ -194,5 +204,10 @@ def get_formation(name: str) -> Formation:
         m = re.fullmatch(entry.regex, str(name))
         if m:
             return entry.build(*m.groups()).with_name(str(name))
-    valid = ", ".join(e.pattern for e in _ENTRIES)
-    raise FormationError(f"unknown formation {name!r}; built-ins are: {valid} (or a YAML file path)")
+    valid = ", ".join(_PATTERN_TEXT.get(e.pattern, e.pattern) for e in _ENTRIES)
+    hint = ""
+    if str(name) in _PATTERN_TEXT:
+        hint = (
+            f" ({name} is a family: give a size, e.g. {_EXAMPLES[str(name)]}, or use it with 'sweep --sizes')"
+        )
+    raise FormationError(f"unknown formation {name!r}{hint}; built-ins are: {valid} (or a YAML file path)")

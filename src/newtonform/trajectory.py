@@ -554,8 +554,9 @@ _SCENE_SCALARS = (
 def _advice(traj: Trajectory) -> str:
     """What to try after a run that did not converge, given what it already used."""
     tips = ["run more steps"]
-    if traj.params.get("step_rule") != "adaptive":
-        tips.append("try the adaptive step size")
+    rule = (traj.params or {}).get("step_rule")
+    if rule is not None and rule != "adaptive":  # a rule that ran and is not the paper's adaptive one
+        tips.append('try the adaptive step size (step rule "adaptive")')
     tips.append("another start")
     text = "; " + ", ".join(tips[:-1]) + " or " + tips[-1]
     if traj.method == "newton-pairwise":

@@ -67,7 +67,8 @@ def run(args) -> int:
             "targets": targets,
             "start": start,
             "status": res.status,
-            "target_index": res.target_index,
+            "target": res.target_label,  # Z_1..Z_m, numbered from 1 like the paper
+            "target_number": None if res.target_index is None else res.target_index + 1,
             "distance": res.distance,
             "n_steps": res.n_steps,
         },

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ._flags import flags_for
+
 __all__ = ["add_parser", "run"]
 
 
@@ -54,7 +56,10 @@ def run(args) -> int:
         _refuse_inside_results(output)
     else:
         output = _default_output(results)
-    path = write_report(results, output, confidence=args.confidence, n_failed_examples=args.failed_examples)
+    with flags_for({"confidence": "--confidence", "n_failed_examples": "--failed-examples"}):
+        path = write_report(
+            results, output, confidence=args.confidence, n_failed_examples=args.failed_examples
+        )
     print(path)
     return 0
 

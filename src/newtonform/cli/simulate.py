@@ -15,6 +15,7 @@ from ._common import (
     prepare_output_dir,
     stage_arguments,
 )
+from ._flags import flags_for, option_flags
 
 __all__ = ["add_parser", "run"]
 
@@ -115,7 +116,8 @@ def run(args) -> int:
         )
     from ..pipeline import build_pipeline
 
-    build_pipeline(formation, method=args.method, **stages)  # refuse bad options before any output
+    with flags_for(option_flags()):  # refuse bad options before any output
+        build_pipeline(formation, method=args.method, **stages)
     if args.animation is not None:
         from ..animation import check_animation_path
 

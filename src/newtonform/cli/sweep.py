@@ -15,6 +15,7 @@ from ..laws import LAWS
 from ..sweep.run import SpecError, SweepSpec, run_sweep, sweep_status
 from ..sweep.store import CORRUPT
 from ._common import add_stage_arguments, stage_arguments
+from ._flags import flag_message, flags_for
 
 __all__ = ["add_parser", "run", "spec_from_args"]
 
@@ -150,7 +151,7 @@ def spec_from_args(args) -> SweepSpec:
     except SpecError as exc:
         if exc.key in given or exc.key in axes:  # name the option the user typed
             flag = next((o for o, f in _FIELDS.items() if f == exc.key), exc.key).replace("_", "-")
-            raise InputError(f"--{flag}: {exc}") from None
+            raise InputError(flag_message(f"--{flag}", exc)) from None
         raise
 
 
@@ -158,7 +159,10 @@ def run(args) -> int:
     spec = spec_from_args(args)
     before = sweep_status(args.results, spec).done_trials
     progress = sys.stderr.isatty() if args.progress is None else args.progress
-    path = run_sweep(spec, args.results, workers=args.workers, scheduler=args.scheduler, progress=progress)
+    with flags_for({"workers": "--workers", "scheduler": "--scheduler"}):
+        path = run_sweep(
+            spec, args.results, workers=args.workers, scheduler=args.scheduler, progress=progress
+        )
     status = sweep_status(path, spec)
     moved = getattr(path, "moved_aside", ())
     if moved:
