@@ -142,3 +142,26 @@ def test_navigate_numbers_targets_from_1_like_the_paper(tmp_path, capsys):
     assert nav["target"] == "Z_2" and nav["target_number"] == 2
     res = nf.navigate([[1, 1], [2, 3], [3, 8]], [2.5, 2.0])
     assert res.target_index == 1 and res.target_label == "Z_2"
+
+
+# -- quiet terminal -------------------------------------------------------------------
+
+
+def test_interrupted_sweep_shuts_dask_down_quietly(tmp_path, capfd, monkeypatch):
+    from newtonform.sweep.store import SweepStore
+
+    def interrupt(self, name, table):  # Ctrl-C: SIGINT to every process of the terminal's group
+        import signal
+
+        psutil = pytest.importorskip("psutil")
+
+        for child in psutil.Process().children(recursive=True):
+            child.send_signal(signal.SIGINT)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(SweepStore, "write_chunk", interrupt)
+    argv = ["sweep", "--methods", "newton-pairwise", "--formations", "paper-triangle", "--trials", "4"]
+    argv += ["--chunk-size", "1", "--steps", "5", "--workers", "1", "--no-progress"]
+    assert main([*argv, "--results", str(tmp_path / "s")]) == 130
+    err = capfd.readouterr().err
+    assert err == "newtonform: interrupted\n", err

@@ -38,6 +38,7 @@ Names starting with ``.`` or ``_`` are ignored by ``pandas.read_parquet(DIR)``
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -771,7 +772,9 @@ def run_chunks(
     # little memory, so the workers keep glibc's default (the nannies read this at start).
     environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
     environ.pop("MALLOC_TRIM_THRESHOLD_", None)
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}), _sigint_ignored():
+        # the worker processes inherit SIGINT ignored: Ctrl-C reaches only this process, which
+        # shuts the cluster down (no tracebacks from every worker)
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
@@ -782,8 +785,51 @@ def run_chunks(
             # no dashboard; the scheduler's remaining HTTP routes on a free local port
             scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
         )
-    with cluster, Client(cluster, set_as_default=False) as client:
-        _run_on(client, task, chunks, max(1, CPU_COUNT // n), done)
+    interrupted = False
+    try:
+        client = Client(cluster, set_as_default=False)
+        try:
+            _run_on(client, task, chunks, max(1, CPU_COUNT // n), done)
+        except KeyboardInterrupt:
+            interrupted = True
+            raise
+        finally:
+            with _quiet_dask() if interrupted else contextlib.nullcontext():
+                client.close()
+    finally:
+        with _quiet_dask() if interrupted else contextlib.nullcontext():
+            cluster.close()
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    """Ignore SIGINT while worker processes start (they inherit it), in the main thread only."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+@contextlib.contextmanager
+def _quiet_dask():
+    """Silence Dask's loggers while a cluster is torn down after an interrupt."""
+    names = ("distributed", "tornado", "asyncio")
+    loggers = [logging.getLogger(n) for n in names]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.CRITICAL + 1)
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
 
 
 def _run_on(client, task, chunks, numba_threads, done) -> None:
