@@ -165,3 +165,59 @@ def test_interrupted_sweep_shuts_dask_down_quietly(tmp_path, capfd, monkeypatch)
     assert main([*argv, "--results", str(tmp_path / "s")]) == 130
     err = capfd.readouterr().err
     assert err == "newtonform: interrupted\n", err
+
+
+def test_trajectory_and_batch_print_one_short_line():
+    f = nf.get_formation("paper-triangle")
+    t = nf.simulate(f, nf.random_initial_positions(f, rng=0), n_steps=30)
+    text = repr(t)
+    assert "\n" not in text and len(text) < 250 and "paper-triangle" in text and "n_steps=30" in text
+    x0 = np.stack([nf.random_initial_positions(f, rng=s) for s in range(3)])
+    b = nf.simulate_batch(f, x0, n_steps=30)
+    text = repr(b)
+    assert "\n" not in text and len(text) < 250 and "n_trials=3" in text and "converged=" in text
+
+
+def test_zero_steps_figures_without_warnings(tmp_path, capsys):
+    # filterwarnings = error: a matplotlib warning would fail the run
+    argv = ["simulate", "--formation", "paper-triangle", "--steps", "0", "--output-dir", str(tmp_path)]
+    assert main(argv) == 0
+    assert "Warning" not in capsys.readouterr().err
+    assert (tmp_path / "distances_zoom.png").exists()
+
+
+@pytest.mark.parametrize("flag", [[], ["--no-progress"]])
+def test_no_progress_bars_when_stderr_is_not_a_terminal(tmp_path, capsys, flag):
+    argv = ["simulate", "--formation", "paper-triangle", "--steps", "20", "--no-figures"]
+    assert main([*argv, *flag, "--output-dir", str(tmp_path)]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_progress_flag_forces_bars(tmp_path, capsys):
+    argv = ["simulate", "--formation", "paper-triangle", "--steps", "20", "--no-figures", "--progress"]
+    assert main([*argv, "--output-dir", str(tmp_path)]) == 0
+    assert "newton-pairwise paper-triangle" in capsys.readouterr().err
+
+
+def test_reproduce_bars_name_the_run(monkeypatch, tmp_path):
+    import newtonform.reproduce as rp
+
+    labels = []
+
+    def fake_batch(run, x0, n_steps, step_size, progress):
+        labels.append(progress)
+        raise KeyboardInterrupt  # enough: the label of the first bar is known
+
+    monkeypatch.setattr(rp, "_batch", fake_batch)
+    with pytest.raises(KeyboardInterrupt):
+        rp.run_paper_scenario(rp.PAPER_RUNS[1], n_trials=2, progress=True)
+    assert labels == [f"{rp.PAPER_RUNS[1].key}: 2 starts"]
+
+
+@pytest.mark.parametrize("command", ["simulate", "reproduce", "animate", "sweep"])
+def test_commands_with_bars_take_progress_flags(command):
+    from newtonform.cli import build_parser
+
+    sub = build_parser()._subparsers._group_actions[0].choices[command]
+    flags = {s for a in sub._actions for s in a.option_strings}
+    assert {"--progress", "--no-progress"} <= flags

@@ -154,7 +154,8 @@ def run_paper_scenario(
     seeds = np.arange(n_trials)
     f = get_formation(run.formation)
     x0 = np.stack([random_initial_positions(f, rng=int(s)) for s in seeds])
-    batch = _batch(run, x0, run.n_steps, STEP_SIZE, progress)
+    label = f"{run.key}: {n_trials} starts" if progress else False
+    batch = _batch(run, x0, run.n_steps, STEP_SIZE, label)
     m = batch_metrics(batch)
     failed = np.flatnonzero(~m["converged"])
     n_late, still = 0, np.zeros(0)
@@ -165,7 +166,7 @@ def run_paper_scenario(
             batch.final_positions[failed],
             EXTEND_FACTOR * run.n_steps,
             batch.step_sizes[failed, -1],
-            progress,
+            f"{run.key}: {len(failed)} unconverged, {EXTEND_FACTOR}x more steps" if progress else False,
         )
         ok = more.converged
         n_late, still = int(ok.sum()), more.final_max_error[~ok]

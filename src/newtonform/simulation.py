@@ -199,7 +199,7 @@ def simulate_batch(
     window: int = DEFAULT_WINDOW,
     record_every: int | None = 1,
     tail: int = 0,
-    progress: bool = False,
+    progress: bool | str = False,
     meta: list | None = None,
     **options,
 ) -> BatchResult:
@@ -240,8 +240,8 @@ def simulate_batch(
         Also keep the positions of the last ``tail`` steps and the final one,
         ``BatchResult.tail_positions`` of shape ``(n_trials, tail + 1, n_robots,
         dim)``, for steady-state metrics (oscillation) when ``record_every`` thins.
-    progress : bool
-        Show a progress bar.
+    progress : bool or str
+        Show a progress bar on stderr; a string is its label (default: the law and formation).
     meta : list of dict, optional
         Per-trial metadata stored with the result.
     **options
@@ -302,7 +302,8 @@ def simulate_batch(
             float(np.abs(x).max(initial=0.0)) + n_steps * float(lam.max(initial=0.0)),
             "positions (initial ones plus n_steps times the step size)",
         )
-    bar = _progress(n_steps, progress, f"{pipe.law.name} {f.name}")
+    label = progress if isinstance(progress, str) else f"{pipe.law.name} {f.name}"
+    bar = _progress(n_steps, progress, label)
     try:
         if compiled is not None:
             from .kernels import run_batch
@@ -604,7 +605,7 @@ def simulate(
     seed=None,
     tolerance: float = DEFAULT_TOLERANCE,
     record_every: int | None = 1,
-    progress: bool = False,
+    progress: bool | str = False,
     meta: dict | None = None,
     **options,
 ) -> Trajectory:
@@ -680,12 +681,15 @@ def _step_sizes(step_size, n_trials: int, n_robots: int, where: str) -> np.ndarr
     return arr
 
 
-def _progress(total: int, enabled: bool, desc: str):
+def _progress(total: int, enabled, desc: str):
+    """A tqdm bar on stderr labelled ``desc``, or None (not ``enabled``, or nothing to do)."""
     if not enabled or total == 0:
         return None
+    import sys
+
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, desc=desc, unit="step", leave=False)
+    return tqdm(total=total, desc=desc, unit="step", leave=False, file=sys.stderr)
 
 
 def _available_memory() -> int | None:

@@ -158,6 +158,14 @@ class Trajectory:
     motion_shape_error: np.ndarray | None = None
 
     # -- derived ------------------------------------------------------------------
+    def __repr__(self) -> str:  # a line, not every array
+        rule = (self.params or {}).get("step_rule")
+        return (
+            f"Trajectory(formation={self.formation.name!r}, method={self.method!r}, "
+            f"step_rule={rule!r}, n_robots={self.n_robots}, dim={self.dim}, n_steps={self.n_steps}, "
+            f"status={self.status!r}, final_max_error={self.final_max_error:.3g})"
+        )
+
     @property
     def n_steps(self) -> int:
         return int(self.max_error.shape[0] - 1)
@@ -474,6 +482,15 @@ class BatchResult:
     def adaptive(self) -> bool:
         """Whether the paper's adaptive step-size rule ran."""
         return self.params.get("step_rule") == "adaptive"
+
+    def __repr__(self) -> str:  # a line, not every array
+        rule = (self.params or {}).get("step_rule")
+        n_robots, dim = self.positions.shape[2:]
+        return (
+            f"BatchResult(formation={self.formation.name!r}, method={self.method!r}, "
+            f"step_rule={rule!r}, n_trials={self.n_trials}, n_robots={n_robots}, dim={dim}, "
+            f"n_steps={self.n_steps}, converged={int(self.converged.sum())}/{self.n_trials})"
+        )
 
     @property
     def n_trials(self) -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ._common import nonneg_int, positive_float, positive_int
+from ._progress import add_progress_argument, progress_enabled
 
 __all__ = ["add_parser", "run"]
 
@@ -74,6 +75,7 @@ def add_parser(sub) -> None:
         default=None,
         help="obstacles to draw (world file; default: RUN_DIR/world.yaml when present)",
     )
+    add_progress_argument(p)
     p.set_defaults(run=run)
 
 
@@ -100,7 +102,7 @@ def run(args) -> int:
         world=world,
         radius=args.robot_radius,
         trail=args.trail,
-        progress=True,
+        progress=progress_enabled(args),
     )
     print(f"wrote {path}")
     return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ..reproduce import reproduce_paper
 from ._common import prepare_output_dir
+from ._progress import add_progress_argument, progress_enabled
 
 __all__ = ["add_parser", "run"]
 
@@ -21,6 +22,7 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--trials", type=int, default=100, metavar="N", help="seeded random starts per run (default: 100)"
     )
+    add_progress_argument(p)
     p.set_defaults(run=run)
 
 
@@ -30,6 +32,6 @@ def run(args) -> int:
 
         raise InputError(f"--trials must be at least 1; got {args.trials}")
     out = prepare_output_dir(args.output_dir)
-    path = reproduce_paper(out, n_trials=args.trials, progress=True)
+    path = reproduce_paper(out, n_trials=args.trials, progress=progress_enabled(args))
     print(f"wrote {path}")
     return 0

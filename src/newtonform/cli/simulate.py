@@ -16,6 +16,7 @@ from ._common import (
     stage_arguments,
 )
 from ._flags import flags_for, option_flags
+from ._progress import add_progress_argument, progress_enabled
 
 __all__ = ["add_parser", "run"]
 
@@ -97,6 +98,7 @@ def add_parser(sub) -> None:
         help="also write an animation of the run: FILE.gif, FILE.mp4 (extra 'video') or FILE.html, "
         "with the defaults of 'newtonform animate'",
     )
+    add_progress_argument(p)
     p.set_defaults(run=run)
 
 
@@ -132,7 +134,7 @@ def run(args) -> int:
         seed=seed,
         tolerance=args.tolerance,
         window=args.window,
-        progress=True,
+        progress=progress_enabled(args),
         meta={
             "seed": seed,
             "init": args.init,
@@ -152,7 +154,7 @@ def run(args) -> int:
     if args.animation is not None:
         from ..animation import save_animation
 
-        print(f"wrote {save_animation(traj, args.animation, progress=True)}")
+        print(f"wrote {save_animation(traj, args.animation, progress=progress_enabled(args))}")
     return 0
 
 

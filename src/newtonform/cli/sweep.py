@@ -8,7 +8,6 @@ the spec and any option given on the command line replaces that field.
 from __future__ import annotations
 
 import argparse
-import sys
 
 from ..exceptions import InputError
 from ..laws import LAWS
@@ -16,6 +15,7 @@ from ..sweep.run import SpecError, SweepSpec, run_sweep, sweep_status
 from ..sweep.store import CORRUPT
 from ._common import add_stage_arguments, stage_arguments
 from ._flags import flag_message, flags_for
+from ._progress import progress_enabled
 
 __all__ = ["add_parser", "run", "spec_from_args"]
 
@@ -158,7 +158,7 @@ def spec_from_args(args) -> SweepSpec:
 def run(args) -> int:
     spec = spec_from_args(args)
     before = sweep_status(args.results, spec).done_trials
-    progress = sys.stderr.isatty() if args.progress is None else args.progress
+    progress = progress_enabled(args)
     with flags_for({"workers": "--workers", "scheduler": "--scheduler"}):
         path = run_sweep(
             spec, args.results, workers=args.workers, scheduler=args.scheduler, progress=progress

@@ -323,7 +323,8 @@ def plot_distances_zoom(
         artists += ax.plot(t, d[:, i, j], lw=0.8)
     artists.append(ax.axhline(around, ls="--", color="k", lw=0.8))
     ax.set_ylim(around - span, around + span)
-    ax.set_xlim(t[0], t[-1])
+    if t[-1] > t[0]:  # a run of 0 steps has one record: let matplotlib pad the single point
+        ax.set_xlim(t[0], t[-1])
     ax.set_xlabel("step")
     ax.set_ylabel("distance between robots")
     ax.set_title(f"Zoom near d = {around:.4g} (last {len(t) - 1} steps)")
