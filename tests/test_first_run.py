@@ -221,3 +221,13 @@ def test_commands_with_bars_take_progress_flags(command):
     sub = build_parser()._subparsers._group_actions[0].choices[command]
     flags = {s for a in sub._actions for s in a.option_strings}
     assert {"--progress", "--no-progress"} <= flags
+
+
+def test_no_figures_run_removes_the_old_figures(tmp_path):
+    argv = ["simulate", "--formation", "paper-triangle", "--steps", "5", "--output-dir", str(tmp_path)]
+    assert main(argv) == 0
+    assert all((tmp_path / name).exists() for name in RUN_FIGURES.values())
+    (tmp_path / "mine.png").write_bytes(b"")
+    assert main([*argv, "--no-figures"]) == 0
+    assert not any((tmp_path / name).exists() for name in RUN_FIGURES.values())
+    assert (tmp_path / "mine.png").exists()

@@ -90,7 +90,11 @@ def add_parser(sub) -> None:
     )
     add_stage_arguments(p, lists=False)
     p.add_argument("--output-dir", required=True, metavar="DIR")
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--no-figures",
+        action="store_true",
+        help="skip the PNG figures (and delete those of an earlier run in DIR)",
+    )
     p.add_argument(
         "--animation",
         metavar="FILE",
@@ -149,6 +153,8 @@ def run(args) -> int:
     write_json(traj.summary(), out / "summary.json")
     if not args.no_figures:
         _figures(traj, out)
+    else:
+        _remove_old_figures(out)
     print(f"{traj.message}")
     print(f"wrote {out}")
     if args.animation is not None:
@@ -162,3 +168,11 @@ def _figures(traj, out) -> None:
     from ..plotting.trajectory import save_run_figures
 
     save_run_figures(traj, out)
+
+
+def _remove_old_figures(out) -> None:
+    """Delete the figures an earlier run left in ``out``: they would not show this run."""
+    from ..plotting.trajectory import RUN_FIGURES
+
+    for name in RUN_FIGURES.values():
+        (out / name).unlink(missing_ok=True)
