@@ -1,4 +1,4 @@
-# The comparison of issue "Honest comparison": every law on the paper's two shapes,
+# An even comparison: every law on the paper's two shapes,
 # 1000 random starts each in [0, 10]^2, lambda = 0.01, 3000 steps, fixed step.
 # Run with:  newtonform sweep --config examples/sweep-paper.yaml --results results/sweep-paper
 methods: [newton-pairwise, newton-single, gradient-squared, gradient-distance, consensus]
