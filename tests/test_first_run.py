@@ -231,3 +231,15 @@ def test_no_figures_run_removes_the_old_figures(tmp_path):
     assert main([*argv, "--no-figures"]) == 0
     assert not any((tmp_path / name).exists() for name in RUN_FIGURES.values())
     assert (tmp_path / "mine.png").exists()
+
+
+def test_final_positions_csv_continues_a_run(tmp_path):
+    from newtonform.io import read_trajectory_csv
+
+    first, second = tmp_path / "a", tmp_path / "b"
+    argv = ["simulate", "--formation", "paper-triangle", "--steps", "30", "--no-figures"]
+    assert main([*argv, "--output-dir", str(first)]) == 0
+    t1 = nf.Trajectory.load(first / "trajectory.npz")
+    assert main([*argv, "--init", str(first / "final_positions.csv"), "--output-dir", str(second)]) == 0
+    _, positions = read_trajectory_csv(second / "trajectory.csv")
+    np.testing.assert_array_equal(positions[0], t1.final_positions)  # exact floats

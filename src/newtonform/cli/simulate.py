@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from .._tolerances import DEFAULT_TOLERANCE
 from .._version import __version__
-from ..io import read_positions_csv, write_json, write_trajectory_csv
+from ..io import read_positions_csv, write_json, write_positions_csv, write_trajectory_csv
 from ..simulation import DEFAULT_WINDOW, random_initial_positions, simulate
 from ._common import (
     add_stage_arguments,
@@ -18,7 +18,10 @@ from ._common import (
 from ._flags import flags_for, option_flags
 from ._progress import add_progress_argument, progress_enabled
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "run", "FINAL_POSITIONS"]
+
+#: The last positions of a run, in the CSV format of ``--init`` (to continue the run).
+FINAL_POSITIONS = "final_positions.csv"
 
 
 def add_parser(sub) -> None:
@@ -27,7 +30,8 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         "simulate",
         help="simulate one formation run",
-        description="Simulate one run and write trajectory.csv, trajectory.npz (what 'newtonform animate' "
+        description="Simulate one run and write trajectory.csv, final_positions.csv (for --init), "
+        "trajectory.npz (what 'newtonform animate' "
         "reads), summary.json and figures to DIR. Every "
         "stage of the step pipeline (sensing, law, safety, vehicle, schedule, step rule) and each of "
         "its options can be set.",
@@ -70,7 +74,8 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--init",
         metavar="FILE.csv",
-        help="initial positions: header x1,x2[,x3...], one row per robot in index order",
+        help="initial positions: header x1,x2[,x3...], one row per robot in index order (such as "
+        "DIR/final_positions.csv of an earlier run, to continue it)",
     )
     p.add_argument(
         "--seed",
@@ -149,6 +154,7 @@ def run(args) -> int:
         **stages,
     )
     write_trajectory_csv(traj.steps, traj.positions, out / "trajectory.csv")
+    write_positions_csv(traj.final_positions, out / FINAL_POSITIONS)  # what --init reads
     traj.save(out / "trajectory.npz")
     write_json(traj.summary(), out / "summary.json")
     if not args.no_figures:
