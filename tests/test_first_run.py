@@ -243,3 +243,9 @@ def test_final_positions_csv_continues_a_run(tmp_path):
     assert main([*argv, "--init", str(first / "final_positions.csv"), "--output-dir", str(second)]) == 0
     _, positions = read_trajectory_csv(second / "trajectory.csv")
     np.testing.assert_array_equal(positions[0], t1.final_positions)  # exact floats
+
+
+def test_1d_run_animates(traj_1d, tmp_path):
+    from newtonform.animation import save_animation
+
+    assert save_animation(traj_1d, tmp_path / "run.html").stat().st_size > 0

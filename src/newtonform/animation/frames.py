@@ -191,7 +191,8 @@ class FormationFrames:
         if pos.ndim != 3:
             raise InputError(f"positions must have shape (n_records, n_robots, dim). Got {pos.shape}.")
         self.positions = pos
-        self.xy = pos[..., :2]
+        # a 1-D run moves along the x1 axis (x2 = 0)
+        self.xy = pos[..., :2] if pos.shape[-1] >= 2 else np.concatenate([pos, np.zeros_like(pos)], axis=-1)
         self.steps = np.asarray(traj.steps)
         n_rec, n, dim = pos.shape
         self.world = getattr(traj, "world", None) if world is None else world
@@ -266,9 +267,13 @@ class FormationFrames:
             )
             ax.set_ylabel("x2")
             ax.set_title(f"{ax.get_title()}: {dim}-D run projected on x1-x2")
-        else:
+        elif dim == 2:
             ax.set_xlabel("x1")
             ax.set_ylabel("x2")
+        else:
+            ax.set_xlabel("x1")
+            ax.set_yticks([])
+            ax.set_title(f"{ax.get_title()}: 1-D run on the x1 axis")
         self.colorbar = None
         if colorbar and len(self.ii):
             self.colorbar = ax.figure.colorbar(self.edges, ax=ax, shrink=0.85, pad=0.02)
@@ -301,6 +306,8 @@ class FormationFrames:
         ext = _world_extent(self.world)
         if ext is not None:
             lo, hi = np.minimum(lo, ext[0]), np.maximum(hi, ext[1])
+        if self.positions.shape[-1] == 1:  # the x1 axis in a band of a third of its length
+            lo[1], hi[1] = -(hi[0] - lo[0]) / 6.0, (hi[0] - lo[0]) / 6.0
         pad = 0.05 * max(float(np.max(hi - lo)), 1e-9)
         self.ax.set_xlim(lo[0] - pad, hi[0] + pad)
         self.ax.set_ylim(lo[1] - pad, hi[1] + pad)
