@@ -158,6 +158,14 @@ class Trajectory:
     motion_shape_error: np.ndarray | None = None
 
     # -- derived ------------------------------------------------------------------
+    def __repr__(self) -> str:  # a line, not every array
+        rule = (self.params or {}).get("step_rule")
+        return (
+            f"Trajectory(formation={self.formation.name!r}, method={self.method!r}, "
+            f"step_rule={rule!r}, n_robots={self.n_robots}, dim={self.dim}, n_steps={self.n_steps}, "
+            f"status={self.status!r}, final_max_error={self.final_max_error:.3g})"
+        )
+
     @property
     def n_steps(self) -> int:
         return int(self.max_error.shape[0] - 1)
@@ -484,6 +492,15 @@ class BatchResult:
         """Whether the paper's adaptive step-size rule ran."""
         return self.params.get("step_rule") == "adaptive"
 
+    def __repr__(self) -> str:  # a line, not every array
+        rule = (self.params or {}).get("step_rule")
+        n_robots, dim = self.positions.shape[2:]
+        return (
+            f"BatchResult(formation={self.formation.name!r}, method={self.method!r}, "
+            f"step_rule={rule!r}, n_trials={self.n_trials}, n_robots={n_robots}, dim={dim}, "
+            f"n_steps={self.n_steps}, converged={int(self.converged.sum())}/{self.n_trials})"
+        )
+
     @property
     def n_trials(self) -> int:
         return int(self.positions.shape[0])
@@ -563,8 +580,9 @@ _SCENE_SCALARS = (
 def _advice(traj: Trajectory) -> str:
     """What to try after a run that did not converge, given what it already used."""
     tips = ["run more steps"]
-    if traj.params.get("step_rule") != "adaptive":
-        tips.append("try the adaptive step size")
+    rule = (traj.params or {}).get("step_rule")
+    if rule is not None and rule != "adaptive":  # a rule that ran and is not the paper's adaptive one
+        tips.append('try the adaptive step size (step rule "adaptive")')
     tips.append("another start")
     text = "; " + ", ".join(tips[:-1]) + " or " + tips[-1]
     if traj.method == "newton-pairwise":

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from .._tolerances import DEFAULT_TOLERANCE
 from .._version import __version__
-from ..io import read_positions_csv, write_json, write_trajectory_csv
+from ..io import read_positions_csv, write_json, write_positions_csv, write_trajectory_csv
 from ..simulation import DEFAULT_WINDOW, random_initial_positions, simulate
 from ._common import (
     add_stage_arguments,
@@ -15,8 +15,13 @@ from ._common import (
     prepare_output_dir,
     stage_arguments,
 )
+from ._flags import flags_for, option_flags
+from ._progress import add_progress_argument, progress_enabled
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "run", "FINAL_POSITIONS"]
+
+#: The last positions of a run, in the CSV format of ``--init`` (to continue the run).
+FINAL_POSITIONS = "final_positions.csv"
 
 
 def add_parser(sub) -> None:
@@ -25,7 +30,8 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         "simulate",
         help="simulate one formation run",
-        description="Simulate one run and write trajectory.csv, trajectory.npz (what 'newtonform animate' "
+        description="Simulate one run and write trajectory.csv, final_positions.csv (for --init), "
+        "trajectory.npz (what 'newtonform animate' "
         "reads), summary.json and figures to DIR. Every "
         "stage of the step pipeline (sensing, law, safety, vehicle, schedule, step rule) and each of "
         "its options can be set.",
@@ -68,7 +74,8 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--init",
         metavar="FILE.csv",
-        help="initial positions: header x1,x2[,x3...], one row per robot in index order",
+        help="initial positions: header x1,x2[,x3...], one row per robot in index order (such as "
+        "DIR/final_positions.csv of an earlier run, to continue it)",
     )
     p.add_argument(
         "--seed",
@@ -88,7 +95,11 @@ def add_parser(sub) -> None:
     )
     add_stage_arguments(p, lists=False)
     p.add_argument("--output-dir", required=True, metavar="DIR")
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--no-figures",
+        action="store_true",
+        help="skip the PNG figures (and delete those of an earlier run in DIR)",
+    )
     p.add_argument(
         "--animation",
         metavar="FILE",
@@ -96,6 +107,7 @@ def add_parser(sub) -> None:
         help="also write an animation of the run: FILE.gif, FILE.mp4 (extra 'video') or FILE.html, "
         "with the defaults of 'newtonform animate'",
     )
+    add_progress_argument(p)
     p.set_defaults(run=run)
 
 
@@ -115,7 +127,8 @@ def run(args) -> int:
         )
     from ..pipeline import build_pipeline
 
-    build_pipeline(formation, method=args.method, **stages)  # refuse bad options before any output
+    with flags_for(option_flags()):  # refuse bad options before any output
+        build_pipeline(formation, method=args.method, **stages)
     if args.animation is not None:
         from ..animation import check_animation_path
 
@@ -130,7 +143,7 @@ def run(args) -> int:
         seed=seed,
         tolerance=args.tolerance,
         window=args.window,
-        progress=True,
+        progress=progress_enabled(args),
         meta={
             "seed": seed,
             "init": args.init,
@@ -141,16 +154,19 @@ def run(args) -> int:
         **stages,
     )
     write_trajectory_csv(traj.steps, traj.positions, out / "trajectory.csv")
+    write_positions_csv(traj.final_positions, out / FINAL_POSITIONS)  # what --init reads
     traj.save(out / "trajectory.npz")
     write_json(traj.summary(), out / "summary.json")
     if not args.no_figures:
         _figures(traj, out)
+    else:
+        _remove_old_figures(out)
     print(f"{traj.message}")
     print(f"wrote {out}")
     if args.animation is not None:
         from ..animation import save_animation
 
-        print(f"wrote {save_animation(traj, args.animation, progress=True)}")
+        print(f"wrote {save_animation(traj, args.animation, progress=progress_enabled(args))}")
     return 0
 
 
@@ -158,3 +174,11 @@ def _figures(traj, out) -> None:
     from ..plotting.trajectory import save_run_figures
 
     save_run_figures(traj, out)
+
+
+def _remove_old_figures(out) -> None:
+    """Delete the figures an earlier run left in ``out``: they would not show this run."""
+    from ..plotting.trajectory import RUN_FIGURES
+
+    for name in RUN_FIGURES.values():
+        (out / name).unlink(missing_ok=True)
