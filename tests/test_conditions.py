@@ -303,11 +303,11 @@ def test_noise_and_range_noise_together_are_refused(triangle):
 @pytest.mark.parametrize(
     ("flag", "value", "fragment"),
     [
-        ("--noise-std", "-1", "'noise_std' option"),
-        ("--delay-steps", "-3", "'delay_steps' option"),
-        ("--loss-prob", "2", "'loss_prob' option"),
-        ("--update-prob", "1.01", "'update_prob' option"),
-        ("--sensing-radius", "0", "'sensing_radius' option"),
+        ("--noise-std", "-1", "--noise-std must be a number in [0, inf)"),
+        ("--delay-steps", "-3", "--delay-steps must be an integer in [0, inf)"),
+        ("--loss-prob", "2", "--loss-prob must be a number in [0, 1]"),
+        ("--update-prob", "1.01", "--update-prob must be a number in [0, 1]"),
+        ("--sensing-radius", "0", "--sensing-radius must be a number in (0, inf)"),
         ("--noise-std", "abc", "--noise-std: 'abc' is not a number"),
     ],
 )
