@@ -304,15 +304,18 @@ def test_overflowing_step_size_is_one_clean_line(tmp_path, capsys):
             str(tmp_path),
         ],
     )
-    assert err.startswith("newtonform: error: positions") and "\r" not in err
+    # refused before the run: the step size times the steps would leave the coordinate range
+    assert "'step_size'" in err and "1e+30" in err and "\r" not in err
 
 
 def test_navigate_divergence_writes_valid_json(tmp_path, capsys):
-    assert main(["navigate", "--start", "1e308,1e308", "--output-dir", str(tmp_path)]) == 0
+    targets = ";".join(f"{i},{(7 * i) % 5}" for i in range(16))
+    args = ["navigate", "--targets", targets, "--start", "1e25,1e25", "--output-dir", str(tmp_path)]
+    assert main(args) == 0
     out = capsys.readouterr().out
     assert "diverged" in out and "no figure" in out
     nav = json.loads((tmp_path / "navigation.json").read_text())
-    assert nav["status"] == "diverged" and nav["distance"] is None
+    assert nav["status"] == "diverged" and nav["distance"] > 1e24
 
 
 def test_internal_errors_are_one_line_with_exit_1(tmp_path, capsys, monkeypatch):

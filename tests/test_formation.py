@@ -114,9 +114,9 @@ def test_edges():
     assert f.edges == [(0, 1), (1, 2)] and not f.is_complete
     with pytest.raises(FormationError, match="no edge"):
         Formation.from_points([[0, 0], [1, 0], [2, 0]], edges=[[0, 1]])
-    with pytest.raises(FormationError, match="two different robots"):
+    with pytest.raises(FormationError, match="joins robot 0 to itself"):
         Formation.from_points([[0, 0], [1, 0]], edges=[[0, 0]])
-    with pytest.raises(FormationError, match="indices in 0..1"):
+    with pytest.raises(FormationError, match="must be in 0..1"):
         Formation.from_points([[0, 0], [1, 0]], edges=[[0, 5]])
 
 

@@ -45,10 +45,23 @@ def test_bad_start():
 
 
 def test_divergence_is_a_status_not_an_overflow():
-    # the start's Newton step overflows: the path stops there, with no warning (filterwarnings=error)
-    res = nf.navigate([[1, 1], [2, 3], [3, 8]], [1e200, 1e200])
+    # the start's Newton step overflows (16 targets: a product of 32 lengths of about 1e25):
+    # the path stops there, with no warning (filterwarnings=error)
+    targets = [[i, (7 * i) % 5] for i in range(16)]
+    res = nf.navigate(targets, [1e25, 1e25])
     assert res.status == "diverged" and "diverged" in res.message
     assert np.all(np.isfinite(res.path))
+
+
+def test_coordinates_beyond_the_limit_are_refused():
+    with pytest.raises(nf.InputError, match="'start'.*1e\\+30"):
+        nf.navigate([[1, 1], [2, 3], [3, 8]], [1e200, 1e200])
+    with pytest.raises(nf.InputError, match="'targets'.*1e\\+30"):
+        nf.navigate([[1, 1], [1e300, 3]], [0, 0])
+    with pytest.raises(nf.InputError, match="'step_size'"):
+        nf.navigate([[1, 1], [2, 3]], [0, 0], step_size=1e300)
+    with pytest.raises(nf.InputError, match="max_steps = 10000000000 .* GB"):
+        nf.navigate([[1, 1], [2, 3]], [0, 0], step_size=1e-9, max_steps=10**10)
 
 
 def test_nearest_target():

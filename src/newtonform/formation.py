@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._tolerances import MAX_COORDINATE
 from .exceptions import FormationError
 
 __all__ = [
@@ -30,6 +31,7 @@ __all__ = [
     "TemplateDistances",
     "pairwise_distances",
     "classical_mds",
+    "check_formation_size",
 ]
 
 #: Relative tolerance of the realizability test (classical MDS eigenvalues and the
@@ -141,6 +143,22 @@ class TemplateDistances:
 
     def __repr__(self) -> str:
         return f"TemplateDistances(n={self.shape[0]}, dim={self.points.shape[1]})"
+
+
+def check_formation_size(n_robots: int, dim: int, what: str = "a formation") -> None:
+    """Refuse a formation whose arrays would not fit in the memory available now.
+
+    A formation stores its ``(n_robots, dim)`` template and the ``(n_robots, n_robots)``
+    adjacency (and, by default, distance) matrices; building them needs about
+    ``n_robots * (9 n_robots + 32 dim)`` bytes.
+    """
+    from ._memory import check_fits
+
+    check_fits(
+        float(n_robots) * (9.0 * n_robots + 32.0 * dim),
+        f"{what} with {n_robots} robots in {dim} dimension(s)",
+        "use fewer robots or dimensions",
+    )
 
 
 def classical_mds(distances: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
@@ -283,6 +301,14 @@ class Formation:
         if not np.all(np.isfinite(pts)):
             r = int(np.argwhere(~np.isfinite(pts))[0, 0])
             raise FormationError(f"formation point of robot {r} is not finite: {pts[r].tolist()}")
+        big = np.abs(pts).max(axis=1)
+        if float(big.max()) > MAX_COORDINATE:
+            r = int(np.argmax(big))
+            raise FormationError(
+                f"formation point of robot {r} has a coordinate of magnitude {float(big[r]):g}, beyond "
+                f"the limit {MAX_COORDINATE:g} (the distances between such points overflow)"
+            )
+        check_formation_size(pts.shape[0], pts.shape[1])
         if distance_storage == "template":
             from ._points import first_pair_within
 
@@ -339,6 +365,13 @@ class Formation:
         if not np.all(np.isfinite(d)):
             i, j = np.argwhere(~np.isfinite(d))[0]
             raise FormationError(f"distance d[{i}][{j}] is not finite: {float(d[i, j])!r}")
+        if float(np.abs(d).max()) > MAX_COORDINATE:
+            i, j = np.unravel_index(np.argmax(np.abs(d)), d.shape)
+            raise FormationError(
+                f"distance d[{i}][{j}] = {float(d[i, j]):g} is beyond the limit {MAX_COORDINATE:g} "
+                "(the formation's arithmetic would overflow)"
+            )
+        check_formation_size(n, int(dim))
         diag = np.abs(np.diag(d))
         if np.any(diag != 0):
             i = int(np.argmax(diag))
@@ -395,16 +428,22 @@ class Formation:
         if edges is None:
             return ~np.eye(n, dtype=bool)
         adj = np.zeros((n, n), dtype=bool)
-        try:
-            pairs = [tuple(int(v) for v in e) for e in edges]
-        except (TypeError, ValueError):
-            raise FormationError(f"edges must be a list of [i, j] robot index pairs; got {edges!r}") from None
-        for e in pairs:
-            if len(e) != 2 or not (0 <= e[0] < n and 0 <= e[1] < n) or e[0] == e[1]:
-                raise FormationError(
-                    f"edge {list(e)} must join two different robots with indices in 0..{n - 1}"
-                )
-            adj[e[0], e[1]] = adj[e[1], e[0]] = True
+        if isinstance(edges, (str, bytes, dict)) or not hasattr(edges, "__iter__"):
+            raise FormationError(f"edges must be a list of [i, j] robot index pairs; got {edges!r}")
+        for e in edges:
+            if isinstance(e, (str, bytes, dict)) or not hasattr(e, "__len__") or len(e) != 2:
+                raise FormationError(f"edge {e!r} must be a pair [i, j] of robot indices")
+            for v in e:
+                if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+                    raise FormationError(
+                        f"edge {list(e)!r}: robot index {v!r} must be a whole number in 0..{n - 1}"
+                    )
+            i, j = int(e[0]), int(e[1])
+            if not (0 <= i < n and 0 <= j < n):
+                raise FormationError(f"edge {[i, j]}: robot indices must be in 0..{n - 1}")
+            if i == j:
+                raise FormationError(f"edge {[i, j]} joins robot {i} to itself: an edge needs two robots")
+            adj[i, j] = adj[j, i] = True
         lonely = np.flatnonzero(~adj.any(axis=1))
         if len(lonely):
             raise FormationError(f"robot {int(lonely[0])} has no edge: every robot needs a neighbour")
@@ -486,17 +525,27 @@ def _read_formation_file(path) -> Formation:
         raise FormationError(f"{where}, key 'name': must be a non-empty string; got {name!r}")
     edges = data.get("edges")
     radius = data.get("robot_radius", 0.0)
+    if isinstance(radius, str):
+        try:
+            radius = float(radius.strip())
+        except ValueError:
+            pass
     if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not radius >= 0:
         raise FormationError(f"{where}, key 'robot_radius': must be a number >= 0; got {radius!r}")
+    if "dim" in data:
+        dim = _yaml_int(data["dim"], f"{where}, key 'dim'")
+        if dim < 1:
+            raise FormationError(f"{where}, key 'dim': must be a whole number >= 1; got {data['dim']!r}")
+    else:
+        dim = None
     try:
         if "points" in data:
             f = Formation.from_points(_matrix(data["points"], where, "points"), name=name, edges=edges)
-            if "dim" in data and data["dim"] != f.dim:
+            if dim is not None and dim != f.dim:
                 raise FormationError(f"key 'dim' is {data['dim']!r} but the points have {f.dim} coordinates")
         else:
-            dim = data.get("dim", 2)
             f = Formation.from_distances(
-                _matrix(data["distances"], where, "distances"), dim=dim, name=name, edges=edges
+                _matrix(data["distances"], where, "distances"), dim=dim or 2, name=name, edges=edges
             )
     except FormationError as exc:
         key = "points" if "points" in data else "distances"
@@ -516,8 +565,30 @@ def _matrix(value, where: str, key: str) -> np.ndarray:
     lengths = {len(r) for r in value}
     if len(lengths) > 1:
         raise FormationError(f"{where}, key {key!r}: rows have different lengths {sorted(lengths)}")
-    for r, row in enumerate(value):
-        for c, v in enumerate(row):
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise FormationError(f"{where}, key {key!r}: entry [{r}][{c}] is not a number: {v!r}")
-    return np.array(value, dtype=float)
+    return np.array(
+        [
+            [_yaml_number(v, f"{where}, key {key!r}: entry [{r}][{c}]") for c, v in enumerate(row)]
+            for r, row in enumerate(value)
+        ],
+        dtype=float,
+    ).reshape(len(value), len(value[0]) if value else 0)
+
+
+def _yaml_number(v, what: str) -> float:
+    """A YAML scalar as a float; numeric strings count (YAML 1.1 reads ``1e1`` as a string)."""
+    if isinstance(v, str):
+        try:
+            return float(v.strip())
+        except ValueError:
+            raise FormationError(f"{what} is not a number: {v!r}") from None
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise FormationError(f"{what} is not a number: {v!r}")
+    return float(v)
+
+
+def _yaml_int(v, what: str) -> int:
+    """A YAML scalar as a whole number; integral numeric strings (``'3'``, ``'1e1'``) count."""
+    x = _yaml_number(v, what)
+    if not (np.isfinite(x) and x == int(x)):
+        raise FormationError(f"{what} must be a whole number; got {v!r}")
+    return int(x)

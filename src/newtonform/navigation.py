@@ -13,9 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._tolerances import DEFAULT_SINGULAR_TOL
+from ._memory import check_fits
+from ._tolerances import DEFAULT_SINGULAR_TOL, MAX_COORDINATE
 from ._validation import check_array, check_float, check_int
-from .exceptions import SingularJacobianError
+from .exceptions import InputError, SingularJacobianError
 from .target_function import TargetFunction
 
 __all__ = ["navigate", "NavigationResult"]
@@ -78,6 +79,15 @@ class NavigationResult:
         )
 
 
+def _check_magnitude(a, what: str) -> None:
+    big = np.abs(np.asarray(a, dtype=float))
+    if big.size and float(big.max()) > MAX_COORDINATE:
+        raise InputError(
+            f"The '{what}' parameter of navigate must have coordinates of magnitude at most "
+            f"{MAX_COORDINATE:g} (beyond it the target function overflows). Got {float(big.max()):g} instead."
+        )
+
+
 def navigate(
     targets,
     start,
@@ -109,6 +119,21 @@ def navigate(
         step_size = check_float(step_size, "step_size", "navigate", low=0.0, low_open=True)
     tolerance = check_float(tolerance, "tolerance", "navigate", low=0.0, low_open=True)
     max_steps = check_int(max_steps, "max_steps", "navigate", low=0)
+    _check_magnitude(tf.targets, "targets")
+    _check_magnitude(x, "start")
+    if step_size is not None and float(np.abs(x).max()) + max_steps * step_size > MAX_COORDINATE:
+        raise InputError(
+            f"The 'step_size' parameter of navigate is too large: {step_size:g} x {max_steps} steps could "
+            f"carry the robot beyond the limit {MAX_COORDINATE:g} on coordinates (the target function "
+            "overflows there); use a smaller step size or fewer steps"
+        )
+    # the path is kept in memory: one row of n floats (and its residual) per step, with
+    # the overhead of a Python list entry and array object
+    check_fits(
+        (max_steps + 1) * (8 * (tf.n + 1) + 2 * 112),
+        f"a navigation path of up to max_steps = {max_steps} steps",
+        "use fewer --max-steps (or a larger --step-size)",
+    )
     with np.errstate(over="ignore", invalid="ignore"):
         res0 = float(np.linalg.norm(tf(x)))
     path, res = [x.copy()], [res0]

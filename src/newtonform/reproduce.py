@@ -39,7 +39,14 @@ from .shapes import get_formation
 from .simulation import random_initial_positions, simulate, simulate_batch
 from .trajectory import Trajectory
 
-__all__ = ["PaperRun", "PAPER_RUNS", "RunOutcome", "run_paper_scenario", "reproduce_paper"]
+__all__ = [
+    "PaperRun",
+    "PAPER_RUNS",
+    "RunOutcome",
+    "run_paper_scenario",
+    "reproduce_paper",
+    "check_paper_memory",
+]
 
 STEP_SIZE = 0.01
 #: Steps at the end of a run over which the oscillation amplitude is measured.
@@ -192,11 +199,29 @@ def run_paper_scenario(
     )
 
 
+def check_paper_memory(n_trials: int) -> None:
+    """Refuse ``n_trials`` seeded starts per run whose batches would not fit in the memory available now.
+
+    Each batch keeps, per trial, the first and last positions, the error of every step
+    and the final :data:`OSC_WINDOW` steps (see :func:`simulation._check_memory`).
+    """
+    from .exceptions import InputError
+    from .simulation import _check_memory
+
+    for run in PAPER_RUNS:
+        f = get_formation(run.formation) if isinstance(run.formation, str) else run.formation
+        try:
+            _check_memory(n_trials, 2, run.n_steps, min(OSC_WINDOW, run.n_steps), f.n_robots, f.dim)
+        except InputError as exc:
+            raise InputError(f"--trials {n_trials}: run {run.key!r}: {exc}") from None
+
+
 def reproduce_paper(output_dir, *, n_trials: int = 100, progress: bool = False) -> Path:
     """Reproduce section III into ``output_dir``: figures, runs and ``report.md``.
 
     Returns the path of ``report.md``.
     """
+    check_paper_memory(n_trials)
     from .plotting.trajectory import save_run_figures
 
     out = Path(output_dir)

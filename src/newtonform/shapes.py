@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import FormationError
-from .formation import Formation
+from .formation import Formation, check_formation_size
 
 __all__ = [
     "paper_triangle",
@@ -63,6 +63,7 @@ def regular_polygon(n: int, *, side: float = 1.0, dim: int = 2) -> Formation:
     dimensions (``dim > 2``) are zero.
     """
     n = _need_int(n, "polygon size", 3)
+    check_formation_size(n, max(dim, 2), f"polygon-{n}")
     r = side / (2 * np.sin(np.pi / n))
     ang = 2 * np.pi * np.arange(n) / n
     pts = np.zeros((n, max(dim, 2)))
@@ -73,6 +74,7 @@ def regular_polygon(n: int, *, side: float = 1.0, dim: int = 2) -> Formation:
 def line(n: int, *, spacing: float = 1.0, dim: int = 2) -> Formation:
     """``n`` robots evenly spaced along the first axis."""
     n = _need_int(n, "line length", 2)
+    check_formation_size(n, dim, f"line-{n}")
     pts = np.zeros((n, dim))
     pts[:, 0] = spacing * np.arange(n)
     return Formation.from_points(pts, name=f"line-{n}")
@@ -83,6 +85,7 @@ def grid(rows: int, cols: int, *, spacing: float = 1.0) -> Formation:
     rows, cols = _need_int(rows, "grid rows", 1), _need_int(cols, "grid columns", 1)
     if rows * cols < 2:
         raise FormationError("a grid needs at least 2 robots")
+    check_formation_size(rows * cols, 2, f"grid-{rows}x{cols}")
     r, c = np.divmod(np.arange(rows * cols), cols)
     pts = spacing * np.column_stack([c, r]).astype(float)
     return Formation.from_points(pts, name=f"grid-{rows}x{cols}")
@@ -109,6 +112,7 @@ def cube(*, side: float = 1.0) -> Formation:
 def helix(n: int, *, radius: float = 2.0, pitch: float = 1.0, turns: float = 1.0) -> Formation:
     """``n`` robots on a helix around the third axis (3-D)."""
     n = _need_int(n, "helix size", 2)
+    check_formation_size(n, 3, f"helix-{n}")
     t = np.linspace(0.0, 2 * np.pi * turns, n, endpoint=False)
     pts = np.column_stack([radius * np.cos(t), radius * np.sin(t), pitch * t / (2 * np.pi)])
     return Formation.from_points(pts, name=f"helix-{n}")

@@ -39,8 +39,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._memory import available_memory as _available_memory
 from ._rng import trial_keys
-from ._tolerances import DEFAULT_TOLERANCE
+from ._tolerances import DEFAULT_TOLERANCE, MAX_COORDINATE
 from ._validation import check_array, check_float, check_int
 from .exceptions import FormationError, InputError
 from .formation import Formation
@@ -267,6 +268,7 @@ def simulate_batch(
     if n_trials < 1:
         raise InputError(f"The 'initial_positions' parameter of {where} needs at least one trial.")
     lam = _step_sizes(step_size, n_trials, f.n_robots, where)
+    _check_reach(x, lam, n_steps, where)
     pipe = build_pipeline(
         f,
         method=method,
@@ -660,6 +662,28 @@ def simulate(
     return batch.trajectory(0)
 
 
+def _check_reach(x: np.ndarray, lam: np.ndarray, n_steps: int, where: str) -> None:
+    """Refuse starts or step sizes whose positions could leave the range the laws compute in.
+
+    A robot moves at most ``step_size`` per step, so after ``n_steps`` its coordinates
+    are below ``max |x0| + n_steps * max step_size``; that must stay within
+    :data:`MAX_COORDINATE`, where the pair formulas still fit in float64.
+    """
+    start = float(np.abs(x).max()) if x.size else 0.0
+    if start > MAX_COORDINATE:
+        raise InputError(
+            f"The 'initial_positions' parameter of {where} must have coordinates of magnitude at most "
+            f"{MAX_COORDINATE:g} (beyond it the laws overflow). Got {start:g} instead."
+        )
+    reach = start + n_steps * float(lam.max())
+    if reach > MAX_COORDINATE:
+        raise InputError(
+            f"The 'step_size' parameter of {where} is too large: {float(lam.max()):g} x {n_steps} steps "
+            f"could carry robots to {reach:g}, beyond the limit {MAX_COORDINATE:g} on coordinates "
+            "(beyond it the laws overflow); use a smaller step size or fewer steps"
+        )
+
+
 def _step_sizes(step_size, n_trials: int, n_robots: int, where: str) -> np.ndarray:
     if np.isscalar(step_size):
         lam = check_float(step_size, "step_size", where, low=0.0, low_open=True)
@@ -686,23 +710,6 @@ def _progress(total: int, enabled: bool, desc: str):
     from tqdm.auto import tqdm
 
     return tqdm(total=total, desc=desc, unit="step", leave=False)
-
-
-def _available_memory() -> int | None:
-    """Bytes of memory available to this process now (``MemAvailable``), else the physical memory."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        import os
-
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (AttributeError, OSError, ValueError):  # pragma: no cover - non-POSIX
-        return None
 
 
 def _check_memory(

@@ -19,6 +19,7 @@ __all__ = [
     "int_arg",
     "formation_arg",
     "prepare_output_dir",
+    "make_output_dir",
     "add_stage_arguments",
     "stage_arguments",
 ]
@@ -74,8 +75,32 @@ def formation_arg(value: str) -> Formation:
 
 
 def prepare_output_dir(path: str) -> Path:
-    """Create ``path`` and check it is writable, before any work is done."""
+    """Check that ``path`` can become the output directory, without creating anything.
+
+    ``path`` must be a directory or not exist yet, and its nearest existing ancestor
+    must be a writable directory. Call :func:`make_output_dir` once the inputs have
+    validated and the results are ready to write, so a refusal leaves nothing behind.
+    """
     out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"output directory {str(out)!r} is not writable: it is a file")
+    probe = out
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise InputError(f"output directory {str(out)!r} is not writable: {str(probe)!r} is not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise InputError(
+            f"output directory {str(out)!r} is not writable: permission denied on {str(probe)!r}"
+        )
+    return out
+
+
+def make_output_dir(path) -> Path:
+    """Create the output directory ``path`` (checked by :func:`prepare_output_dir`) and probe it."""
+    out = prepare_output_dir(path)
     try:
         out.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(dir=out, prefix=".write-test-")

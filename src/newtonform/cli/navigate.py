@@ -7,7 +7,7 @@ import numpy as np
 from ..exceptions import InputError
 from ..io import write_json, write_positions_csv
 from ..navigation import navigate
-from ._common import nonneg_int, positive_float, prepare_output_dir
+from ._common import make_output_dir, nonneg_int, positive_float, prepare_output_dir
 
 __all__ = ["add_parser", "run"]
 
@@ -57,10 +57,11 @@ def add_parser(sub) -> None:
 def run(args) -> int:
     targets = _points(args.targets, "--targets")
     (start,) = _points(args.start, "--start")[:1]
-    out = prepare_output_dir(args.output_dir)
+    prepare_output_dir(args.output_dir)  # checked now, created once the navigation has run
     res = navigate(
         targets, start, step_size=args.step_size, tolerance=args.tolerance, max_steps=args.max_steps
     )
+    out = make_output_dir(args.output_dir)
     write_positions_csv(res.path, out / "path.csv")
     write_json(
         {

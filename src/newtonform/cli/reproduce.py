@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..reproduce import reproduce_paper
-from ._common import prepare_output_dir
+from ._common import make_output_dir, prepare_output_dir
 
 __all__ = ["add_parser", "run"]
 
@@ -29,7 +29,11 @@ def run(args) -> int:
         from ..exceptions import InputError
 
         raise InputError(f"--trials must be at least 1; got {args.trials}")
-    out = prepare_output_dir(args.output_dir)
+    prepare_output_dir(args.output_dir)
+    from ..reproduce import check_paper_memory
+
+    check_paper_memory(args.trials)
+    out = make_output_dir(args.output_dir)
     path = reproduce_paper(out, n_trials=args.trials, progress=True)
     print(f"wrote {path}")
     return 0

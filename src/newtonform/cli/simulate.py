@@ -9,6 +9,7 @@ from ..simulation import DEFAULT_WINDOW, random_initial_positions, simulate
 from ._common import (
     add_stage_arguments,
     formation_arg,
+    make_output_dir,
     nonneg_int,
     positive_float,
     positive_int,
@@ -120,7 +121,7 @@ def run(args) -> int:
         from ..animation import check_animation_path
 
         check_animation_path(args.animation)
-    out = prepare_output_dir(args.output_dir)
+    prepare_output_dir(args.output_dir)  # checked now, created once the run has succeeded
     traj = simulate(
         formation,
         x0,
@@ -140,6 +141,7 @@ def run(args) -> int:
         },
         **stages,
     )
+    out = make_output_dir(args.output_dir)
     write_trajectory_csv(traj.steps, traj.positions, out / "trajectory.csv")
     traj.save(out / "trajectory.npz")
     write_json(traj.summary(), out / "summary.json")

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import functools
 import os
+import shutil
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +42,7 @@ from .store import (
     SweepError,
     SweepPath,
     SweepStore,
+    check_scheduler_address,
     chunk_problem,
     formation_fingerprint,
     limit_numba_threads,
@@ -255,8 +257,23 @@ def run_sweep(
         workers = check_int(workers, "workers", "run_sweep", low=0)
     if scheduler is not None and (not isinstance(scheduler, str) or not scheduler.strip()):
         raise InputError(f"The 'scheduler' parameter of run_sweep must be an address. Got {scheduler!r}.")
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
+    existed = Path(results_dir).exists()
+    written: list[str] = []  # "" once this call holds the store, then the chunks it wrote
+    try:
+        return _run_into(spec, results_dir, workers, scheduler, progress, written)
+    except BaseException:
+        # a sweep that created its directory and failed before writing any result leaves nothing
+        if not existed and written == [""] and Path(results_dir).is_dir():
+            shutil.rmtree(results_dir, ignore_errors=True)
+        raise
+
+
+def _run_into(spec, results_dir, workers, scheduler, progress, written) -> SweepPath:
     chunks = spec.chunks()
     with SweepStore.open(results_dir, _manifest(spec), [c.name for c in chunks]) as store:
+        written.append("")
         todo = [c for c in chunks if c.name not in store.done]
         bar = _progress_bar(
             spec.n_trials_total, spec.n_trials_total - sum(c.n_trials for c in todo), progress
@@ -265,6 +282,7 @@ def run_sweep(
 
             def done(chunk: SweepChunk, table) -> None:
                 store.write_chunk(chunk.name, table)
+                written.append(chunk.name)
                 if bar is not None:
                     bar.update(chunk.n_trials)
 

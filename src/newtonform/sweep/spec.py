@@ -127,6 +127,31 @@ class SweepSpec:
         resolved = tuple(_resolve_formation(n) for n in _expand_formations(self.formations, self.sizes))
         _check_distinct_names([f.name for f in resolved])
         object.__setattr__(self, "_formations", resolved)
+        self._check_size()
+
+    def _check_size(self) -> None:
+        """Refuse a sweep whose positions would overflow or whose chunk list would not fit in memory."""
+        from .._memory import check_fits
+        from .._tolerances import MAX_COORDINATE
+
+        reach = max(self.boxes) + self.n_steps * max(self.step_sizes)
+        if reach > MAX_COORDINATE:
+            raise SpecError(
+                "step_sizes",
+                f"The 'step_sizes' parameter of {_WHERE} is too large: {max(self.step_sizes):g} x "
+                f"{self.n_steps} steps from a box of {max(self.boxes):g} could carry robots to {reach:g}, "
+                f"beyond the limit {MAX_COORDINATE:g} on coordinates (beyond it the laws overflow).",
+            )
+        n_chunks = len(self.cells()) * -(-self.trials // self.chunk_size)
+        try:
+            # each chunk is an object, a name in the manifest and in the store's bookkeeping
+            check_fits(
+                n_chunks * 1024.0,
+                f"a sweep of {self.trials} trials per cell in {n_chunks} chunks of {self.chunk_size}",
+                "use fewer trials or a larger chunk_size",
+            )
+        except InputError as exc:
+            raise SpecError("trials", str(exc)) from None
 
     # -- construction from files ---------------------------------------------------
     @classmethod
@@ -177,7 +202,16 @@ class SweepSpec:
         import yaml
 
         path = Path(path)
-        text = path.read_text(encoding="utf-8")
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise InputError(f"sweep config {str(path)!r} does not exist") from None
+        except UnicodeDecodeError as exc:
+            raise InputError(
+                f"sweep config {str(path)!r} is not UTF-8 text: {exc.reason} at byte {exc.start}"
+            ) from None
+        except OSError as exc:
+            raise InputError(f"cannot read sweep config {str(path)!r}: {exc.strerror or exc}") from None
         try:
             data = yaml.safe_load(text)
         except yaml.YAMLError as exc:

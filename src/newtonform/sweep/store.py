@@ -66,6 +66,7 @@ __all__ = [
     "SweepStore",
     "chunk_file_name",
     "chunk_problem",
+    "check_scheduler_address",
     "file_digest",
     "formation_fingerprint",
     "manifest_hash",
@@ -716,6 +717,26 @@ def _lock(path: Path):
 
 
 # -- running chunks -----------------------------------------------------------------
+def check_scheduler_address(address: str) -> str:
+    """Refuse a Dask scheduler address that cannot name a scheduler (before any connection).
+
+    A partly built ``distributed.Client`` prints a traceback when it is collected, so
+    malformed addresses are refused here, where they enter, with one message.
+    """
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    text = address.strip() if isinstance(address, str) else address
+    try:
+        if not isinstance(text, str) or not text or any(c.isspace() for c in text):
+            raise ValueError("expected an address like tcp://HOST:8786")
+        scheme, loc = parse_address(text)
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            parse_host_port(loc)
+    except ValueError as exc:
+        raise InputError(f"The Dask scheduler address {address!r} is not valid: {exc}") from None
+    return text
+
+
 def run_chunks(
     task: Callable,
     chunks: Sequence,
@@ -755,6 +776,7 @@ def run_chunks(
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
+        check_scheduler_address(scheduler)
         try:
             client = Client(scheduler, set_as_default=False)
         except (OSError, ValueError) as exc:
