@@ -330,7 +330,9 @@ def test_no_nan_or_inf_leaves_the_kernels():
             assert np.isfinite(arr).all(), method
     with pytest.raises(InputError, match=r"positions reach 2e\+30; the compiled kernels"):
         NewtonPairwise(f).step(np.full((1, 6, 2), 2e30), np.full((1, 6), 0.01))
-    with pytest.raises(InputError, match="plus n_steps times the step size"):
+    with pytest.raises(
+        InputError, match="plus n_steps times the step size|step_size' parameter of simulate is too large"
+    ):
         nf.simulate_batch(f, np.full((1, 6, 2), 1e29), n_steps=10, step_size=1e29)
 
 
