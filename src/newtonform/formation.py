@@ -496,20 +496,11 @@ _FORMATION_KEYS = {"name", "dim", "points", "distances", "edges", "robot_radius"
 
 def _read_formation_file(path) -> Formation:
     """Read a formation from a YAML file (see :meth:`Formation.from_file`)."""
-    import yaml
+    from ._yaml import read_yaml_file
 
     path = Path(path)
     where = f"formation file {str(path)!r}"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise FormationError(f"{where} does not exist") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FormationError(f"cannot read {where}: {exc}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise FormationError(f"{where} is not valid YAML: {' '.join(str(exc).split())}") from None
+    data = read_yaml_file(path, where, FormationError)
     if not isinstance(data, dict):
         raise FormationError(f"{where} must be a mapping with a 'points' or 'distances' key")
     unknown = set(data) - _FORMATION_KEYS

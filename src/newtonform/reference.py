@@ -90,18 +90,11 @@ class ReferencePath:
     @classmethod
     def from_file(cls, path) -> ReferencePath:
         """Read ``{dim: 2, waypoints: [[x, y], ...]}`` from a YAML file."""
-        import yaml
+        from ._yaml import read_yaml_file
 
         path = Path(path)
         where = f"path file {str(path)!r}"
-        try:
-            data = yaml.safe_load(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError(f"{where} does not exist") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(f"cannot read {where}: {exc}") from None
-        except yaml.YAMLError as exc:
-            raise InputError(f"{where} is not valid YAML: {' '.join(str(exc).split())}") from None
+        data = read_yaml_file(path, where)
         if not isinstance(data, dict) or "waypoints" not in data:
             raise InputError(f"{where} must be a mapping with a 'waypoints' key (a list of points)")
         unknown = sorted(map(str, set(data) - {"dim", "waypoints"}))

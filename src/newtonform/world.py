@@ -252,21 +252,10 @@ class World:
     @classmethod
     def from_file(cls, path) -> World:
         """Read a world from a YAML file (schema in the module docstring and docs/safety.md)."""
-        import yaml
+        from ._yaml import read_yaml_file
 
-        path = Path(path)
-        where = f"world file {str(path)!r}"
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise InputError(f"{where} does not exist") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(f"cannot read {where}: {exc}") from None
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise InputError(f"{where} is not valid YAML: {' '.join(str(exc).split())}") from None
-        return cls.from_dict(data, where=where)
+        where = f"world file {str(Path(path))!r}"
+        return cls.from_dict(read_yaml_file(path, where), where=where)
 
     def to_dict(self) -> dict:
         """The YAML mapping of this world (inverse of :meth:`from_dict`)."""
