@@ -28,6 +28,8 @@ __all__ = [
     "Formation",
     "REALIZE_RTOL",
     "DISTANCE_STORAGES",
+    "STORAGE_CHOICES",
+    "resolve_storage",
     "TemplateDistances",
     "pairwise_distances",
     "classical_mds",
@@ -41,6 +43,9 @@ REALIZE_RTOL = 1e-6
 #: How a formation built from points holds its desired distances: a dense
 #: ``(n, n)`` float64 matrix, or only the template (distances computed when read).
 DISTANCE_STORAGES = ("matrix", "template")
+
+#: What a user may ask for: a storage of DISTANCE_STORAGES, or ``"auto"`` (:func:`resolve_storage`).
+STORAGE_CHOICES = ("auto", *DISTANCE_STORAGES)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -145,20 +150,45 @@ class TemplateDistances:
         return f"TemplateDistances(n={self.shape[0]}, dim={self.points.shape[1]})"
 
 
-def check_formation_size(n_robots: int, dim: int, what: str = "a formation") -> None:
+def check_formation_size(
+    n_robots: int, dim: int, what: str = "a formation", distance_storage: str = "matrix"
+) -> None:
     """Refuse a formation whose arrays would not fit in the memory available now.
 
     A formation stores its ``(n_robots, dim)`` template and the ``(n_robots, n_robots)``
-    adjacency (and, by default, distance) matrices; building them needs about
-    ``n_robots * (9 n_robots + 32 dim)`` bytes.
+    adjacency (and, with ``distance_storage="matrix"``, distance) matrices; building them
+    needs about ``n_robots * (9 n_robots + 32 dim)`` bytes (``n_robots * (n_robots + 32 dim)``
+    with template storage).
     """
     from ._memory import check_fits
 
+    per_pair = 1.0 if distance_storage == "template" else 9.0
     check_fits(
-        float(n_robots) * (9.0 * n_robots + 32.0 * dim),
+        float(n_robots) * (per_pair * n_robots + 32.0 * dim),
         f"{what} with {n_robots} robots in {dim} dimension(s)",
-        "use fewer robots or dimensions",
+        "use fewer robots or dimensions" + ("" if per_pair == 1.0 else ", or template distance storage"),
     )
+
+
+def resolve_storage(distance_storage: str, from_points: bool = True) -> str:
+    """``"matrix"`` or ``"template"`` for a requested storage (one of :data:`STORAGE_CHOICES`).
+
+    ``"auto"`` is ``"template"`` for a formation given by points (its template is exact)
+    and ``"matrix"`` for one given by a distance matrix, whose template is only a fit.
+    """
+    if distance_storage not in STORAGE_CHOICES:
+        raise FormationError(
+            f"distance_storage must be one of {', '.join(map(repr, STORAGE_CHOICES))}; "
+            f"got {distance_storage!r}"
+        )
+    if distance_storage == "auto":
+        return "template" if from_points else "matrix"
+    if distance_storage == "template" and not from_points:
+        raise FormationError(
+            "template distance storage needs a formation given by points: one given by a distance "
+            "matrix has only a fitted template (use matrix storage)"
+        )
+    return distance_storage
 
 
 def classical_mds(distances: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
@@ -308,7 +338,7 @@ class Formation:
                 f"formation point of robot {r} has a coordinate of magnitude {float(big[r]):g}, beyond "
                 f"the limit {MAX_COORDINATE:g} (the distances between such points overflow)"
             )
-        check_formation_size(pts.shape[0], pts.shape[1])
+        check_formation_size(pts.shape[0], pts.shape[1], distance_storage=distance_storage)
         if distance_storage == "template":
             from ._points import first_pair_within
 
@@ -419,9 +449,13 @@ class Formation:
         return cls(distances=d, template=pts, adjacency=adj, name=name)
 
     @classmethod
-    def from_file(cls, path) -> Formation:
-        """Read a formation from a YAML file (schema in ``docs/formation-files.md``)."""
-        return _read_formation_file(Path(path))
+    def from_file(cls, path, *, distance_storage: str = "matrix") -> Formation:
+        """Read a formation from a YAML file (schema in ``docs/formation-files.md``).
+
+        ``distance_storage`` is ``"matrix"``, ``"template"`` (files with ``points``) or
+        ``"auto"`` (template for ``points``, matrix for ``distances``; :func:`resolve_storage`).
+        """
+        return _read_formation_file(Path(path), distance_storage)
 
     @staticmethod
     def _adjacency(n: int, edges) -> np.ndarray:
@@ -494,7 +528,7 @@ class Formation:
 _FORMATION_KEYS = {"name", "dim", "points", "distances", "edges", "robot_radius"}
 
 
-def _read_formation_file(path) -> Formation:
+def _read_formation_file(path, distance_storage: str = "matrix") -> Formation:
     """Read a formation from a YAML file (see :meth:`Formation.from_file`)."""
     from ._yaml import read_yaml_file
 
@@ -530,8 +564,11 @@ def _read_formation_file(path) -> Formation:
     else:
         dim = None
     try:
+        storage = resolve_storage(distance_storage, from_points="points" in data)
         if "points" in data:
-            f = Formation.from_points(_matrix(data["points"], where, "points"), name=name, edges=edges)
+            f = Formation.from_points(
+                _matrix(data["points"], where, "points"), name=name, edges=edges, distance_storage=storage
+            )
             if dim is not None and dim != f.dim:
                 raise FormationError(f"key 'dim' is {data['dim']!r} but the points have {f.dim} coordinates")
         else:

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .exceptions import FormationError
-from .formation import Formation, check_formation_size
+from .formation import Formation, check_formation_size, resolve_storage
 
 __all__ = [
     "paper_triangle",
@@ -56,39 +56,41 @@ def paper_parallelogram() -> Formation:
     return grid(2, 3, spacing=3.0).with_name("paper-parallelogram")
 
 
-def regular_polygon(n: int, *, side: float = 1.0, dim: int = 2) -> Formation:
+def regular_polygon(
+    n: int, *, side: float = 1.0, dim: int = 2, distance_storage: str = "matrix"
+) -> Formation:
     """``n`` robots on the vertices of a regular polygon with edge length ``side``.
 
     Robot ``k`` is at angle ``2 pi k / n`` on the circumscribed circle; extra
     dimensions (``dim > 2``) are zero.
     """
     n = _need_int(n, "polygon size", 3)
-    check_formation_size(n, max(dim, 2), f"polygon-{n}")
+    check_formation_size(n, max(dim, 2), f"polygon-{n}", distance_storage)
     r = side / (2 * np.sin(np.pi / n))
     ang = 2 * np.pi * np.arange(n) / n
     pts = np.zeros((n, max(dim, 2)))
     pts[:, 0], pts[:, 1] = r * np.cos(ang), r * np.sin(ang)
-    return Formation.from_points(pts, name=f"polygon-{n}")
+    return Formation.from_points(pts, name=f"polygon-{n}", distance_storage=distance_storage)
 
 
-def line(n: int, *, spacing: float = 1.0, dim: int = 2) -> Formation:
+def line(n: int, *, spacing: float = 1.0, dim: int = 2, distance_storage: str = "matrix") -> Formation:
     """``n`` robots evenly spaced along the first axis."""
     n = _need_int(n, "line length", 2)
-    check_formation_size(n, dim, f"line-{n}")
+    check_formation_size(n, dim, f"line-{n}", distance_storage)
     pts = np.zeros((n, dim))
     pts[:, 0] = spacing * np.arange(n)
-    return Formation.from_points(pts, name=f"line-{n}")
+    return Formation.from_points(pts, name=f"line-{n}", distance_storage=distance_storage)
 
 
-def grid(rows: int, cols: int, *, spacing: float = 1.0) -> Formation:
+def grid(rows: int, cols: int, *, spacing: float = 1.0, distance_storage: str = "matrix") -> Formation:
     """``rows x cols`` robots on a square grid, row-major: robot ``r*cols + c`` at ``(c, r)*spacing``."""
     rows, cols = _need_int(rows, "grid rows", 1), _need_int(cols, "grid columns", 1)
     if rows * cols < 2:
         raise FormationError("a grid needs at least 2 robots")
-    check_formation_size(rows * cols, 2, f"grid-{rows}x{cols}")
+    check_formation_size(rows * cols, 2, f"grid-{rows}x{cols}", distance_storage)
     r, c = np.divmod(np.arange(rows * cols), cols)
     pts = spacing * np.column_stack([c, r]).astype(float)
-    return Formation.from_points(pts, name=f"grid-{rows}x{cols}")
+    return Formation.from_points(pts, name=f"grid-{rows}x{cols}", distance_storage=distance_storage)
 
 
 def tetrahedron(*, side: float = 1.0) -> Formation:
@@ -109,13 +111,15 @@ def cube(*, side: float = 1.0) -> Formation:
     return Formation.from_points(pts * side, name="cube")
 
 
-def helix(n: int, *, radius: float = 2.0, pitch: float = 1.0, turns: float = 1.0) -> Formation:
+def helix(
+    n: int, *, radius: float = 2.0, pitch: float = 1.0, turns: float = 1.0, distance_storage: str = "matrix"
+) -> Formation:
     """``n`` robots on a helix around the third axis (3-D)."""
     n = _need_int(n, "helix size", 2)
-    check_formation_size(n, 3, f"helix-{n}")
+    check_formation_size(n, 3, f"helix-{n}", distance_storage)
     t = np.linspace(0.0, 2 * np.pi * turns, n, endpoint=False)
     pts = np.column_stack([radius * np.cos(t), radius * np.sin(t), pitch * t / (2 * np.pi)])
-    return Formation.from_points(pts, name=f"helix-{n}")
+    return Formation.from_points(pts, name=f"helix-{n}", distance_storage=distance_storage)
 
 
 def _need_int(v, what: str, low: int) -> int:
@@ -151,16 +155,19 @@ _ENTRIES = [
         "polygon-N",
         "regular N-gon with unit edges (2-D), e.g. polygon-8",
         r"polygon-(\d+)",
-        lambda n: regular_polygon(int(n)),
+        lambda n, **kw: regular_polygon(int(n), **kw),
     ),
     FormationEntry(
-        "line-N", "N robots on a line, unit spacing (2-D), e.g. line-5", r"line-(\d+)", lambda n: line(int(n))
+        "line-N",
+        "N robots on a line, unit spacing (2-D), e.g. line-5",
+        r"line-(\d+)",
+        lambda n, **kw: line(int(n), **kw),
     ),
     FormationEntry(
         "grid-RxC",
         "R x C square grid, unit spacing (2-D), e.g. grid-3x4",
         r"grid-(\d+)x(\d+)",
-        lambda r, c: grid(int(r), int(c)),
+        lambda r, c, **kw: grid(int(r), int(c), **kw),
     ),
     FormationEntry(
         "tetrahedron",
@@ -176,7 +183,7 @@ _ENTRIES = [
         "helix-N",
         "N robots on one turn of a helix, radius 2, pitch 1 (3-D)",
         r"helix-(\d+)",
-        lambda n: helix(int(n)),
+        lambda n, **kw: helix(int(n), **kw),
     ),
 ]
 
@@ -196,8 +203,12 @@ def list_formations() -> list[FormationEntry]:
     return list(_ENTRIES)
 
 
-def get_formation(name: str) -> Formation:
+def get_formation(name: str, *, distance_storage: str = "matrix") -> Formation:
     """Build a built-in formation by name (see :func:`list_formations`).
+
+    ``distance_storage`` (``"matrix"``, ``"template"`` or ``"auto"``, which is
+    ``"template"``: every built-in is given by points) is how the formation holds its
+    desired distances (:meth:`Formation.from_points`).
 
     Raises
     ------
@@ -207,7 +218,14 @@ def get_formation(name: str) -> Formation:
     for entry in _ENTRIES:
         m = re.fullmatch(entry.regex, str(name))
         if m:
-            return entry.build(*m.groups()).with_name(str(name))
+            storage = resolve_storage(distance_storage)
+            if m.groups():  # a family: built with the storage (no matrix when template)
+                f = entry.build(*m.groups(), distance_storage=storage)
+            else:
+                f = entry.build()
+                if storage != f.distance_storage:
+                    f = Formation.from_points(f.template, name=f.name, distance_storage=storage)
+            return f.with_name(str(name))
     valid = ", ".join(_PATTERN_TEXT.get(e.pattern, e.pattern) for e in _ENTRIES)
     hint = ""
     if str(name) in _PATTERN_TEXT:

@@ -512,7 +512,7 @@ def _run_numpy(
             max_error[:, k] = out.max_error.max(axis=1)
             dmin = out.min_distance
         else:
-            err, dmin = _true_stats(x, f)
+            err, dmin = _true_stats(x, f, pipe.law.distance_matrix)
             max_error[:, k] = err
         np.minimum(min_distance, dmin, out=min_distance)
         if contacts is not None:
@@ -585,13 +585,16 @@ def _scene_stats(contacts, n_trials: int, filtering: bool, counts, tracking, mot
     return out
 
 
-def _true_stats(x: np.ndarray, f: Formation) -> tuple[np.ndarray, np.ndarray]:
-    """Max pair error over the controlled pairs and min distance of true positions ``(n_trials, n, dim)``."""
+def _true_stats(x: np.ndarray, f: Formation, desired: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Max pair error over the controlled pairs and min distance of true positions ``(n_trials, n, dim)``.
+
+    ``desired`` is the ``(n, n)`` matrix of ``f``'s desired distances.
+    """
     from .metrics import pair_distances
 
     d = pair_distances(x)
     n = f.n_robots
-    err = np.abs(d - np.asarray(f.distances))
+    err = np.abs(d - desired)
     err = np.where(f.adjacency[None], err, 0.0).max(axis=(1, 2))
     off = ~np.eye(n, dtype=bool)
     return err, d[:, off].min(axis=1)

@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from .exceptions import InputError
-from .formation import Formation
-from .metrics import convergence_steps, edge_errors, pair_distances, steady_state_error
+from .formation import Formation, TemplateDistances
+from .metrics import convergence_steps, edge_errors, mean_edge_error, pair_distances, steady_state_error
 
 __all__ = ["Trajectory", "BatchResult", "STATUS_MESSAGES", "STALL_FRACTION", "classify_status"]
 
@@ -275,8 +275,7 @@ class Trajectory:
     @property
     def final_mean_error(self) -> float:
         """Mean ``xi_ij`` over the controlled pairs ``i < j`` at the final step."""
-        mask = np.triu(self.formation.adjacency)
-        return float(self.final_errors[mask].mean())
+        return float(mean_edge_error(self.final_positions, self.formation))
 
     def summary(self) -> dict:
         """JSON-ready summary of the run."""
@@ -338,8 +337,10 @@ class Trajectory:
             "meta": self.meta,
             "formation_name": self.formation.name,
             "robot_radius": self.formation.robot_radius,
+            "distance_storage": self.formation.distance_storage,
             "scene": {k: getattr(self, k) for k in _SCENE_SCALARS},
         }
+        template_storage = self.formation.distance_storage == "template"
         extra = {}
         if self.tracking_error is not None:
             extra = {"tracking_error": self.tracking_error, "motion_shape_error": self.motion_shape_error}
@@ -351,7 +352,8 @@ class Trajectory:
             step_sizes=self.step_sizes,
             max_error=self.max_error,
             path_length=self.path_length,
-            distances=self.formation.distances,
+            # template storage: the distances are the template's (not written: O(n) on disk)
+            distances=np.zeros((0, 0)) if template_storage else self.formation.distances,
             template=self.formation.template,
             adjacency=self.formation.adjacency,
             **extra,
@@ -365,9 +367,14 @@ class Trajectory:
         try:
             with np.load(path, allow_pickle=False) as z:
                 h = json.loads(str(z["header"]))
+                template = z["template"]
                 formation = Formation(
-                    distances=z["distances"],
-                    template=z["template"],
+                    distances=(
+                        TemplateDistances(template)
+                        if h.get("distance_storage") == "template"
+                        else z["distances"]
+                    ),
+                    template=template,
                     adjacency=z["adjacency"],
                     name=h["formation_name"],
                     robot_radius=h.get("robot_radius", 0.0),
@@ -530,8 +537,7 @@ class BatchResult:
 
     @property
     def final_mean_error(self) -> np.ndarray:
-        mask = np.triu(self.formation.adjacency)
-        return np.ascontiguousarray(edge_errors(self.final_positions, self.formation)[:, mask]).mean(axis=1)
+        return mean_edge_error(self.final_positions, self.formation)
 
     def trajectory(self, trial: int) -> Trajectory:
         """Trial ``trial`` as a :class:`Trajectory`."""

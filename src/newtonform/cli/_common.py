@@ -18,6 +18,7 @@ __all__ = [
     "nonneg_int",
     "int_arg",
     "formation_arg",
+    "add_storage_argument",
     "prepare_output_dir",
     "make_output_dir",
     "add_stage_arguments",
@@ -66,12 +67,27 @@ def int_arg(text: str) -> int:
         raise argparse.ArgumentTypeError(f"must be a whole number; got {text!r}") from None
 
 
-def formation_arg(value: str) -> Formation:
-    """A built-in formation name, or a path to a YAML formation file."""
+def formation_arg(value: str, distance_storage: str = "matrix") -> Formation:
+    """A built-in formation name, or a path to a YAML formation file, with that distance storage."""
     p = Path(value)
     if p.suffix.lower() in (".yaml", ".yml") or p.exists():
-        return Formation.from_file(p)
-    return get_formation(value)
+        return Formation.from_file(p, distance_storage=distance_storage)
+    return get_formation(value, distance_storage=distance_storage)
+
+
+def add_storage_argument(parser) -> None:
+    """Add ``--distance-storage {auto,matrix,template}`` (``Formation.from_points``'s keyword)."""
+    from ..formation import STORAGE_CHOICES
+
+    parser.add_argument(
+        "--distance-storage",
+        choices=STORAGE_CHOICES,
+        default="auto",
+        help="how the formation holds its desired distances: an N x N matrix, or only its template "
+        "(distances computed pair by pair: O(N) memory, for large N); auto: template for formations "
+        "given by points (built-ins, files with 'points'), matrix for files with 'distances' "
+        "(default: auto)",
+    )
 
 
 def prepare_output_dir(path: str) -> Path:

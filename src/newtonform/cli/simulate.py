@@ -8,6 +8,7 @@ from ..io import read_positions_csv, write_json, write_positions_csv, write_traj
 from ..simulation import DEFAULT_WINDOW, random_initial_positions, simulate
 from ._common import (
     add_stage_arguments,
+    add_storage_argument,
     formation_arg,
     make_output_dir,
     nonneg_int,
@@ -19,10 +20,19 @@ from ._common import (
 from ._flags import flags_for, option_flags
 from ._progress import add_progress_argument, progress_enabled
 
-__all__ = ["add_parser", "run", "FINAL_POSITIONS"]
+__all__ = ["add_parser", "run", "default_record_every", "FINAL_POSITIONS", "RECORD_BUDGET"]
 
 #: The last positions of a run, in the CSV format of ``--init`` (to continue the run).
 FINAL_POSITIONS = "final_positions.csv"
+
+#: Robot-steps recorded by default: a longer run records every ``ceil(steps x robots / budget)``
+#: steps (``--record-every``), so a 20,000-robot run does not store every step.
+RECORD_BUDGET = 2_000_000
+
+
+def default_record_every(n_steps: int, n_robots: int) -> int:
+    """``--record-every``'s default: the smallest K >= 1 with ``(n_steps / K) n_robots <= RECORD_BUDGET``."""
+    return max(1, -(-n_steps * n_robots // RECORD_BUDGET))
 
 
 def add_parser(sub) -> None:
@@ -72,6 +82,16 @@ def add_parser(sub) -> None:
         metavar="N",
         help=f"final steps of the steady-state error (default: {DEFAULT_WINDOW})",
     )
+    add_storage_argument(p)
+    p.add_argument(
+        "--record-every",
+        type=positive_int,
+        default=None,
+        metavar="K",
+        help="record the positions every K steps (and the last step): trajectory.csv, trajectory.npz and "
+        f"the figures hold those (default: 1, or fewer records when steps x robots exceed "
+        f"{RECORD_BUDGET:,}: every ceil(steps x robots / {RECORD_BUDGET:,}) steps)",
+    )
     p.add_argument(
         "--init",
         metavar="FILE.csv",
@@ -113,7 +133,7 @@ def add_parser(sub) -> None:
 
 
 def run(args) -> int:
-    formation = formation_arg(args.formation)
+    formation = formation_arg(args.formation, args.distance_storage)
     stages = stage_arguments(args, lists=False)
     seed = 0 if args.seed is None else args.seed
     if args.init:
@@ -144,6 +164,7 @@ def run(args) -> int:
         seed=seed,
         tolerance=args.tolerance,
         window=args.window,
+        record_every=args.record_every or default_record_every(args.steps, formation.n_robots),
         progress=progress_enabled(args),
         meta={
             "seed": seed,

@@ -114,9 +114,14 @@ def _other(xs, obs, k, t, i, j):
     return obs[k][t, i, j]
 
 
-@njit(**JIT)
+@njit(**JIT_EXACT)
 def _template_distance(cs, i, j):
-    """``||c_i - c_j||`` for the template tuple ``cs`` (exact differences)."""
+    """``||c_i - c_j||`` for the template tuple ``cs`` (exact differences).
+
+    Compiled without fused multiply-adds and summed in coordinate order, so it rounds like
+    :func:`newtonform.formation.pairwise_distances` and the distance matrix: a law gives the
+    same numbers whether its formation stores the matrix or only the template.
+    """
     s = 0.0
     for k in range(len(cs)):
         c = cs[k][i] - cs[k][j]

@@ -95,6 +95,21 @@ class Law(Stage):
             cls.kernel = Law.kernel  # a new Python step is not what an inherited kernel computes
 
     @property
+    def distance_matrix(self) -> np.ndarray:
+        """The desired distances as an ``(n_robots, n_robots)`` array, for the NumPy references.
+
+        ``formation.distances`` itself, or, for a formation with template storage, the
+        matrix computed once from the template (the compiled laws never need it).
+        """
+        d = self.formation.distances
+        if isinstance(d, np.ndarray):
+            return d
+        cached = self.__dict__.get("_distance_matrix")
+        if cached is None:
+            cached = self.__dict__["_distance_matrix"] = np.asarray(d)
+        return cached
+
+    @property
     def config(self) -> dict:
         """The law's options as used (computed defaults filled in), as recorded in results."""
         return dict(self.values)

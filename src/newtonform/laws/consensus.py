@@ -20,6 +20,7 @@ import numpy as np
 
 from ..formation import Formation
 from ._geometry import clipped_moves, pair_geometry, pair_summaries
+from ._graph_sums import consensus_offset, max_degree
 from .base import GAIN_OPTION, CompiledLaw, StepOutput
 
 __all__ = ["Consensus"]
@@ -40,12 +41,19 @@ class Consensus(CompiledLaw):
 
     def __init__(self, formation: Formation, **options):
         super().__init__(formation, **options)
-        deg = int(formation.adjacency.sum(axis=1).max())
         if self.values["gain"] is None:
-            self.values["gain"] = 1.0 / (2.0 * deg)
-        adj = formation.adjacency.astype(float)
-        self._laplacian = np.diag(adj.sum(axis=1)) - adj
-        self.offset = self._laplacian @ formation.template  # sum_j (c_i - c_j), (n_robots, dim)
+            self.values["gain"] = 1.0 / (2.0 * max_degree(formation))
+        # sum_j a_ij (c_i - c_j), (n_robots, dim), with no (n_robots, n_robots) float array
+        self.offset = consensus_offset(formation)
+        self._laplacian_matrix = None
+
+    @property
+    def _laplacian(self) -> np.ndarray:
+        """The graph Laplacian ``(n_robots, n_robots)``, built when the NumPy reference first needs it."""
+        if self._laplacian_matrix is None:
+            adj = self.formation.adjacency.astype(float)
+            self._laplacian_matrix = np.diag(adj.sum(axis=1)) - adj
+        return self._laplacian_matrix
 
     @property
     def gain(self) -> float:
@@ -59,7 +67,7 @@ class Consensus(CompiledLaw):
     def _step_numpy(self, positions, step_sizes, observed=None, visible=None) -> StepOutput:
         """The NumPy-vectorized step, the reference for tests and benchmarks of :meth:`_step`."""
         f = self.formation
-        g = pair_geometry(positions, f.distances, observed)
+        g = pair_geometry(positions, self.distance_matrix, observed)
         if observed is None and visible is None:
             # u_i = sum_j (p_j - p_i) - sum_j (c_j - c_i) = -(L p)_i + (L c)_i
             u = -np.einsum("ij,tjk->tik", self._laplacian, positions) + self.offset[None]

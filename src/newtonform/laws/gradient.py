@@ -30,6 +30,7 @@ import numpy as np
 
 from ..formation import Formation
 from ._geometry import clipped_moves, pair_geometry, pair_summaries
+from ._graph_sums import max_degree, max_neighbour_distance
 from .base import GAIN_OPTION, CompiledLaw, StepOutput
 
 __all__ = ["GradientSquared", "GradientDistance"]
@@ -63,8 +64,9 @@ class _GradientLaw(CompiledLaw):
         """The NumPy-vectorized step, the reference for tests and benchmarks of :meth:`_step`."""
         f = self.formation
         adj = f.adjacency[None] if visible is None else visible
-        g = pair_geometry(positions, f.distances, observed)
-        coeff = np.where(adj, self._pair_terms(g, f.distances), 0.0)
+        d = self.distance_matrix
+        g = pair_geometry(positions, d, observed)
+        coeff = np.where(adj, self._pair_terms(g, d), 0.0)
         u = np.einsum("tij,tijk->tik", coeff, g.unit)
         max_err, min_dist = pair_summaries(g, adj)
         n_deg = (g.coincident & adj).sum(axis=(1, 2))
@@ -85,9 +87,7 @@ class GradientSquared(_GradientLaw):
 
     @staticmethod
     def default_gain(formation: Formation) -> float:
-        deg = int(formation.adjacency.sum(axis=1).max())
-        dmax = float(formation.distances[formation.adjacency].max())
-        return 1.0 / (4.0 * deg * dmax**2)
+        return 1.0 / (4.0 * max_degree(formation) * max_neighbour_distance(formation) ** 2)
 
     def _pair_terms(self, g, d):
         # -(delta^2 - d^2)(p_i - p_j) = -(delta^2 - d^2) delta * unit
@@ -108,7 +108,7 @@ class GradientDistance(_GradientLaw):
 
     @staticmethod
     def default_gain(formation: Formation) -> float:
-        return 1.0 / (2.0 * int(formation.adjacency.sum(axis=1).max()))
+        return 1.0 / (2.0 * max_degree(formation))
 
     def _pair_terms(self, g, d):
         return d[None] - g.delta

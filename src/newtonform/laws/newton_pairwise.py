@@ -149,7 +149,7 @@ class NewtonPairwise(CompiledLaw):
         f = self.formation
         a, max_err, min_dist, n_deg = pairwise_directions_numpy(
             positions,
-            f.distances,
+            self.distance_matrix,
             f.adjacency,
             self.weighting,
             self.singular_tol,

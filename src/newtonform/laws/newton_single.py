@@ -159,7 +159,7 @@ class NewtonSingle(Law):
 
     def _step(self, positions, step_sizes, observed, visible) -> StepOutput:
         f = self.formation
-        g = pair_geometry(positions, f.distances, observed)
+        g = pair_geometry(positions, self.distance_matrix, observed)
         adj = np.broadcast_to(f.adjacency[None], g.xi.shape) if visible is None else visible
         n_trials, n, dim = positions.shape
         a = np.zeros_like(positions)

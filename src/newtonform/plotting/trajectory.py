@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..metrics import fit_template, pair_distances
+from ..metrics import fit_template
 
 __all__ = [
     "plot_paths",
@@ -30,7 +30,70 @@ __all__ = [
     "new_axes",
     "save_figure",
     "RUN_FIGURES",
+    "MAX_DRAWN_ROBOTS",
+    "MAX_DRAWN_RECORDS",
+    "MAX_DRAWN_PAIRS",
+    "drawn_robots",
+    "drawn_records",
+    "drawn_pairs",
 ]
+
+#: Large runs are thinned in the figures: at most this many robots' paths (and, in the
+#: final positions, lines to their places; the shape's edges only up to this many robots),
+MAX_DRAWN_ROBOTS = 200
+#: this many recorded steps per curve,
+MAX_DRAWN_RECORDS = 500
+#: and this many pairs' distances. The titles say when a figure is thinned.
+MAX_DRAWN_PAIRS = 300
+
+
+def _evenly(n: int, limit: int) -> np.ndarray:
+    """``arange(n)``, or ``limit`` evenly spaced indices of it (first and last included)."""
+    if n <= limit:
+        return np.arange(n)
+    return np.unique(np.round(np.linspace(0, n - 1, limit)).astype(np.int64))
+
+
+def drawn_robots(n_robots: int, limit: int = MAX_DRAWN_ROBOTS) -> np.ndarray:
+    """Indices of the robots drawn: all, or ``limit`` evenly spaced ones; ``(min(n_robots, limit),)``."""
+    return _evenly(n_robots, limit)
+
+
+def drawn_records(n_records: int, limit: int = MAX_DRAWN_RECORDS) -> np.ndarray:
+    """Indices of the records drawn: all, or ``limit`` evenly spaced ones (first and last included)."""
+    return _evenly(n_records, limit)
+
+
+def drawn_pairs(formation, limit: int = MAX_DRAWN_PAIRS) -> tuple[np.ndarray, np.ndarray]:
+    """The controlled pairs ``(i, j)``, ``i < j``, whose distances are drawn: arrays ``(n_pairs,)``.
+
+    Every edge when there are at most ``limit``; otherwise ``limit`` evenly spaced edges
+    among those of the drawn robots (:func:`drawn_robots`), found without listing all the
+    edges of a large formation.
+    """
+    n = formation.n_robots
+    robots = drawn_robots(n)
+    sub = np.triu(np.asarray(formation.adjacency[np.ix_(robots, robots)], dtype=bool), 1)
+    a, b = np.nonzero(sub)
+    i, j = robots[a], robots[b]
+    keep = _evenly(len(i), limit)
+    return i[keep], j[keep]
+
+
+def _desired(formation, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """``d_ij`` of the pairs ``(i[k], j[k])``, shape ``(n_pairs,)``."""
+    d = formation.distances
+    return np.array([d[int(a), int(b)] for a, b in zip(i, j, strict=True)], dtype=float)
+
+
+def _thinned_note(n_drawn: int, n_all: int, what: str) -> str:
+    return "" if n_drawn >= n_all else f"{n_drawn} of {n_all} {what}"
+
+
+def _with_notes(title: str, *notes: str) -> str:
+    notes = [n for n in notes if n]
+    return title if not notes else f"{title}\n(showing {', '.join(notes)})"
+
 
 #: The figures of one run and their default file names.
 RUN_FIGURES = {
@@ -183,14 +246,17 @@ def plot_paths(traj, ax=None, *, max_robots_labelled: int = 12, world=None, path
     docstring): discs at the start and the end, obstacles, path.
     """
     ax = new_axes(ax, projection="3d" if traj.dim == 3 else None)
-    pos = traj.positions
+    recs = drawn_records(len(traj.steps))
+    robots = drawn_robots(traj.n_robots)
+    pos = traj.positions[recs]
+    steps = np.asarray(traj.steps)[recs]
     cols = _colors(traj.n_robots)
     artists = _draw_scene(traj, ax, world, path, (0, -1))
     three = _is_3d(ax) and traj.dim >= 3
     one = traj.dim == 1
-    for i in range(traj.n_robots):
+    for i in robots:
         if one:
-            coords = [np.asarray(traj.steps, dtype=float), pos[:, i, 0]]
+            coords = [np.asarray(steps, dtype=float), pos[:, i, 0]]
         else:
             coords = [pos[:, i, k] for k in range(3 if three else 2)]
         label = f"robot {i}" if traj.n_robots <= max_robots_labelled else None
@@ -207,10 +273,14 @@ def plot_paths(traj, ax=None, *, max_robots_labelled: int = 12, world=None, path
         ax.set_zlabel("x3")
     elif not one:
         ax.set_aspect("equal", adjustable="datalim")
+    notes = (
+        _thinned_note(len(robots), traj.n_robots, "robots"),
+        _thinned_note(len(recs), len(traj.steps), "recorded steps"),
+    )
     if traj.dim > 3 or (traj.dim == 3 and not three):
-        ax.set_title(f"Paths (x1-x2 projection): {_run_label(traj)}")
+        ax.set_title(_with_notes(f"Paths (x1-x2 projection): {_run_label(traj)}", *notes))
     else:
-        ax.set_title(f"Paths: {_run_label(traj)}")
+        ax.set_title(_with_notes(f"Paths: {_run_label(traj)}", *notes))
     handles = ax.get_legend_handles_labels()[0] if traj.n_robots <= max_robots_labelled else []
     ax.legend(handles=[*handles, *_marker_legend_handles()], fontsize="small", loc="best")
     return artists
@@ -236,15 +306,17 @@ def plot_final(traj, ax=None, *, world=None, path=None):
     cols = _colors(traj.n_robots)
     artists = _draw_scene(traj, ax, world, path, (-1,))
     f = traj.formation
-    edges = f.edges
-    if f.is_complete:
+    small = f.n_robots <= MAX_DRAWN_ROBOTS
+    edges = f.edges if small else []
+    if f.is_complete and small:
         dmin = f.distances[f.adjacency].min()
         edges = [(i, j) for i, j in edges if f.distances[i, j] <= dmin * (1 + 1e-9)]
     for i, j in edges:
         artists += ax.plot(fitted[[i, j], 0], fitted[[i, j], 1], ls="--", lw=0.8, color="0.6")
+    robots = drawn_robots(traj.n_robots)
     if traj.status != "converged":
-        for i in range(traj.n_robots):
-            label = "to its place" if i == 0 else None
+        for i in robots:
+            label = "to its place" if i == robots[0] else None
             artists += ax.plot(
                 [final[i, 0], fitted[i, 0]], [final[i, 1], fitted[i, 1]], lw=0.7, color=cols[i], label=label
             )
@@ -265,6 +337,11 @@ def plot_final(traj, ax=None, *, world=None, path=None):
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x1")
     title = f"Final positions after {traj.n_steps} steps ({traj.status.replace('_', ' ')})"
+    if not small:
+        title += f"\n(edges not drawn above {MAX_DRAWN_ROBOTS} robots"
+        if traj.status != "converged":
+            title += f"; lines to their places for {len(robots)} of {traj.n_robots} robots"
+        title += ")"
     if traj.dim == 1:
         ax.set_yticks([])
     else:
@@ -276,25 +353,54 @@ def plot_final(traj, ax=None, *, world=None, path=None):
     return artists
 
 
-def _pairs(traj):
-    return traj.formation.edges
+def _pair_curves(traj, records: np.ndarray):
+    """Distances of the drawn pairs at ``records``: ``(len(records), n_pairs)``, the pairs and a note."""
+    f = traj.formation
+    i, j = drawn_pairs(f)
+    pos = traj.positions[records]
+    d = np.sqrt(((pos[:, i, :] - pos[:, j, :]) ** 2).sum(axis=-1))
+    n_edges = int(f.adjacency.sum()) // 2 if f.n_robots <= MAX_DRAWN_ROBOTS else None
+    if n_edges is not None and len(i) >= n_edges:
+        note = ""
+    else:
+        total = n_edges if n_edges is not None else "many"
+        note = f"{len(i)} of {total} pairs"
+    return d, (i, j), note
+
+
+def _distinct(traj, pairs, note: str) -> np.ndarray:
+    """The desired distances drawn: all distinct ones, or those of the drawn pairs when thinned."""
+    if not note:
+        return traj.formation.distinct_distances()
+    return np.unique(np.round(_desired(traj.formation, *pairs), 9))
 
 
 def plot_distances(traj, ax=None, *, steps: slice | None = None):
-    """Inter-robot distances over steps, the desired values dashed."""
+    """Inter-robot distances over steps, the desired values dashed.
+
+    Large runs are thinned (at most :data:`MAX_DRAWN_PAIRS` pairs and
+    :data:`MAX_DRAWN_RECORDS` steps; the title says so).
+    """
     ax = new_axes(ax, figsize=(7.0, 4.5))
-    sel = slice(None) if steps is None else steps
-    d = pair_distances(traj.positions[sel])
-    t = traj.steps[sel]
+    sel = np.arange(len(traj.steps))[slice(None) if steps is None else steps]
+    recs = sel[drawn_records(len(sel))]
+    d, pairs, note = _pair_curves(traj, recs)
+    t = np.asarray(traj.steps)[recs]
     artists = []
-    for i, j in _pairs(traj):
-        artists += ax.plot(t, d[:, i, j], lw=0.8)
-    for v in traj.formation.distinct_distances():
+    for k in range(d.shape[1]):
+        artists += ax.plot(t, d[:, k], lw=0.8)
+    for v in _distinct(traj, pairs, note):
         artists.append(ax.axhline(v, ls="--", color="k", lw=0.8))
     ax.set_xlabel("step")
     ax.set_ylabel("distance between robots")
     mode = "adaptive step" if traj.adaptive else "fixed step"
-    ax.set_title(f"Inter-robot distances: {traj.formation.name}, {mode}")
+    ax.set_title(
+        _with_notes(
+            f"Inter-robot distances: {traj.formation.name}, {mode}",
+            note,
+            _thinned_note(len(recs), len(sel), "recorded steps"),
+        )
+    )
     return artists
 
 
@@ -311,23 +417,24 @@ def plot_distances_zoom(
         Half-height of the window; default ``6 * lambda`` (initial step size).
     """
     ax = new_axes(ax, figsize=(7.0, 4.5))
-    values = traj.formation.distinct_distances()
+    start = max(int(traj.steps[-1]) - last, 0)
+    sel = np.flatnonzero(traj.steps >= start)
+    recs = sel[drawn_records(len(sel))]
+    d, pairs, note = _pair_curves(traj, recs)
+    values = _distinct(traj, pairs, note)
     around = float(values.max()) if around is None else float(around)
     span = 6.0 * float(traj.step_sizes[0].max()) if span is None else float(span)
-    start = max(int(traj.steps[-1]) - last, 0)
-    sel = traj.steps >= start
-    d = pair_distances(traj.positions[sel])
-    t = traj.steps[sel]
+    t = np.asarray(traj.steps)[recs]
     artists = []
-    for i, j in _pairs(traj):
-        artists += ax.plot(t, d[:, i, j], lw=0.8)
+    for k in range(d.shape[1]):
+        artists += ax.plot(t, d[:, k], lw=0.8)
     artists.append(ax.axhline(around, ls="--", color="k", lw=0.8))
     ax.set_ylim(around - span, around + span)
     if t[-1] > t[0]:  # a run of 0 steps has one record: let matplotlib pad the single point
         ax.set_xlim(t[0], t[-1])
     ax.set_xlabel("step")
     ax.set_ylabel("distance between robots")
-    ax.set_title(f"Zoom near d = {around:.4g} (last {len(t) - 1} steps)")
+    ax.set_title(_with_notes(f"Zoom near d = {around:.4g} (last {len(t) - 1} steps)", note))
     return artists
 
 
@@ -344,7 +451,8 @@ def zoom_figure(traj, *, max_panels: int = 4, last: int = 100):
     """
     from matplotlib.figure import Figure
 
-    values = traj.formation.distinct_distances()
+    _, pairs, note = _pair_curves(traj, np.arange(1))
+    values = _distinct(traj, pairs, note)
     if len(values) > max_panels:
         values = values[np.unique(np.linspace(0, len(values) - 1, max_panels).round().astype(int))]
     fig = Figure(figsize=(4.0 * len(values), 3.8), layout="constrained")
