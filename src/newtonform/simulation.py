@@ -297,6 +297,8 @@ def simulate_batch(
     )
     rec_steps = sorted(set(range(0, n_steps + 1, every)) | {0, n_steps})
     compiled = None if scene.active else pipe.compiled()
+    if compiled is None:
+        _check_numpy_memory(pipe.law, n_trials)
     if compiled is not None:
         from .kernels import check_magnitude
 
@@ -717,6 +719,20 @@ def _progress(total: int, enabled, desc: str):
     from tqdm.auto import tqdm
 
     return tqdm(total=total, desc=desc, unit="step", leave=False, file=sys.stderr)
+
+
+def _check_numpy_memory(law, n_trials: int) -> None:
+    """Refuse up front a run of the NumPy loop whose step temporaries would not fit in memory."""
+    from ._memory import check_fits
+
+    n = law.formation.n_robots
+    check_fits(
+        law.numpy_step_bytes(n_trials),
+        f"{law.name} with {n} robots runs in NumPy with {n} x {n} pair arrays per trial "
+        f"({n_trials} trial(s)) and",
+        "use fewer robots, or a law with a compiled kernel (newton-pairwise, gradient-squared, "
+        "gradient-distance, consensus) and no robot radius, world or path",
+    )
 
 
 def _check_memory(

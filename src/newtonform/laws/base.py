@@ -94,6 +94,17 @@ class Law(Stage):
         if "_step" in cls.__dict__ and "kernel" not in cls.__dict__:
             cls.kernel = Law.kernel  # a new Python step is not what an inherited kernel computes
 
+    def numpy_step_bytes(self, n_trials: int) -> float:
+        """Bytes of the temporaries one step of the NumPy reference builds for ``n_trials`` trials.
+
+        About ``4 dim + 8`` float64 arrays of shape ``(n_trials, n_robots, n_robots)``
+        (:mod:`newtonform.laws._geometry`: differences, unit vectors, moving targets,
+        distances, gaps, errors, masks). What :func:`newtonform.simulate_batch` checks
+        against the available memory before it runs the NumPy loop.
+        """
+        f = self.formation
+        return 8.0 * n_trials * float(f.n_robots) ** 2 * (4 * f.dim + 8)
+
     @property
     def distance_matrix(self) -> np.ndarray:
         """The desired distances as an ``(n_robots, n_robots)`` array, for the NumPy references.

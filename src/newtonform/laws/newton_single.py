@@ -157,6 +157,15 @@ class NewtonSingle(Law):
         self.singular_tol = self.values["singular_tol"]
         self.distinct_tol = self.values["distinct_tol"]
 
+    def numpy_step_bytes(self, n_trials: int) -> float:
+        """The pair arrays (:meth:`Law.numpy_step_bytes`) and the interpolation's temporaries.
+
+        Robot ``i``'s Lagrange derivative over its ``m = n_robots - 1`` targets forms
+        ``(n_trials, m, m, m)`` arrays (about three float64 ones and a bool mask).
+        """
+        m = float(self.formation.n_robots - 1)
+        return super().numpy_step_bytes(n_trials) + 25.0 * n_trials * m**3
+
     def _step(self, positions, step_sizes, observed, visible) -> StepOutput:
         f = self.formation
         g = pair_geometry(positions, self.distance_matrix, observed)
