@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["distance_range", "first_pair_within", "distance_rows"]
+__all__ = ["distance_range", "first_pair_within", "distance_rows", "neighbour_sums", "pair_error_sums"]
 
 JIT = dict(cache=True, nogil=True, error_model="numpy")
 PJIT = dict(JIT, parallel=True)
@@ -86,3 +86,77 @@ def distance_rows(points: np.ndarray, start: int, stop: int) -> np.ndarray:
     out = np.empty((max(stop - start, 0), len(p)))
     _rows(p, int(start), out)
     return out
+
+
+@njit(**PJIT)
+def _neighbour_sums(adj, c, out):
+    n, dim = c.shape
+    for i in prange(n):
+        for k in range(dim):
+            s = 0.0
+            for j in range(n):
+                if adj[i, j]:
+                    s += c[j, k]
+            out[i, k] = s
+
+
+def neighbour_sums(adjacency: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """``out[i] = sum_j adjacency[i, j] values[j]``, each row summed in index order.
+
+    Parameters
+    ----------
+    adjacency : ndarray of bool, shape (n, n)
+    values : ndarray, shape (n, dim)
+
+    Returns
+    -------
+    ndarray, shape (n, dim)
+    """
+    c = np.ascontiguousarray(values, dtype=np.float64)
+    out = np.empty_like(c)
+    _neighbour_sums(np.ascontiguousarray(adjacency, dtype=np.bool_), c, out)
+    return out
+
+
+@njit(**PJIT)
+def _pair_error_rows(x, p, dist, adj, out):
+    n_trials, n, dim = x.shape
+    for i in prange(n):
+        for t in range(n_trials):
+            s = 0.0
+            for j in range(i + 1, n):
+                if adj[i, j]:
+                    r = 0.0
+                    for k in range(dim):
+                        c = x[t, i, k] - x[t, j, k]
+                        r += c * c
+                    if dist.shape[0]:
+                        d = dist[i, j]
+                    else:
+                        d = _dist(p, i, j)
+                    s += abs(np.sqrt(r) - d)
+            out[t, i] = s
+
+
+def pair_error_sums(positions: np.ndarray, points: np.ndarray, distances, adjacency) -> np.ndarray:
+    """Sum over the pairs ``i < j`` with ``adjacency[i, j]`` of ``| ||x_i - x_j|| - d_ij |``.
+
+    Parameters
+    ----------
+    positions : ndarray, shape (n_trials, n, dim)
+    points : ndarray, shape (n, dim)
+        The template; ``d_ij = ||p_i - p_j||`` when ``distances`` is None.
+    distances : ndarray, shape (n, n), or None
+    adjacency : ndarray of bool, shape (n, n)
+
+    Returns
+    -------
+    ndarray, shape (n_trials,)
+        Each trial's sum, the rows' sums (each in index order) added in row order.
+    """
+    x = np.ascontiguousarray(positions, dtype=np.float64)
+    p = np.ascontiguousarray(points, dtype=np.float64)
+    d = np.zeros((0, 0)) if distances is None else np.ascontiguousarray(distances, dtype=np.float64)
+    out = np.empty(x.shape[:2])
+    _pair_error_rows(x, p, d, np.ascontiguousarray(adjacency, dtype=np.bool_), out)
+    return np.cumsum(out, axis=1)[:, -1]

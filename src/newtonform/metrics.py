@@ -104,8 +104,8 @@ def edge_errors(positions: np.ndarray, formation: Formation) -> np.ndarray:
 def mean_edge_error(positions: np.ndarray, formation: Formation) -> np.ndarray:
     """Mean ``xi_ij`` (eq. 18) over the controlled pairs ``i < j``: positions ``(..., n, dim)`` -> ``(...)``.
 
-    Small formations go through :func:`edge_errors`; large ones are summed in blocks of rows
-    (desired distances from the matrix or the template, see
+    Small formations go through :func:`edge_errors`; large ones are summed pair by pair in
+    compiled code (desired distances from the matrix or the template, see
     :class:`~newtonform.formation.TemplateDistances`), so no ``(n, n)`` array is built.
     """
     x = np.asarray(positions, dtype=float)
@@ -114,24 +114,15 @@ def mean_edge_error(positions: np.ndarray, formation: Formation) -> np.ndarray:
     if n * n * max(int(np.prod(lead)), 1) <= _DENSE_PAIRS:
         mask = np.triu(formation.adjacency)
         return np.ascontiguousarray(edge_errors(x, formation)[..., mask]).mean(axis=-1)
+    from ._points import pair_error_sums
+
     d = formation.distances
-    rows = getattr(d, "rows", None)
-    total = np.zeros(lead)
-    count = 0
-    per = max(1, _DENSE_PAIRS // (n * max(int(np.prod(lead)), 1)))
-    j = np.arange(n)
-    for a in range(0, n, per):
-        b = min(n, a + per)
-        sq = np.zeros((*lead, b - a, n))
-        for k in range(x.shape[-1]):
-            c = x[..., a:b, None, k] - x[..., None, :, k]
-            sq += c * c
-        desired = rows(a, b) if rows is not None else np.asarray(d[a:b])
-        use = formation.adjacency[a:b] & (j[None, :] > np.arange(a, b)[:, None])
-        err = np.abs(np.sqrt(sq) - desired)
-        total += np.where(use, err, 0.0).sum(axis=(-2, -1))
-        count += int(use.sum())
-    return total / max(count, 1)
+    flat = x.reshape(-1, n, x.shape[-1])
+    total = pair_error_sums(
+        flat, formation.template, d if isinstance(d, np.ndarray) else None, formation.adjacency
+    )
+    count = int(formation.adjacency.sum()) // 2
+    return (total / max(count, 1)).reshape(lead)
 
 
 #: Pairs (times trials) up to which pair arrays are built whole; beyond, in blocks of rows.

@@ -9,6 +9,8 @@ floats, and the result does not depend on how the distances are stored.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 __all__ = ["ROW_BLOCK_BYTES", "row_blocks", "max_degree", "max_neighbour_distance", "consensus_offset"]
@@ -49,17 +51,20 @@ def consensus_offset(formation) -> np.ndarray:
     """``offset_i = sum_j a_ij (c_i - c_j)`` of the template ``c``, shape ``(n_robots, dim)``.
 
     Equal to ``L c`` with ``L`` the graph Laplacian, computed as ``deg_i c_i - sum_j a_ij c_j``
-    in blocks of rows, the neighbours' sum in index order (``numpy.cumsum`` along the
-    row), so a robot's offset depends only on its own row of the graph.
+    with the neighbours' sum in index order (compiled), so a robot's offset depends only on
+    its own row of the graph. Computed once per formation.
     """
+    cached = _OFFSETS.get(formation)
+    if cached is not None:
+        return cached.copy()
+    from .._points import neighbour_sums
+
     c = np.asarray(formation.template, dtype=float)
-    n, dim = c.shape
-    out = np.empty((n, dim))
     adj = formation.adjacency
-    for a, b in row_blocks(n, n * dim):
-        rows = adj[a:b]
-        deg = rows.sum(axis=1)
-        for k in range(dim):
-            s = np.cumsum(np.where(rows, c[None, :, k], 0.0), axis=1)[:, -1]
-            out[a:b, k] = deg * c[a:b, k] - s
-    return out
+    deg = adj.sum(axis=1)
+    out = deg[:, None] * c - neighbour_sums(adj, c)
+    _OFFSETS[formation] = out
+    return out.copy()
+
+
+_OFFSETS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()

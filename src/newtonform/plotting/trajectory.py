@@ -118,7 +118,9 @@ def _colors(n: int):
     import matplotlib as mpl
 
     cmap = mpl.colormaps["tab10" if n <= 10 else "viridis"]
-    return [cmap(i if n <= 10 else i / max(n - 1, 1)) for i in range(n)]
+    if n <= 10:
+        return [cmap(i) for i in range(n)]
+    return [tuple(c) for c in cmap(np.arange(n) / max(n - 1, 1)).tolist()]
 
 
 def _is_3d(ax) -> bool:
