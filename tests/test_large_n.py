@@ -223,3 +223,16 @@ def test_cli_large_n_run_fits_a_memory_limit(tmp_path):
     ax = new_axes()
     plot_paths(traj, ax=ax)
     assert "200 of 3000 robots" in ax.get_title()
+
+
+def test_animation_frames_of_a_large_run_are_thinned():
+    from newtonform.animation.frames import FormationFrames
+
+    f = nf.get_formation("polygon-250", distance_storage="template")
+    traj = nf.simulate(f, nf.random_initial_positions(f, rng=0), n_steps=4, method="consensus")
+    frames = FormationFrames(traj)
+    assert len(frames.ii) == 0 and len(frames.trails) == 200
+    assert "no edges above 200 robots; trails of 200 of 250 robots" in frames.ax.get_title()
+    frames.update(2)
+    small = FormationFrames(nf.simulate("polygon-5", traj.positions[0, :5], n_steps=2))
+    assert len(small.ii) == 10 and len(small.trails) == 5 and "no edges" not in small.ax.get_title()

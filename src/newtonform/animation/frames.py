@@ -14,7 +14,9 @@ A :class:`FormationFrames` draws, on one 2-D axes,
 
 ``update(r)`` moves every artist to record ``r`` of the trajectory and returns them, which
 is what :class:`matplotlib.animation.FuncAnimation` calls. 3-D runs are drawn projected on
-their first two coordinates, and the axes title says so.
+their first two coordinates, and the axes title says so. Runs of more than
+``MAX_DRAWN_ROBOTS`` (200) robots are thinned, as the title says too: no edges, and the
+trails of 200 evenly chosen robots.
 
 Arrays: ``positions`` ``(n_records, n_robots, dim)``, ``steps`` ``(n_records,)``.
 """
@@ -183,7 +185,7 @@ class FormationFrames:
         from matplotlib.collections import EllipseCollection, LineCollection
         from matplotlib.colors import LogNorm
 
-        from ..plotting.trajectory import _colors, new_axes
+        from ..plotting.trajectory import MAX_DRAWN_ROBOTS, _colors, drawn_robots, new_axes
 
         self.traj = traj
         self.ax = ax = new_axes(ax, figsize=(6.4, 5.6))
@@ -204,7 +206,14 @@ class FormationFrames:
             raise InputError(
                 f"headings must have shape (n_records, n_robots) = {(n_rec, n)}. Got {self.headings.shape}."
             )
-        self.ii, self.jj, self.desired = edge_arrays(traj.formation)
+        # large runs: no edges (a complete graph of N robots has N(N-1)/2), trails of some robots
+        self.thinned = n > MAX_DRAWN_ROBOTS
+        if self.thinned:
+            self.ii = self.jj = np.zeros(0, dtype=np.int64)
+            self.desired = np.zeros(0)
+        else:
+            self.ii, self.jj, self.desired = edge_arrays(traj.formation)
+        self.trail_robots = drawn_robots(n)
         tol = float(getattr(traj, "tolerance", 0.05))
         self.tolerance = tol
         self._max_error = np.asarray(getattr(traj, "max_error", np.zeros(0)), dtype=float)
@@ -212,7 +221,9 @@ class FormationFrames:
         cols = _colors(n)
         self.obstacles = draw_obstacles(ax, self.world)
         self.trails = (
-            [ax.plot([], [], color=c, lw=0.8, alpha=0.7, zorder=2)[0] for c in cols] if trail != 0 else []
+            [ax.plot([], [], color=cols[i], lw=0.8, alpha=0.7, zorder=2)[0] for i in self.trail_robots]
+            if trail != 0
+            else []
         )
         errs = self.edge_errors(0)
         sample = frame_indices(n_rec, DEFAULT_MAX_FRAMES)
@@ -261,6 +272,11 @@ class FormationFrames:
         name = getattr(traj.formation, "name", "formation")
         method = getattr(traj, "method", "")
         ax.set_title(f"{name}, {method}" if method else name)
+        if self.thinned:
+            ax.set_title(
+                f"{ax.get_title()}\n(no edges above {MAX_DRAWN_ROBOTS} robots; trails of "
+                f"{len(self.trail_robots)} of {n} robots)"
+            )
         if dim > 2:
             ax.set_xlabel(
                 "x1 (projection of the 3-D run on x1-x2)" if dim == 3 else "x1 (projection on x1-x2)"
@@ -328,7 +344,7 @@ class FormationFrames:
             self.edges.set_array(np.maximum(self.edge_errors(r), self.norm.vmin))
         if self.trails:
             start = 0 if self.trail is None else max(0, r - int(self.trail))
-            for i, line in enumerate(self.trails):
+            for i, line in zip(self.trail_robots, self.trails, strict=True):
                 line.set_data(self.xy[start : r + 1, i, 0], self.xy[start : r + 1, i, 1])
         if self.arrows is not None:
             self.arrows.set_offsets(self.xy[r])
