@@ -397,8 +397,40 @@ def test_a_trial_run_alone_gives_its_row(reference, small_spec):
 @pytest.mark.parametrize(("workers", "chunk_size"), [(1, 10), (2, 3)])
 def test_local_cluster_rows_equal_in_process_rows(reference, tmp_path, workers, chunk_size):
     spec = SweepSpec(**{**SMALL, "chunk_size": chunk_size})
-    path = run_sweep(spec, tmp_path / "res", workers=workers, progress=False)
+    path = run_sweep(spec, tmp_path / "res", workers=workers, progress=False, executor="processes")
     assert_same_rows(load_results(path), reference)
+
+
+def test_threaded_executor_rows_equal_in_process_rows(reference, tmp_path):
+    import numba
+
+    before = numba.get_num_threads()
+    spec = SweepSpec(**{**SMALL, "chunk_size": 3})
+    path = run_sweep(spec, tmp_path / "res", workers=2, progress=False, executor="threads")
+    assert_same_rows(load_results(path), reference)
+    assert numba.get_num_threads() == before  # the process's setting is given back
+
+
+def test_auto_executor_takes_threads_only_when_every_cell_is_compiled():
+    from newtonform.sweep.run import all_compiled
+
+    assert all_compiled(SweepSpec(**SMALL))
+    # newton-single runs in NumPy: its cells hold the interpreter's lock, so processes pay
+    assert not all_compiled(SweepSpec(**{**SMALL, "methods": ("newton-pairwise", "newton-single")}))
+
+
+def test_run_chunks_threads_gives_each_task_the_cores_asked_for():
+    from newtonform.sweep.store import run_chunks
+
+    seen = []
+    run_chunks(lambda c, n: (c, n), [1, 2], lambda c, r: seen.append(r), workers=2, threads=True)
+    assert seen == [(1, 2), (2, 2)]
+
+
+def test_unknown_executor_is_refused(small_spec, tmp_path):
+    with pytest.raises(nf.InputError, match="executor.*auto, threads, processes.*'fork'"):
+        run_sweep(small_spec, tmp_path / "res", executor="fork", progress=False)
+    assert not (tmp_path / "res").exists()
 
 
 @pytest.mark.slow

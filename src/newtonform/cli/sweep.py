@@ -121,7 +121,14 @@ def add_parser(sub) -> None:
         "--workers",
         type=int,
         metavar="K",
-        help="local worker processes (default: one per core; 0: no Dask, run in this process)",
+        help="local cores to use (default: every core; 0: run in this process with its numba threads)",
+    )
+    p.add_argument(
+        "--executor",
+        choices=("auto", "threads", "processes"),
+        default="auto",
+        help="local runs: numba threads in this process, or a local Dask cluster of --workers processes "
+        "(default auto: threads when every stage is compiled)",
     )
     where.add_argument(
         "--scheduler", metavar="ADDRESS", help="run on an existing Dask cluster, e.g. tcp://HOST:8786"
@@ -161,7 +168,12 @@ def run(args) -> int:
     progress = progress_enabled(args)
     with flags_for({"workers": "--workers", "scheduler": "--scheduler"}):
         path = run_sweep(
-            spec, args.results, workers=args.workers, scheduler=args.scheduler, progress=progress
+            spec,
+            args.results,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=progress,
+            executor=args.executor,
         )
     status = sweep_status(path, spec)
     moved = getattr(path, "moved_aside", ())

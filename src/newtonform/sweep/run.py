@@ -33,7 +33,8 @@ from pathlib import Path
 import numpy as np
 
 from .._validation import check_float, check_int
-from ..exceptions import InputError
+from ..exceptions import InputError, NewtonformError
+from ..pipeline import build_pipeline
 from ..simulation import random_initial_positions, simulate_batch
 from .results import RESULT_COLUMNS, read_results, rows_from_batch
 from .spec import SpecError, SweepCell, SweepChunk, SweepSpec
@@ -53,6 +54,9 @@ from .store import (
     sweep_identity,
 )
 
+#: The ways a local sweep runs its chunks (``run_sweep``'s ``executor``).
+EXECUTORS = ("auto", "threads", "processes")
+
 __all__ = [
     "SweepSpec",
     "SweepCell",
@@ -67,6 +71,8 @@ __all__ = [
     "seed_key",
     "run_trials",
     "run_sweep",
+    "all_compiled",
+    "EXECUTORS",
     "sweep_status",
     "load_results",
 ]
@@ -211,6 +217,7 @@ def run_sweep(
     workers: int | None = None,
     scheduler: str | None = None,
     progress: bool = True,
+    executor: str = "auto",
 ) -> Path:
     """Run (or finish) a sweep into ``results_dir``, one Parquet file per chunk.
 
@@ -221,15 +228,25 @@ def run_sweep(
         Created if missing. If it holds the same sweep, the chunks already there
         are kept and only the missing ones run; a different sweep is refused.
     workers : int, optional
-        Worker processes of the local Dask cluster (one thread each); default
-        the number of cores. ``0`` runs the chunks one after another in this
-        process, without Dask.
+        How many cores to use locally (default: every core): worker processes of
+        a local Dask cluster, or numba threads in this process (see
+        ``executor``). ``0`` runs the chunks one after another in this process,
+        without Dask, with the process's numba threads.
     scheduler : str, optional
         Address of an existing Dask scheduler (``tcp://host:8786``) to run on
         instead of a local cluster. Its workers must be able to import
         newtonform. Not together with ``workers``.
     progress : bool, default True
         Show a progress bar of trials (with ETA) on stderr.
+    executor : {"auto", "threads", "processes"}, default "auto"
+        How a local sweep (no ``scheduler``) uses ``workers`` cores:
+        ``"threads"`` runs the chunks one after another in this process, each on
+        ``workers`` numba threads (no processes to start, nothing to send
+        between them); ``"processes"`` starts a local Dask cluster of
+        ``workers`` single-threaded processes; ``"auto"`` takes threads when
+        every cell's pipeline runs in the compiled engine (whose step loop is
+        multi-threaded) and processes otherwise (a stage that runs in Python
+        holds the interpreter's lock). Results are the same either way.
 
     Returns
     -------
@@ -259,10 +276,14 @@ def run_sweep(
         raise InputError(f"The 'scheduler' parameter of run_sweep must be an address. Got {scheduler!r}.")
     if scheduler is not None:
         check_scheduler_address(scheduler)
+    if executor not in EXECUTORS:
+        raise InputError(
+            f"The 'executor' parameter of run_sweep must be one of {', '.join(EXECUTORS)}; got {executor!r}"
+        )
     existed = Path(results_dir).exists()
     written: list[str] = []  # "" once this call holds the store, then the chunks it wrote
     try:
-        return _run_into(spec, results_dir, workers, scheduler, progress, written)
+        return _run_into(spec, results_dir, workers, scheduler, progress, executor, written)
     except BaseException:
         # a sweep that created its directory and failed before writing any result leaves nothing
         if not existed and written == [""] and Path(results_dir).is_dir():
@@ -270,7 +291,7 @@ def run_sweep(
         raise
 
 
-def _run_into(spec, results_dir, workers, scheduler, progress, written) -> SweepPath:
+def _run_into(spec, results_dir, workers, scheduler, progress, executor, written) -> SweepPath:
     chunks = spec.chunks()
     with SweepStore.open(results_dir, _manifest(spec), [c.name for c in chunks]) as store:
         written.append("")
@@ -288,11 +309,25 @@ def _run_into(spec, results_dir, workers, scheduler, progress, written) -> Sweep
 
             if todo:
                 task = functools.partial(_chunk_task, spec)
-                run_chunks(task, todo, done, workers=workers, scheduler=scheduler)
+                threads = executor == "threads" or (executor == "auto" and all_compiled(spec))
+                run_chunks(task, todo, done, workers=workers, scheduler=scheduler, threads=threads)
         finally:
             if bar is not None:
                 bar.close()
         return SweepPath.of(store.path, sorted(store.moved))
+
+
+def all_compiled(spec: SweepSpec) -> bool:
+    """Whether every cell of ``spec`` runs in the compiled engine (see ``run_sweep``'s ``executor``)."""
+    formations = spec.formation_objects()
+    for cell in spec.cells():
+        try:
+            pipe = build_pipeline(formations[cell.formation_index], method=cell.method, **cell.options)
+        except NewtonformError:
+            return False  # the chunks will raise it where the error belongs
+        if not pipe.compiled():
+            return False
+    return True
 
 
 def _manifest(spec: SweepSpec) -> dict:

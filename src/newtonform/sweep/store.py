@@ -745,6 +745,7 @@ def run_chunks(
     *,
     workers: int | None = None,
     scheduler: str | None = None,
+    threads: bool = False,
 ) -> None:
     """Run ``task(chunk, numba_threads)`` for every chunk; call ``done(chunk, result)`` as each ends.
 
@@ -763,6 +764,12 @@ def run_chunks(
         ``cores // workers`` numba threads.
     scheduler : str, optional
         Address of an existing Dask scheduler; tasks use one numba thread.
+    threads : bool, default False
+        With ``workers`` ``None`` or ``K >= 1`` and no scheduler: run the chunks
+        one after another in this process, each on ``K`` (default: every core)
+        numba threads, instead of starting worker processes. For tasks whose
+        work is in multi-threaded compiled code this is the faster local choice:
+        nothing to start, nothing to send between processes.
 
     Raises
     ------
@@ -773,6 +780,9 @@ def run_chunks(
     if workers == 0:
         for chunk in chunks:
             done(chunk, task(chunk, None))
+        return
+    if threads and scheduler is None:
+        _run_here_threaded(task, chunks, done, workers or available_cores())
         return
     from distributed import Client, LocalCluster
 
@@ -821,6 +831,26 @@ def run_chunks(
     finally:
         with _quiet_dask() if interrupted else contextlib.nullcontext():
             cluster.close()
+
+
+def available_cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
+
+
+def _run_here_threaded(task: Callable, chunks: Sequence, done: Callable, n_threads: int) -> None:
+    """:func:`run_chunks` in this process, each task on ``n_threads`` numba threads (then restored)."""
+    import numba
+
+    before = numba.get_num_threads()
+    try:
+        for chunk in chunks:
+            done(chunk, task(chunk, n_threads))
+    finally:
+        numba.set_num_threads(before)
 
 
 @contextlib.contextmanager
