@@ -75,6 +75,7 @@ __all__ = [
     "read_manifest",
     "run_chunks",
     "limit_numba_threads",
+    "available_cores",
     "manifest_document",
     "manifest_differences",
     "sweep_identity",
