@@ -46,16 +46,13 @@ from ._validation import check_array, check_float, check_int
 from .exceptions import FormationError, InputError
 from .formation import Formation
 from .pipeline import Pipeline, build_pipeline
+from .stepping import Stepper
 from .trajectory import BatchResult, Trajectory
 
 __all__ = ["simulate", "simulate_batch", "random_initial_positions", "DEFAULT_BOX", "DEFAULT_WINDOW"]
 
 #: Default region of random initial positions: uniform in ``[0, 10]^dim``.
 DEFAULT_BOX = (0.0, 10.0)
-
-#: A filtered move counts as changed when it differs from the nominal move by more than
-#: this fraction of the robot's step size (``n_filter_active``).
-_CHANGED_RTOL = 1e-9
 
 #: Default number of final steps over which steady-state errors are measured
 #: (and over which a noisy run must stay below tolerance to count as converged).
@@ -485,7 +482,6 @@ def _run_numpy(
 
         tracking = np.empty((n_trials, n_steps + 1))
         motion_shape = np.empty((n_trials, n_steps + 1))
-    filter_status = getattr(pipe.safety, "filter_status", None)
     filtering = pipe.safety.name != "none"
     n_stops = np.zeros(n_trials, dtype=np.int64)
     n_active = np.zeros(n_trials, dtype=np.int64)
@@ -502,18 +498,13 @@ def _run_numpy(
     tail_positions = np.empty((n_trials, tail + 1, f.n_robots, f.dim)) if tail else None
     if tail_positions is not None and n_steps == tail:
         tail_positions[:, 0] = x
-    sensed = None if pipe.sensing.is_ideal else pipe.sensing.start(x, keys, f.adjacency)
+    stepper = Stepper(
+        pipe, f, x, lam, keys, world=scene.world, reference=ref, tracking_gain=scene.tracking_gain
+    )
     for k in range(n_steps + 1):
-        observed = visible = None
-        if sensed is not None:
-            observed, visible = sensed.observe(k, x)
-        out = pipe.law.step(x, lam, observed=observed, visible=visible)
-        if sensed is None:
-            max_error[:, k] = out.max_error.max(axis=1)
-            dmin = out.min_distance
-        else:
-            err, dmin = _true_stats(x, f)
-            max_error[:, k] = err
+        sensed = stepper.sense(x)
+        max_error[:, k] = sensed.max_error
+        dmin = sensed.min_distance
         np.minimum(min_distance, dmin, out=min_distance)
         if contacts is not None:
             contacts.record(k, x, dmin)
@@ -522,37 +513,19 @@ def _run_numpy(
             motion_shape[:, k] = shape_error(x, f.template)
         if k == n_steps:
             break
-        n_degenerate += out.n_degenerate
-        nominal = out.displacement
-        if ref is not None:
-            from .reference import tracking_moves
-
-            nominal = tracking_moves(nominal, x, lam, ref[k], ref[k + 1], scene.tracking_gain)
-        if not filtering:
-            disp = nominal
-        elif filter_status is not None:
-            disp, status = filter_status(x, nominal, lam, robot_radius=scene.radius, world=scene.world)
-            n_stops += status != 0
-            changed = (np.abs(disp - nominal).max(axis=2) > _CHANGED_RTOL * lam).any(axis=1)
-            n_active += changed
-            last_active[changed] = k
-        else:
-            disp = pipe.safety.filter(x, nominal, lam)
-        bad = ~np.isfinite(disp).all(axis=(1, 2))
-        if bad.any():
-            disp[bad] = 0.0
-            failed |= bad
-        new_lam = pipe.step_rule.update(lam, out.max_error)
-        if not pipe.schedule.is_synchronous:
-            active = pipe.schedule.active(k, keys, f.n_robots)
-            disp = np.where(active[..., None], disp, 0.0)
-            new_lam = np.where(active, new_lam, lam)
+        n_degenerate += sensed.law.n_degenerate
+        move = stepper.move(x, sensed)
+        disp = move.displacement
+        n_stops += move.stopped
+        n_active += move.changed
+        last_active[move.changed] = k
+        failed |= move.failed
         path_length += np.sqrt(np.einsum("tik,tik->ti", disp, disp))
         if pipe.vehicle.name == "single-integrator":
             x += disp
         else:
             x = pipe.vehicle.move(x, disp)
-        lam = new_lam
+        lam = stepper.step_sizes
         r = rec_index.get(k + 1)
         if r is not None:
             positions[:, r], sizes[:, r] = x, lam
@@ -583,18 +556,6 @@ def _scene_stats(contacts, n_trials: int, filtering: bool, counts, tracking, mot
     if tracking is not None:
         out["tracking_error"], out["motion_shape_error"] = tracking, motion_shape
     return out
-
-
-def _true_stats(x: np.ndarray, f: Formation) -> tuple[np.ndarray, np.ndarray]:
-    """Max pair error over the controlled pairs and min distance of true positions ``(n_trials, n, dim)``."""
-    from .metrics import pair_distances
-
-    d = pair_distances(x)
-    n = f.n_robots
-    err = np.abs(d - np.asarray(f.distances))
-    err = np.where(f.adjacency[None], err, 0.0).max(axis=(1, 2))
-    off = ~np.eye(n, dtype=bool)
-    return err, d[:, off].min(axis=1)
 
 
 def simulate(
