@@ -137,5 +137,7 @@ def _numpy_only(name: str) -> bool:
 @pytest.mark.parametrize("condition", list(CONDITIONS))
 @pytest.mark.parametrize("name", LAWS.names())
 def test_template_and_matrix_storage_agree(name, condition):
-    for n in (4, 12, 40):  # 40 robots: the compiled engine with the other robots in the SIMD lanes
+    # 40 robots: the compiled engine with the other robots in the SIMD lanes (ideal sensing only,
+    # to keep the number of compiled variants small)
+    for n in (4, 12) if condition != "ideal" else (4, 12, 40):
         _storages_match(name, n, condition)

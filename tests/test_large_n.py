@@ -236,3 +236,19 @@ def test_animation_frames_of_a_large_run_are_thinned():
     frames.update(2)
     small = FormationFrames(nf.simulate("polygon-5", traj.positions[0, :5], n_steps=2))
     assert len(small.ii) == 10 and len(small.trails) == 5 and "no edges" not in small.ax.get_title()
+
+
+def test_compiled_pair_sums_match_numpy():
+    from newtonform._points import neighbour_sums, pair_error_sums
+
+    rng = np.random.default_rng(2)
+    pts, edges = _sparse_points(seed=2)
+    adj = nf.Formation.from_points(pts, edges=edges).adjacency
+    vals = rng.normal(size=(30, 3))
+    ref = np.stack([vals[adj[i]].sum(axis=0) for i in range(30)])
+    np.testing.assert_allclose(neighbour_sums(adj, vals), ref, rtol=1e-14, atol=1e-14)
+    x = rng.uniform(0.0, 5.0, (2, 30, 2))
+    d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(-1))
+    err = np.abs(np.sqrt(((x[:, :, None] - x[:, None]) ** 2).sum(-1)) - d)[:, np.triu(adj)].sum(axis=1)
+    np.testing.assert_allclose(pair_error_sums(x, pts, None, adj), err, rtol=1e-13)
+    np.testing.assert_allclose(pair_error_sums(x, pts, d, adj), err, rtol=1e-13)
