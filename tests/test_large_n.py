@@ -178,7 +178,7 @@ def test_drawn_indices():
 
 
 def test_thinned_figures_say_so():
-    from newtonform.plotting.trajectory import new_axes, plot_distances, plot_final, plot_paths, zoom_figure
+    from newtonform.plotting.trajectory import new_axes, plot_distances, plot_final, plot_paths
 
     f = nf.get_formation("polygon-250", distance_storage="template")
     traj = nf.simulate(f, nf.random_initial_positions(f, rng=0), n_steps=600, method="gradient-distance")
@@ -193,7 +193,6 @@ def test_thinned_figures_say_so():
     plot_distances(traj, ax=ax)
     assert "300 of many pairs" in ax.get_title()
     assert len([ln for ln in ax.get_lines() if ln.get_linestyle() == "-"]) == 300
-    zoom_figure(traj)
 
 
 @pytest.mark.slow
