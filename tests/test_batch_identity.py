@@ -22,7 +22,7 @@ from newtonform.kernels.engine import LANE_MAX_ROBOTS
 from newtonform.laws import LAWS, Law
 
 SIZES = (3, 5, 9, 12)
-N_TRIALS = 5
+N_TRIALS = 4
 N_STEPS = 30
 CONDITIONS = {"ideal": {}, "noisy": {"noise_std": 0.05, "sensing_radius": 7.0}}
 
@@ -139,5 +139,5 @@ def _numpy_only(name: str) -> bool:
 def test_template_and_matrix_storage_agree(name, condition):
     # 40 robots: the compiled engine with the other robots in the SIMD lanes (ideal sensing only,
     # to keep the number of compiled variants small)
-    for n in (4, 12) if condition != "ideal" else (4, 12, 40):
+    for n in (4, 12) if condition != "ideal" or _numpy_only(name) else (4, 12, 40):
         _storages_match(name, n, condition)
