@@ -4,7 +4,7 @@ Build it (the ``docs`` extra) with warnings as errors::
 
     .venv/bin/sphinx-build -W -b html docs docs/_build/html
 
-The Markdown pages of ``docs/`` are the user guide (MyST), ``api.rst`` the reference
+The Markdown pages of ``docs/`` are the user guide (MyST), ``api/index.rst`` the reference
 (autosummary + numpydoc) and ``examples/gallery/`` the example gallery (sphinx-gallery),
 whose scripts run during the build.
 """
@@ -18,16 +18,18 @@ import sys
 from pathlib import Path
 
 import matplotlib
+import numba
 
 matplotlib.use("Agg")
 
 import newtonform  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
+SRC = Path(newtonform.__file__).parent
 
 project = "newtonform"
 author = "the newtonform developers"
-copyright = "the newtonform developers"  # noqa: A001 - Sphinx's name for it
+copyright = "the newtonform developers"
 release = newtonform.__version__
 version = release
 
@@ -62,7 +64,6 @@ numpydoc_class_members_toctree = False
 numpydoc_xref_param_type = False
 
 
-
 def _first_line(obj) -> str:
     doc = inspect.getdoc(obj) or ""
     return doc.strip().split("\n\n")[0].replace("\n", " ")
@@ -89,7 +90,7 @@ def _home(modname: str, name: str) -> str:
 def _exclusions() -> dict[str, str]:
     """``{submodule: "a, b"}``: the names each submodule leaves to its package's page."""
     out = {}
-    for pkg in (m for m in (f"newtonform.{p.name}" for p in SRC.iterdir() if (p / "__init__.py").exists())):
+    for pkg in sorted(f"newtonform.{p.name}" for p in SRC.iterdir() if (p / "__init__.py").is_file()):
         if pkg.endswith(".cli"):
             continue
         exported = set(_public_all(pkg))
@@ -97,7 +98,11 @@ def _exclusions() -> dict[str, str]:
         for info in pkgutil.iter_modules(package.__path__):
             sub = f"{pkg}.{info.name}"
             module = importlib.import_module(sub)
-            same = [n for n in getattr(module, "__all__", []) if n in exported and getattr(package, n, None) is getattr(module, n)]
+            same = [
+                n
+                for n in getattr(module, "__all__", [])
+                if n in exported and getattr(package, n, None) is getattr(module, n)
+            ]
             if same:
                 out[sub] = ", ".join(sorted(same))
     return out
@@ -125,7 +130,6 @@ def _namespace_table() -> str:
     return ".. list-table::\n   :widths: 30 70\n\n" + "\n".join(rows) + "\n"
 
 
-SRC = Path(newtonform.__file__).parent
 _MODULES = sorted(
     m.name
     for m in pkgutil.walk_packages([str(SRC)], prefix="newtonform.")
@@ -140,6 +144,11 @@ if not _NAMESPACE.exists() or _NAMESPACE.read_text(encoding="utf-8") != _namespa
     _NAMESPACE.write_text(_namespace_table(), encoding="utf-8")
 
 # -- the example gallery (sphinx-gallery) -------------------------------------------
+# The examples run in this process. Their formations are small (4 to 8 robots), and
+# there numba's parallel kernels spend more on waking threads than on the work: on a
+# busy 2-core machine the safety example's run took 11.7 times as long with 2 threads
+# as with 1. One thread keeps the build's time independent of the machine's load.
+numba.set_num_threads(1)
 sphinx_gallery_conf = {
     "examples_dirs": str(HERE.parent / "examples" / "gallery"),
     "gallery_dirs": "auto_examples",
@@ -150,6 +159,7 @@ sphinx_gallery_conf = {
     "matplotlib_animations": False,
     "show_memory": False,
     "abort_on_example_error": True,
+    "run_stale_examples": True,  # every build runs every example, so the gallery shows what the code does now
 }
 
 # -- HTML --------------------------------------------------------------------------

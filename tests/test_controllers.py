@@ -21,7 +21,7 @@ def _unit(a):
 
 
 def test_moving_target_is_on_the_line_at_the_desired_distance():
-    # NOTES.md 2: Z_ij = X_j + d_ij (X_i - X_j)/||X_i - X_j||, not X_j itself
+    # docs/paper-reading.md section 2: Z_ij = X_j + d_ij (X_i - X_j)/||X_i - X_j||, not X_j itself
     xi, xj = np.array([4.0, 0.0]), np.array([0.0, 0.0])
     z, coincident = moving_target(xi, xj, 3.0, 0, 1)
     np.testing.assert_allclose(z, [3.0, 0.0])
@@ -169,7 +169,8 @@ def test_every_method_reaches_the_triangle_from_near_it(method, rng):
     x0 = f.template + rng.normal(scale=0.3, size=f.template.shape)
     traj = nf.simulate(f, x0, n_steps=600, method=method, step_size=0.01, step_rule="adaptive")
     if method == "newton-single":
-        # NOTES.md 3: approach 1 drives robots to one of their targets, not to the formation
+        # docs/paper-reading.md section 3: approach 1 drives robots to one of their targets,
+        # not to the formation
         assert not traj.converged
     else:
         assert traj.converged, traj.message

@@ -12,7 +12,9 @@ Skipped (:data:`SKIP`), since they need the network or run long:
 - creating the environment (``python3.11 -m venv``, ``pip install``): the network;
 - the test suite itself (``python -m pytest``): long, and it runs this test;
 - ``benchmarks/``: minutes by design;
-- ``dask scheduler``, ``dask worker`` and ``--scheduler``: a cluster on other machines.
+- ``dask scheduler``, ``dask worker`` and ``--scheduler``: a cluster on other machines;
+- ``sphinx-build``: the documentation site, which tests/test_docs_site.py builds with
+  exactly the README's command (once, with its gallery).
 """
 
 import re
@@ -32,6 +34,7 @@ SKIP = [
     (r"-m pytest", "the test suite itself"),
     (r"benchmarks/", "a long benchmark"),
     (r"^dask (scheduler|worker)|--scheduler", "needs a Dask cluster on other machines"),
+    (r"sphinx-build", "the documentation site: tests/test_docs_site.py runs this command"),
 ]
 
 #: (pattern, replacement): shorten long runs.

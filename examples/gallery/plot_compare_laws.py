@@ -19,7 +19,7 @@ x0 = nf.random_initial_positions(f, rng=4)
 
 fig, ax = plt.subplots(figsize=(7, 4))
 for method in nf.LAWS.names():
-    traj = nf.simulate(f, x0, n_steps=2000, method=method, step_rule="adaptive")
+    traj = nf.simulate(f, x0, n_steps=1500, method=method, step_rule="adaptive")
     ax.semilogy(np.maximum(traj.max_error, 1e-16), label=method)  # (n_steps + 1,)
     print(f"{method:>18}: {traj.message}")
 ax.axhline(nf.DEFAULT_TOLERANCE, color="k", ls=":", lw=1, label="tolerance")

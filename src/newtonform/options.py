@@ -1,7 +1,7 @@
 """Stages of the step pipeline, their options and their registries.
 
 One step of a simulation is a pipeline of small strategy objects, one *stage*
-of each kind (NOTES.md section 2 and the paper's future work)::
+of each kind (docs/paper-reading.md sections 2 and 5)::
 
     sensing -> law -> safety -> vehicle -> schedule      (plus the step-size rule)
 

@@ -3,7 +3,7 @@
 ``bernoulli`` (the only schedule so far): each robot updates with probability
 ``update_prob`` per step, independently (a discrete-time Poisson clock, as in
 randomized gossip); the others hold still and keep their step size.
-``update_prob = 1`` is the paper's synchronous step (NOTES.md section 2). The
+``update_prob = 1`` is the paper's synchronous step (docs/paper-reading.md section 2). The
 draws come from the trial's key (:mod:`newtonform._rng`).
 """
 

@@ -4,7 +4,7 @@ Every built-in is reachable by a name: a fixed name (``paper-triangle``) or a
 family with parameters in the name (``polygon-8``, ``grid-3x4``). Names are
 listed by :func:`list_formations` and resolved by :func:`get_formation`.
 
-The paper's shapes (NOTES.md section 4):
+The paper's shapes (docs/paper-reading.md section 4):
 
 ``paper-triangle``
     Equilateral triangle of side 6 with six robots: robots 0-2 are the vertices

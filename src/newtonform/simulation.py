@@ -6,7 +6,7 @@ through it. A step is a pipeline of stages (:mod:`newtonform.pipeline`); step ``
 1. sensing: what each robot knows of the others at step ``k`` (exact current
    positions in the paper; delayed, lossy, noisy or range-limited otherwise);
 2. law: every robot's move from its own position and that knowledge, with the
-   step sizes ``lambda_i(k)`` (NOTES.md section 2, eq. 15);
+   step sizes ``lambda_i(k)`` (docs/paper-reading.md section 2, eq. 15);
 3. safety: a filter between the moves and the vehicles (none by default);
 4. vehicle: the robots follow their moves (single integrators:
    ``X_i(k+1) = X_i(k) + move_i``);

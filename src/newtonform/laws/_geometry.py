@@ -72,7 +72,7 @@ def unit_directions(diff: np.ndarray, delta: np.ndarray) -> tuple[np.ndarray, np
 def pair_geometry(
     positions: np.ndarray, distances: np.ndarray, observed: np.ndarray | None = None
 ) -> PairGeometry:
-    """Moving targets of every pair (NOTES.md section 2).
+    """Moving targets of every pair (docs/paper-reading.md section 2).
 
     Parameters
     ----------

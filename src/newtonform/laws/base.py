@@ -2,7 +2,7 @@
 
 A law is bound to one :class:`~newtonform.formation.Formation` and maps a
 batch of positions to the moves of one synchronous step (every robot moves from
-the step-``k`` positions, NOTES.md section 2).
+the step-``k`` positions, docs/paper-reading.md section 2).
 
 Shapes: positions ``(n_trials, n_robots, dim)``; step sizes
 ``(n_trials, n_robots)``.

@@ -17,7 +17,7 @@ __all__ = ["moving_target", "pairwise_directions_literal", "single_directions_li
 
 
 def moving_target(xi: np.ndarray, xj: np.ndarray, d: float, i: int, j: int) -> tuple[np.ndarray, bool]:
-    """Robot ``i``'s target due to robot ``j`` (NOTES.md section 2).
+    """Robot ``i``'s target due to robot ``j`` (docs/paper-reading.md section 2).
 
     ``Z_ij = X_j + d_ij (X_i - X_j) / ||X_i - X_j||``; coincident robots use the
     direction ``+e_1`` if ``i > j`` else ``-e_1``. Returns the target and whether the

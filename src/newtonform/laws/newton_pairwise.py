@@ -1,4 +1,4 @@
-"""The paper's pairwise Newton controller (eq. 12-19, NOTES.md section 3).
+"""The paper's pairwise Newton controller (eq. 12-19, docs/paper-reading.md section 3).
 
 Robot ``i``'s target due to robot ``j`` is ``Z_ij = X_j + d_ij u_ij`` with
 ``u_ij`` the unit vector from ``X_j`` to ``X_i``. With ``e = Z_ij - X_i`` the

@@ -2,8 +2,8 @@
 
 Robot ``i`` builds Erkmen's target function (eq. 1-8) over its moving targets
 ``Z_ij`` (one per neighbour ``j``), takes the Newton step ``A_i`` of eq. 11 and
-moves ``lambda_i A_i / ||A_i||`` (eq. 15-16). As NOTES.md section 3 expects,
-this drives a robot towards one of its targets rather than into a formation.
+moves ``lambda_i A_i / ||A_i||`` (eq. 15-16). As docs/paper-reading.md section 3
+expects, this drives a robot towards one of its targets rather than into a formation.
 
 Degenerate cases (robot holds still this step, counted as degenerate): two
 targets whose interpolation nodes coincide within ``distinct_tol`` relative to

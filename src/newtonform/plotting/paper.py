@@ -3,7 +3,7 @@
 ``plot_formation_shape`` draws a formation's template with its robots numbered and its
 desired distances written on the edges. ``plot_moving_targets`` draws, for one robot
 ``i`` at one configuration, its moving targets ``Z_ij = X_j + d_ij (X_i − X_j)/‖X_i − X_j‖``
-(NOTES.md section 2; :func:`newtonform.laws.literal.moving_target`): the point at the
+(docs/paper-reading.md section 2; :func:`newtonform.laws.literal.moving_target`): the point at the
 desired distance ``d_ij`` from each neighbour ``j`` on the line joining ``j`` to ``i``,
 marked as a star. ``moving_targets_figure`` puts one such panel per robot.
 """
