@@ -101,7 +101,7 @@ def test_every_gallery_example_ran_and_drew_its_figures(site):
             data = fig.read_bytes()
             assert data.startswith(PNG) and len(data) > 10_000, f"{fig.name} is not a drawn figure"
     # what an example printed is on its page: the paper's triangle converges with both rules
-    text = (site / "auto_examples" / "plot_paper_triangle.html").read_text(encoding="utf-8")
+    text = (site / "auto_examples" / "plot_1_paper_triangle.html").read_text(encoding="utf-8")
     assert text.count("converged: the max pair error stayed below") == 2
 
 
