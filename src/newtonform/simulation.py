@@ -96,15 +96,21 @@ def random_initial_positions(
         Default the formation's. With a radius > 0 no two robots overlap (centres at
         least ``2 robot_radius`` apart).
 
-    With neither obstacles nor a radius the draws are the plain uniform ones. Otherwise
-    each configuration is drawn robot by robot by rejection (uniform candidates until one
-    fits, :meth:`newtonform.world.World.sample_free`), the whole configuration again when
-    a robot finds no room; the result still depends only on ``rng``.
+    Returns
+    -------
+    ndarray, shape (n_robots, dim) or (n_trials, n_robots, dim)
 
     Raises
     ------
     InputError
         When no configuration fits after many draws (the box is too small).
+
+    Notes
+    -----
+    With neither obstacles nor a radius the draws are the plain uniform ones. Otherwise
+    each configuration is drawn robot by robot by rejection (uniform candidates until one
+    fits, :meth:`newtonform.world.World.sample_free`), the whole configuration again when
+    a robot finds no room; the result still depends only on ``rng``.
     """
     f = _resolve_formation(formation)
     low, high = _check_box(box, "random_initial_positions")

@@ -303,6 +303,8 @@ class World:
         counts : (n_polygons,) int64
             Vertices of each polygon.
 
+        Notes
+        -----
         The order within each array is the file order of that type (read-only arrays).
         """
         return self._arrays
