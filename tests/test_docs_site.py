@@ -8,6 +8,8 @@ examples (``examples/gallery/plot_*.py``) run during that build. Skipped without
 
 from __future__ import annotations
 
+import importlib
+import inspect
 import pkgutil
 import re
 import shlex
@@ -103,6 +105,38 @@ def test_every_gallery_example_ran_and_drew_its_figures(site):
     # what an example printed is on its page: the paper's triangle converges with both rules
     text = (site / "auto_examples" / "plot_1_paper_triangle.html").read_text(encoding="utf-8")
     assert text.count("converged: the max pair error stayed below") == 2
+
+
+def _documented_objects():
+    """(qualified name, object) of every public class, method and function, once each."""
+    seen = set()
+    for modname in ["newtonform", *public_modules()]:
+        module = importlib.import_module(modname)
+        for name in getattr(module, "__all__", []):
+            obj = getattr(module, name)
+            found = [(f"{modname}.{name}", obj)] if inspect.isclass(obj) or inspect.isfunction(obj) else []
+            if inspect.isclass(obj):
+                for attr, member in vars(obj).items():
+                    member = getattr(member, "fget", None) or getattr(member, "__func__", member)
+                    if inspect.isfunction(member) and not attr.startswith("_"):
+                        found.append((f"{modname}.{name}.{attr}", member))
+            for qualname, o in found:
+                if id(o) not in seen and o.__doc__:
+                    seen.add(id(o))
+                    yield qualname, o
+
+
+def test_numpydoc_reads_every_parameter_as_a_parameter():
+    # prose left at the indentation of the parameters is read as more parameters (and
+    # drawn as such) without any warning, so -W alone does not catch it
+    docscrape = pytest.importorskip("numpydoc.docscrape")
+    name = re.compile(r"^(\*{0,2}[A-Za-z_]\w*)(, \*{0,2}[A-Za-z_]\w*)*$")
+    bad = []
+    for qualname, obj in _documented_objects():
+        doc = docscrape.NumpyDocString(inspect.getdoc(obj))
+        for section in ("Parameters", "Other Parameters", "Attributes"):
+            bad += [f"{qualname}: {p.name!r}" for p in doc[section] if not name.match(p.name.strip())]
+    assert not bad, "not parameter names (move prose into Notes):\n" + "\n".join(bad)
 
 
 def test_paper_reading_citations_name_existing_sections():

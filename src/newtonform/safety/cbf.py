@@ -48,8 +48,9 @@ class CbfFilter(SceneStage):
     n_faces : int, optional
         Faces of the speed polytope (default 8 in 2-D, 26 in 3-D).
     max_sweeps : int, default 10000
-    **scene options
-        ``robot_radius``, ``world``, ``path``, ... (:mod:`newtonform.safety.scene`).
+    **options
+        The scene options too: ``robot_radius``, ``world``, ``path``, ...
+        (:mod:`newtonform.safety.scene`).
     """
 
     name: ClassVar[str] = "cbf"
