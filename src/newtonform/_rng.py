@@ -28,6 +28,7 @@ __all__ = [
     "STREAM_LOSS",
     "STREAM_SCHEDULE",
     "STREAM_RANGE",
+    "STREAM_HEADING",
     "trial_keys",
     "bits",
     "uniform",
@@ -38,6 +39,8 @@ __all__ = [
 #: Stream numbers: which condition a number is for (noise of coordinates ``2q, 2q+1``
 #: uses stream ``STREAM_NOISE + 8 q``).
 STREAM_NOISE, STREAM_LOSS, STREAM_SCHEDULE, STREAM_RANGE = 1, 2, 3, 4
+#: The stream of the unicycles' random initial headings (counter ``(0, i, 0)``).
+STREAM_HEADING = 5
 
 _G1 = np.uint64(0x9E3779B97F4A7C15)
 _G2 = np.uint64(0xD1B54A32D192ED03)

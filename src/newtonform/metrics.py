@@ -27,6 +27,8 @@ __all__ = [
     "batch_metrics",
     "trajectory_metrics",
     "METRIC_COLUMNS",
+    "SCENE_METRICS",
+    "VEHICLE_METRICS",
 ]
 
 #: The per-trial metric columns of :func:`batch_metrics`, in order.
@@ -57,6 +59,9 @@ METRIC_COLUMNS = (
     "tracking_error_mean",
     "tracking_error_final",
     "motion_shape_error_mean",
+    "n_saturated",
+    "max_waypoint_lag",
+    "final_body_max_error",
 )
 
 #: What the scene columns of :data:`METRIC_COLUMNS` mean (``docs/safety.md``). A contact
@@ -75,6 +80,15 @@ SCENE_METRICS = {
     "tracking_error_mean": "mean over the steps of ||centroid - reference point|| (NaN without a path)",
     "tracking_error_final": "||centroid - reference point|| at the last step (NaN without a path)",
     "motion_shape_error_mean": "mean over the steps of the Procrustes shape error (NaN without a path)",
+}
+
+#: What the vehicle columns of :data:`METRIC_COLUMNS` mean (``docs/vehicles.md``).
+VEHICLE_METRICS = {
+    "n_saturated": "(step, robot) vehicle commands cut by the vehicle's speed, turn, wheel or acceleration "
+    "limits",
+    "max_waypoint_lag": "largest distance between a robot's controlled point and its waypoint after a step "
+    "(0 for single integrators)",
+    "final_body_max_error": "max pair error of the robots' bodies (unicycle centres) at the final step",
 }
 
 
@@ -323,6 +337,9 @@ def _scene_columns(res, n_trials) -> dict:
         "tracking_error_mean": nan if path is None else path[0],
         "tracking_error_final": nan if path is None else path[1],
         "motion_shape_error_mean": nan if shape is None else shape,
+        "n_saturated": res.n_saturated,
+        "max_waypoint_lag": res.max_waypoint_lag,
+        "final_body_max_error": error_stats(res.final_positions, res.formation)["max"],
     }
     if n_trials is None:
         out = {

@@ -9,7 +9,8 @@ through it. A step is a pipeline of stages (:mod:`newtonform.pipeline`); step ``
    step sizes ``lambda_i(k)`` (NOTES.md section 2, eq. 15);
 3. safety: a filter between the moves and the vehicles (none by default);
 4. vehicle: the robots follow their moves (single integrators:
-   ``X_i(k+1) = X_i(k) + move_i``);
+   ``X_i(k+1) = X_i(k) + move_i``; unicycles steer their look-ahead points,
+   double integrators track their waypoints: ``newtonform.vehicles``);
 5. schedule: only the robots that update this step move (all, in the paper);
 6. step rule: ``lambda_i(k+1)`` from ``lambda_i(k)`` and ``xi_ij(k)`` (the
    adaptive rule halves it, section II).
@@ -279,9 +280,10 @@ def simulate_batch(
         step_rule=step_rule,
         **options,
     )
+    pipe.vehicle.check_dim(f.dim)
     scene = _scene(pipe, f, x, n_steps)
     f = scene.formation
-    random = pipe.sensing.needs_knowledge or not pipe.schedule.is_synchronous
+    random = pipe.sensing.needs_knowledge or not pipe.schedule.is_synchronous or pipe.vehicle.uses_keys
     keys = trial_keys(seed, n_trials) if random else np.zeros(n_trials, dtype=np.uint64)
 
     every = record_every or max(n_steps, 1)
@@ -323,8 +325,14 @@ def simulate_batch(
                 sensing=compiled["sensing"],
                 update_prob=compiled["schedule"],
                 keys=keys,
+                vehicle=compiled["vehicle"],
+                vehicle_state=None if compiled["vehicle"] == 0 else pipe.vehicle.init_state(x, keys),
             )
             arrays = dict(
+                headings=run.headings,
+                velocities=run.velocities,
+                n_saturated=run.n_saturated,
+                max_waypoint_lag=run.max_waypoint_lag,
                 positions=run.positions,
                 step_sizes=run.step_sizes,
                 max_error=run.max_error,
@@ -502,13 +510,20 @@ def _run_numpy(
     tail_positions = np.empty((n_trials, tail + 1, f.n_robots, f.dim)) if tail else None
     if tail_positions is not None and n_steps == tail:
         tail_positions[:, 0] = x
+    vehicle = pipe.vehicle
+    state = vehicle.init_state(x, keys)
+    records = _vehicle_records(state, len(rec_steps))
+    x = state.points
     sensed = None if pipe.sensing.is_ideal else pipe.sensing.start(x, keys, f.adjacency)
     for k in range(n_steps + 1):
         observed = visible = None
         if sensed is not None:
             observed, visible = sensed.observe(k, x)
         out = pipe.law.step(x, lam, observed=observed, visible=visible)
-        if sensed is None:
+        if vehicle.errors_of_bodies:
+            err, dmin = _true_stats(state.bodies, f)
+            max_error[:, k] = err
+        elif sensed is None:
             max_error[:, k] = out.max_error.max(axis=1)
             dmin = out.min_distance
         else:
@@ -516,7 +531,8 @@ def _run_numpy(
             max_error[:, k] = err
         np.minimum(min_distance, dmin, out=min_distance)
         if contacts is not None:
-            contacts.record(k, x, dmin)
+            bodies = state.bodies
+            contacts.record(k, bodies, dmin if bodies is x else _true_stats(bodies, f)[1])
         if ref is not None:
             tracking[:, k] = np.linalg.norm(x.mean(axis=1) - ref[k], axis=-1)
             motion_shape[:, k] = shape_error(x, f.template)
@@ -547,17 +563,16 @@ def _run_numpy(
             active = pipe.schedule.active(k, keys, f.n_robots)
             disp = np.where(active[..., None], disp, 0.0)
             new_lam = np.where(active, new_lam, lam)
-        path_length += np.sqrt(np.einsum("tik,tik->ti", disp, disp))
-        if pipe.vehicle.name == "single-integrator":
-            x += disp
-        else:
-            x = pipe.vehicle.move(x, disp)
+        state = vehicle.move(state, disp)
+        x = state.points
+        path_length += state.step_length
         lam = new_lam
         r = rec_index.get(k + 1)
         if r is not None:
-            positions[:, r], sizes[:, r] = x, lam
+            positions[:, r], sizes[:, r] = state.bodies, lam
+            _record_vehicle(records, r, state)
         if tail_positions is not None and k + 1 >= n_steps - tail:
-            tail_positions[:, k + 1 - (n_steps - tail)] = x
+            tail_positions[:, k + 1 - (n_steps - tail)] = state.bodies
         if bar is not None:
             bar.update(1)
     return dict(
@@ -569,10 +584,32 @@ def _run_numpy(
         n_degenerate=n_degenerate,
         failed=failed,
         tail_positions=tail_positions,
+        **records,
+        n_saturated=state.n_saturated,
+        max_waypoint_lag=state.max_lag,
         **_scene_stats(
             contacts, n_trials, filtering, (n_stops, n_active, last_active), tracking, motion_shape
         ),
     )
+
+
+def _vehicle_records(state, n_records: int) -> dict:
+    """The recorded ``headings`` and ``velocities`` (None where the model has none), slot 0 set."""
+    out = {"headings": None, "velocities": None}
+    if state.heading is not None:
+        out["headings"] = np.empty((*state.heading.shape[:1], n_records, state.heading.shape[1]))
+    if state.velocity is not None:
+        out["velocities"] = np.empty((state.velocity.shape[0], n_records, *state.velocity.shape[1:]))
+    _record_vehicle(out, 0, state)
+    return out
+
+
+def _record_vehicle(records: dict, r: int, state) -> None:
+    """Store the state's headings and velocities in record slot ``r``."""
+    if records["headings"] is not None:
+        records["headings"][:, r] = state.heading
+    if records["velocities"] is not None:
+        records["velocities"][:, r] = state.velocity
 
 
 def _scene_stats(contacts, n_trials: int, filtering: bool, counts, tracking, motion_shape) -> dict:

@@ -26,7 +26,7 @@ import numpy as np
 
 from .exceptions import InputError
 from .formation import Formation
-from .metrics import convergence_steps, edge_errors, pair_distances, steady_state_error
+from .metrics import convergence_steps, edge_errors, error_stats, pair_distances, steady_state_error
 
 __all__ = ["Trajectory", "BatchResult", "STATUS_MESSAGES", "STALL_FRACTION", "classify_status"]
 
@@ -128,6 +128,15 @@ class Trajectory:
     tracking_error, motion_shape_error : ndarray, shape (n_steps + 1,), or None
         With a reference path: ``||centroid - reference point||`` and the Procrustes
         shape error at every step.
+    headings : ndarray, shape (n_records, n_robots), or None
+        Unicycles: each robot's heading (radians) at the recorded steps.
+    velocities : ndarray, shape (n_records, n_robots, dim), or None
+        Double integrators: each robot's velocity at the recorded steps.
+    n_saturated : int
+        Vehicle commands cut by the vehicle's limits, summed over steps and robots.
+    max_waypoint_lag : float
+        Largest distance between a robot's controlled point and its waypoint after
+        a step (0 for single integrators; ``docs/vehicles.md``).
     """
 
     formation: Formation
@@ -156,6 +165,10 @@ class Trajectory:
     last_filter_step: int = -1
     tracking_error: np.ndarray | None = None
     motion_shape_error: np.ndarray | None = None
+    headings: np.ndarray | None = None
+    velocities: np.ndarray | None = None
+    n_saturated: int = 0
+    max_waypoint_lag: float = 0.0
 
     # -- derived ------------------------------------------------------------------
     def __repr__(self) -> str:  # a line, not every array
@@ -308,6 +321,9 @@ class Trajectory:
             "min_obstacle_clearance": self.min_obstacle_clearance,
             "n_filter_stops": self.n_filter_stops,
             "n_filter_active": self.n_filter_active,
+            "n_saturated": self.n_saturated,
+            "max_waypoint_lag": self.max_waypoint_lag,
+            "final_body_max_error": float(error_stats(self.final_positions, self.formation)["max"]),
             **(
                 {}
                 if self.tracking_error is None
@@ -338,11 +354,12 @@ class Trajectory:
             "meta": self.meta,
             "formation_name": self.formation.name,
             "robot_radius": self.formation.robot_radius,
-            "scene": {k: getattr(self, k) for k in _SCENE_SCALARS},
+            "scene": {k: getattr(self, k) for k in _SCENE_SCALARS + _VEHICLE_SCALARS},
         }
         extra = {}
         if self.tracking_error is not None:
             extra = {"tracking_error": self.tracking_error, "motion_shape_error": self.motion_shape_error}
+        extra.update({k: getattr(self, k) for k in _VEHICLE_ARRAYS if getattr(self, k) is not None})
         np.savez_compressed(
             path,
             header=np.array(json.dumps(header)),
@@ -372,7 +389,9 @@ class Trajectory:
                     name=h["formation_name"],
                     robot_radius=h.get("robot_radius", 0.0),
                 )
-                extra = {k: z[k] for k in ("tracking_error", "motion_shape_error") if k in z}
+                extra = {
+                    k: z[k] for k in ("tracking_error", "motion_shape_error", *_VEHICLE_ARRAYS) if k in z
+                }
                 return cls(
                     formation=formation,
                     method=h["method"],
@@ -438,6 +457,13 @@ class BatchResult:
     n_filter_stops, n_filter_active, last_filter_step : ndarray of int
         Each of shape (n_trials,), as in :class:`Trajectory` (zeros, -1 or inf by default).
     tracking_error, motion_shape_error : ndarray, shape (n_trials, n_steps + 1), or None
+    headings : ndarray, shape (n_trials, n_records, n_robots), or None
+        Unicycles only.
+    velocities : ndarray, shape (n_trials, n_records, n_robots, dim), or None
+        Double integrators only.
+    n_saturated : ndarray of int, shape (n_trials,)
+    max_waypoint_lag : ndarray, shape (n_trials,)
+        As in :class:`Trajectory` (zeros by default).
     """
 
     formation: Formation
@@ -467,9 +493,17 @@ class BatchResult:
     last_filter_step: np.ndarray | None = None
     tracking_error: np.ndarray | None = None
     motion_shape_error: np.ndarray | None = None
+    headings: np.ndarray | None = None
+    velocities: np.ndarray | None = None
+    n_saturated: np.ndarray | None = None
+    max_waypoint_lag: np.ndarray | None = None
 
     def __post_init__(self):
         n = self.positions.shape[0]
+        if self.n_saturated is None:
+            self.n_saturated = np.zeros(n, dtype=np.int64)
+        if self.max_waypoint_lag is None:
+            self.max_waypoint_lag = np.zeros(n)
         for k in _SCENE_SCALARS:
             if getattr(self, k) is None:
                 fill = np.inf if k == "min_obstacle_clearance" else -1 if "step" in k else 0
@@ -555,9 +589,10 @@ class BatchResult:
             n_degenerate=int(self.n_degenerate[t]),
             failed=bool(self.failed[t]),
             meta=dict(self.meta[t]) if self.meta else {},
-            **{k: getattr(self, k)[t].item() for k in _SCENE_SCALARS},
+            **{k: getattr(self, k)[t].item() for k in _SCENE_SCALARS + _VEHICLE_SCALARS},
             tracking_error=None if self.tracking_error is None else self.tracking_error[t],
             motion_shape_error=None if self.motion_shape_error is None else self.motion_shape_error[t],
+            **{k: None if getattr(self, k) is None else getattr(self, k)[t] for k in _VEHICLE_ARRAYS},
         )
 
     def with_tolerance(self, tolerance: float) -> BatchResult:
@@ -575,6 +610,11 @@ _SCENE_SCALARS = (
     "n_filter_active",
     "last_filter_step",
 )
+
+
+#: The per-trial scalars and the recorded arrays of the vehicle stage.
+_VEHICLE_SCALARS = ("n_saturated", "max_waypoint_lag")
+_VEHICLE_ARRAYS = ("headings", "velocities")
 
 
 def _advice(traj: Trajectory) -> str:

@@ -776,6 +776,15 @@ def run_trials(
     vis,
     terr_i,
     tdmin_i,
+    uni,
+    dbl,
+    head,
+    ps,
+    vs,
+    rec_head,
+    rec_vel,
+    n_sat,
+    lag,
 ):
     """Steps ``k_start .. k_stop - 1`` of :func:`newtonform.simulate_batch`, in place.
 
@@ -858,6 +867,9 @@ def run_trials(
                     None,
                 )
                 terr, tdmin = err_i, dmin_i
+                if dbl is not None:
+                    _true_rows(t, 0, n, ps, dist, cs, adj, terr_i, tdmin_i)
+                    terr, tdmin = terr_i, tdmin_i
             else:
                 _sense_history(t, k, xs, hist, sens[2])
                 _sense_rows(t, k, 0, n, xs, adj, sens, keys[t], hist, x_init, obs, vis)
@@ -884,15 +896,24 @@ def run_trials(
                     obs,
                     vis,
                 )
-                _true_rows(t, 0, n, xs, dist, cs, adj, terr_i, tdmin_i)
+                if dbl is None:
+                    _true_rows(t, 0, n, xs, dist, cs, adj, terr_i, tdmin_i)
+                else:
+                    _true_rows(t, 0, n, ps, dist, cs, adj, terr_i, tdmin_i)
                 terr, tdmin = terr_i, tdmin_i
             last = k == n_steps
+            rec = -1
+            if not last:
+                rec = rec_index[k + 1]
+            slot = -1
+            if has_tail:
+                slot = k + 1 - tail_start
             _advance_trial(
                 t,
                 k,
                 last,
-                -1 if last else rec_index[k + 1],
-                k + 1 - tail_start if has_tail else -1,
+                rec,
+                slot,
                 rule,
                 xs,
                 lam,
@@ -912,6 +933,15 @@ def run_trials(
                 bad_i,
                 async_p,
                 keys,
+                uni,
+                dbl,
+                head,
+                ps,
+                vs,
+                rec_head,
+                rec_vel,
+                n_sat,
+                lag,
             )
 
 
@@ -981,6 +1011,15 @@ def run_blocks(
     vis,
     terr_i,
     tdmin_i,
+    uni,
+    dbl,
+    head,
+    ps,
+    vs,
+    rec_head,
+    rec_vel,
+    n_sat,
+    lag,
 ):
     """:func:`run_trials` for few trials of many robots (any ``block``).
 
@@ -1013,6 +1052,9 @@ def run_blocks(
                 None,
             )
             terr, tdmin = err_i, dmin_i
+            if dbl is not None:
+                _true_blocks(block, ps, dist, cs, adj, terr_i, tdmin_i)
+                terr, tdmin = terr_i, tdmin_i
         else:
             _sense_blocks(k, block, xs, adj, sens, keys, hist, x_init, obs, vis)
             robots_step(
@@ -1036,16 +1078,25 @@ def run_blocks(
                 obs,
                 vis,
             )
-            _true_blocks(block, xs, dist, cs, adj, terr_i, tdmin_i)
+            if dbl is None:
+                _true_blocks(block, xs, dist, cs, adj, terr_i, tdmin_i)
+            else:
+                _true_blocks(block, ps, dist, cs, adj, terr_i, tdmin_i)
             terr, tdmin = terr_i, tdmin_i
         last = k == n_steps
+        rec = -1
+        if not last:
+            rec = rec_index[k + 1]
+        slot = -1
+        if has_tail:
+            slot = k + 1 - tail_start
         for t in range(n_trials):
             _advance_trial(
                 np.int64(t),
                 k,
                 last,
-                -1 if last else rec_index[k + 1],
-                k + 1 - tail_start if has_tail else -1,
+                rec,
+                slot,
                 rule,
                 xs,
                 lam,
@@ -1065,6 +1116,15 @@ def run_blocks(
                 bad_i,
                 async_p,
                 keys,
+                uni,
+                dbl,
+                head,
+                ps,
+                vs,
+                rec_head,
+                rec_vel,
+                n_sat,
+                lag,
             )
 
 
@@ -1094,11 +1154,22 @@ def _advance_trial(
     bad_i,
     async_p,
     keys,
+    uni,
+    dbl,
+    head,
+    ps,
+    vs,
+    rec_head,
+    rec_vel,
+    n_sat,
+    lag,
 ):
     """Trial ``t``'s bookkeeping after step ``k`` of :func:`run_trials`.
 
     ``terr_i``, ``tdmin_i``: the true per-robot statistics (recorded);
-    ``err_i``: what each robot measured (the step-size rule's input).
+    ``err_i``: what each robot measured (the step-size rule's input). The vehicle
+    arguments are those of :func:`run_lanes` in the layout of ``xs`` (``head``
+    ``(n_trials, n)``, ``ps`` and ``vs`` tuples of ``(n_trials, n)``).
     """
     dim = positions.shape[3]
     n = xs[0].shape[1]
@@ -1122,22 +1193,75 @@ def _advance_trial(
         active = True
         if async_p is not None:
             active = lane_uniform(keys[t], k, i, 0, STREAM_SCHEDULE) < async_p
-        step2 = 0.0
-        if active:
+        go = active and not frozen
+        if uni is not None:
+            mx = move[0, t, i] if go else 0.0
+            my = move[1, t, i] if go else 0.0
+            px, py, th, ds, sat, lg = _unicycle_robot(xs[0][t, i], xs[1][t, i], head[t, i], mx, my, uni)
+            xs[0][t, i] = px
+            xs[1][t, i] = py
+            head[t, i] = th
+            path_length[t, i] += ds
+            n_sat[t] += sat
+            lag[t] = max(lag[t], lg)
+        elif dbl is not None:
+            dt, kp, kd, amax = dbl
+            u2 = 0.0
             for c in range(dim):
-                mv = 0.0 if frozen else move[c, t, i]
+                mv = move[c, t, i] if go else 0.0
+                u2 += (kd * (mv / dt - vs[c][t, i]) + kp * (xs[c][t, i] - ps[c][t, i])) ** 2
+            f = 1.0
+            if u2 > amax * amax:
+                f = amax / np.sqrt(u2)
+                n_sat[t] += 1
+            step2 = 0.0
+            lag2 = 0.0
+            for c in range(dim):
+                mv = move[c, t, i] if go else 0.0
+                uc = (kd * (mv / dt - vs[c][t, i]) + kp * (xs[c][t, i] - ps[c][t, i])) * f
+                xs[c][t, i] += mv
+                dp = vs[c][t, i] * dt + 0.5 * uc * dt * dt
+                ps[c][t, i] += dp
+                vs[c][t, i] += uc * dt
+                step2 += dp * dp
+                e = ps[c][t, i] - xs[c][t, i]
+                lag2 += e * e
+            path_length[t, i] += np.sqrt(step2)
+            lag[t] = max(lag[t], np.sqrt(lag2))
+        elif go:
+            step2 = 0.0
+            for c in range(dim):
+                mv = move[c, t, i]
                 step2 += mv * mv
                 xs[c][t, i] += mv
             path_length[t, i] += np.sqrt(step2)
+        if active:
             if rule == 1 and err_i[t, i] < 2.0 * lam[t, i]:
                 lam[t, i] = 0.5 * lam[t, i]
         if rec >= 0:
             sizes[t, rec, i] = lam[t, i]
             for c in range(dim):
-                positions[t, rec, i, c] = xs[c][t, i]
+                positions[t, rec, i, c] = _trial_body(xs, ps, head, uni, dbl, c, t, i)
+            if uni is not None:
+                rec_head[t, rec, i] = head[t, i]
+            if dbl is not None:
+                for c in range(dim):
+                    rec_vel[t, rec, i, c] = vs[c][t, i]
         if tail_slot >= 0:
             for c in range(dim):
-                tail_positions[t, tail_slot, i, c] = xs[c][t, i]
+                tail_positions[t, tail_slot, i, c] = _trial_body(xs, ps, head, uni, dbl, c, t, i)
+
+
+@njit(inline="always", **JIT)
+def _trial_body(xs, ps, head, uni, dbl, c, t, i):
+    """:func:`_lanes_body` in the layout of :func:`run_trials`."""
+    if uni is not None:
+        if c == 0:
+            return xs[0][t, i] - uni[0] * np.cos(head[t, i])
+        return xs[1][t, i] - uni[0] * np.sin(head[t, i])
+    if dbl is not None:
+        return ps[c][t, i]
+    return xs[c][t, i]
 
 
 # == trials in the SIMD lanes: the engine for small formations ==============================
@@ -1659,6 +1783,58 @@ def _lanes_true(t0, t1, X, dist, cs, adj, terr, tdmin):
                 tdmin[ln] = min(tdmin[ln], delta)
 
 
+@njit(inline="always", **JIT)
+def _unicycle_robot(px, py, th, mx, my, uni):
+    """One unicycle's step (:mod:`newtonform.vehicles.unicycle`): look-ahead point ``(px, py)``,
+    heading ``th``, the move ``(mx, my)`` asked of the point; ``uni`` is ``(l, dt, max_speed,
+    max_turn_rate, wheel_base / 2, max_wheel_speed)``.
+
+    Returns the new point and heading, the centre's arc length, whether the limits cut the
+    commands (0 or 1) and the distance from the point to its waypoint.
+    """
+    ahead, dt, vmax, wmax, hb, wheel_max = uni
+    c = np.cos(th)
+    s = np.sin(th)
+    ux = mx / dt
+    uy = my / dt
+    v = c * ux + s * uy
+    w = (-s * ux + c * uy) / ahead
+    wheel = max(abs(v + hb * w), abs(v - hb * w))
+    f = min(min(vmax / abs(v), wmax / abs(w)), wheel_max / wheel)
+    sat = 0
+    if f < 1.0:
+        v = v * f
+        w = w * f
+        sat = 1
+    h = 0.5 * w * dt
+    chord = 1.0 - h * h / 6.0 if abs(h) < 1e-4 else np.sin(h) / h
+    mid = th + h
+    arc = v * dt * chord
+    cx = px - ahead * c + arc * np.cos(mid)
+    cy = py - ahead * s + arc * np.sin(mid)
+    th2 = mid + h
+    two_pi = 2.0 * np.pi
+    th2 = th2 - two_pi * np.floor((th2 + np.pi) / two_pi)
+    qx = cx + ahead * np.cos(th2)
+    qy = cy + ahead * np.sin(th2)
+    ex = px + mx - qx
+    ey = py + my - qy
+    return qx, qy, th2, abs(v) * dt, sat, np.sqrt(ex * ex + ey * ey)
+
+
+@njit(inline="always", **JIT)
+def _lanes_body(X, P, head, uni, dbl, c, i, t):
+    """Coordinate ``c`` of robot ``i``'s body in trial ``t`` (lane layout): the point, the
+    unicycle's centre behind it, or the double integrator's tracked position."""
+    if uni is not None:
+        if c == 0:
+            return X[0][i, t] - uni[0] * np.cos(head[i, t])
+        return X[1][i, t] - uni[0] * np.sin(head[i, t])
+    if dbl is not None:
+        return P[c][i, t]
+    return X[c][i, t]
+
+
 @njit(**PJIT)
 def run_lanes(
     X,
@@ -1692,6 +1868,15 @@ def run_lanes(
     hist,
     x_init,
     held,
+    uni,
+    dbl,
+    head,
+    P,
+    V,
+    rec_head,
+    rec_vel,
+    n_sat,
+    lag,
 ):
     """:func:`run_trials` with the trials in the SIMD lanes (steps ``k_start .. k_stop - 1``).
 
@@ -1700,6 +1885,16 @@ def run_lanes(
     (``(dim, n, n, n_trials)``, the knowledge kept when updates are lost) too. The
     sensing conditions come as ``know`` (delay, noise, loss: the tuple of
     :func:`_sense_rows`, or None) and ``radius2`` (the squared sensing radius, or None).
+
+    The vehicle: ``uni`` (the unicycle's tuple of :func:`_unicycle_robot`; ``X`` holds
+    the look-ahead points and ``head`` ``(n, n_trials)`` the headings) or ``dbl`` (the
+    double integrator's ``(dt, k_p, k_d, max_accel)``; ``X`` holds the waypoints, ``P``
+    and ``V`` the bodies' positions and velocities in the lane layout, and the recorded
+    errors are the bodies'), or neither (single integrators: the other arguments are
+    placeholders and the compiled loop is the single integrator's). ``rec_head``
+    ``(n_trials, n_records, n)`` and ``rec_vel`` ``(n_trials, n_records, n, dim)`` get the
+    recorded headings and velocities; ``n_sat`` and ``lag`` ``(n_trials,)`` the running
+    saturation counts and the largest waypoint lag.
     """
     dim = len(X)
     n, n_trials = X[0].shape
@@ -1728,8 +1923,14 @@ def run_lanes(
         mind = np.empty(B)
         ndtot = np.zeros(B, dtype=np.int64)
         path = np.empty((n, B))
+        nsat = np.zeros(B, dtype=np.int64)
+        lagm = np.zeros(B)
+        ubuf = np.empty(dim)
         for ln in range(B):
             mind[ln] = min_distance[t0 + ln]
+            if uni is not None or dbl is not None:
+                nsat[ln] = n_sat[t0 + ln]
+                lagm[ln] = lag[t0 + ln]
             for i in range(n):
                 path[i, ln] = path_length[t0 + ln, i]
         for k in range(k_start, k_stop):
@@ -1770,7 +1971,9 @@ def run_lanes(
                 ndeg_i,
                 bad_i,
             )
-            if know is not None or radius2 is not None:
+            if dbl is not None:
+                _lanes_true(t0, t1, P, dist, cs, adj, terr, tdmin)
+            elif know is not None or radius2 is not None:
                 _lanes_true(t0, t1, X, dist, cs, adj, terr, tdmin)
             else:
                 for ln in range(B):
@@ -1801,12 +2004,51 @@ def run_lanes(
                     if async_p is not None:  # robots that do not update hold still and keep lambda
                         active = lane_uniform(keys[t0 + ln], k, i, 0, STREAM_SCHEDULE) < async_p
                     go = active & (not frozen[ln])
-                    step2 = 0.0
-                    for c in range(dim):
-                        mv = move[c, i, ln] if go else 0.0
-                        step2 += mv * mv
-                        X[c][i, t0 + ln] += mv
-                    path[i, ln] += np.sqrt(step2)
+                    t = t0 + ln
+                    if uni is not None:
+                        mx = move[0, i, ln] if go else 0.0
+                        my = move[1, i, ln] if go else 0.0
+                        px, py, th, ds, sat, lg = _unicycle_robot(
+                            X[0][i, t], X[1][i, t], head[i, t], mx, my, uni
+                        )
+                        X[0][i, t] = px
+                        X[1][i, t] = py
+                        head[i, t] = th
+                        path[i, ln] += ds
+                        nsat[ln] += sat
+                        lagm[ln] = max(lagm[ln], lg)
+                    elif dbl is not None:
+                        dt, kp, kd, amax = dbl
+                        u2 = 0.0
+                        for c in range(dim):
+                            mv = move[c, i, ln] if go else 0.0
+                            uc = kd * (mv / dt - V[c][i, t]) + kp * (X[c][i, t] - P[c][i, t])
+                            ubuf[c] = uc
+                            u2 += uc * uc
+                            X[c][i, t] += mv
+                        f = 1.0
+                        if u2 > amax * amax:
+                            f = amax / np.sqrt(u2)
+                            nsat[ln] += 1
+                        step2 = 0.0
+                        lag2 = 0.0
+                        for c in range(dim):
+                            uc = ubuf[c] * f
+                            dp = V[c][i, t] * dt + 0.5 * uc * dt * dt
+                            P[c][i, t] += dp
+                            V[c][i, t] += uc * dt
+                            step2 += dp * dp
+                            e = P[c][i, t] - X[c][i, t]
+                            lag2 += e * e
+                        path[i, ln] += np.sqrt(step2)
+                        lagm[ln] = max(lagm[ln], np.sqrt(lag2))
+                    else:
+                        step2 = 0.0
+                        for c in range(dim):
+                            mv = move[c, i, ln] if go else 0.0
+                            step2 += mv * mv
+                            X[c][i, t] += mv
+                        path[i, ln] += np.sqrt(step2)
                     lm = lam[i, t0 + ln]
                     lam[i, t0 + ln] = 0.5 * lm if (halve & active & (err_i[i, ln] < 2.0 * lm)) else lm
             rec = rec_index[k + 1]
@@ -1818,12 +2060,22 @@ def run_lanes(
                         if rec >= 0:
                             sizes[t, rec, i] = lam[i, t]
                             for c in range(fdim):
-                                positions[t, rec, i, c] = X[c][i, t]
+                                positions[t, rec, i, c] = _lanes_body(X, P, head, uni, dbl, c, i, t)
+                            if uni is not None:
+                                rec_head[t, rec, i] = head[i, t]
+                            if dbl is not None:
+                                for c in range(fdim):
+                                    rec_vel[t, rec, i, c] = V[c][i, t]
                         if tail_slot >= 0:
                             for c in range(fdim):
-                                tail_positions[t, tail_slot, i, c] = X[c][i, t]
+                                tail_positions[t, tail_slot, i, c] = _lanes_body(
+                                    X, P, head, uni, dbl, c, i, t
+                                )
         for ln in range(B):
             t = t0 + ln
+            if uni is not None or dbl is not None:
+                n_sat[t] = nsat[ln]
+                lag[t] = lagm[ln]
             min_distance[t] = mind[ln]
             n_degenerate[t] += ndtot[ln]
             failed[t] = failed[t] or fail[ln]

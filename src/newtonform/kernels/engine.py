@@ -52,6 +52,12 @@ class EngineResult:
     n_degenerate : (n_trials,) int64
     failed : (n_trials,) bool
     tail_positions : (n_trials, tail + 1, n_robots, dim) or None
+    headings : (n_trials, n_records, n_robots) or None
+        Unicycles only.
+    velocities : (n_trials, n_records, n_robots, dim) or None
+        Double integrators only.
+    n_saturated : (n_trials,) int64
+    max_waypoint_lag : (n_trials,)
     """
 
     positions: np.ndarray
@@ -62,6 +68,10 @@ class EngineResult:
     n_degenerate: np.ndarray
     failed: np.ndarray
     tail_positions: np.ndarray | None
+    headings: np.ndarray | None = None
+    velocities: np.ndarray | None = None
+    n_saturated: np.ndarray | None = None
+    max_waypoint_lag: np.ndarray | None = None
 
 
 def run_batch(
@@ -78,6 +88,8 @@ def run_batch(
     sensing=None,
     update_prob: float | None = None,
     keys: np.ndarray | None = None,
+    vehicle=None,
+    vehicle_state=None,
 ) -> EngineResult:
     """Simulate a batch with a compiled law.
 
@@ -106,6 +118,13 @@ def run_batch(
     keys : (n_trials,) uint64, optional
         The trials' random keys (:func:`newtonform._rng.trial_keys`); needed
         with noise, loss or ``update_prob``.
+    vehicle : tuple, optional
+        ``Vehicle.kernel()``: 0 or None for single integrators, ``(1, params)``
+        for unicycles, ``(2, params)`` for double integrators.
+    vehicle_state : VehicleState, optional
+        The vehicles' state at step 0 (``Vehicle.init_state``), needed with a
+        vehicle other than the single integrator; ``initial_positions`` are then
+        the bodies (recorded at step 0) and the state's points are where the law runs.
 
     Returns
     -------
@@ -120,7 +139,8 @@ def run_batch(
         "positions (initial ones plus n_steps times the step size)",
     )
     check_magnitude(farr.max_distance, "desired distances")
-    p = coordinate_major(x0)
+    veh = _Vehicle(vehicle, vehicle_state, n_trials, n, dim, len(record_steps))
+    p = coordinate_major(x0 if vehicle_state is None else np.asarray(vehicle_state.points, dtype=np.float64))
     xs = tuple(p[k] for k in range(len(p)))
     lam = np.array(lam0, dtype=np.float64, order="C")
     rec_steps = [int(s) for s in record_steps]
@@ -158,7 +178,7 @@ def run_batch(
         _run_lanes_batch(
             spec,
             farr,
-            x0,
+            x0 if vehicle_state is None else np.asarray(vehicle_state.points, dtype=np.float64),
             lam0,
             n_steps,
             int(rule),
@@ -177,19 +197,22 @@ def run_batch(
             keys,
             chunk,
             progress,
+            veh,
         )
-        return EngineResult(
-            positions=positions,
-            step_sizes=sizes,
-            max_error=max_error,
-            min_distance=min_distance,
-            path_length=path_length,
-            n_degenerate=n_degenerate,
-            failed=failed,
-            tail_positions=tail_positions if tail else None,
+        return _result(
+            positions,
+            sizes,
+            max_error,
+            min_distance,
+            path_length,
+            n_degenerate,
+            failed,
+            tail_positions if tail else None,
+            veh,
         )
     run = run_trials if block >= n else run_blocks
-    sens, sched, state = _conditions(sensing, update_prob, keys, p, n_trials, n)
+    sens, sched, state = _conditions(sensing, update_prob, keys, p, n_trials, n, veh.dbl is not None)
+    vargs = veh.args(lanes=False)
     for k0 in range(0, n_steps + 1, chunk):
         k1 = min(n_steps + 1, k0 + chunk)
         run(
@@ -219,9 +242,24 @@ def run_batch(
             sens,
             sched,
             *state,
+            *vargs,
         )
         if progress is not None:
             progress(min(k1, n_steps) - min(k0, n_steps))
+    return _result(
+        positions,
+        sizes,
+        max_error,
+        min_distance,
+        path_length,
+        n_degenerate,
+        failed,
+        tail_positions if tail else None,
+        veh,
+    )
+
+
+def _result(positions, sizes, max_error, min_distance, path_length, n_degenerate, failed, tail, veh):
     return EngineResult(
         positions=positions,
         step_sizes=sizes,
@@ -230,8 +268,58 @@ def run_batch(
         path_length=path_length,
         n_degenerate=n_degenerate,
         failed=failed,
-        tail_positions=tail_positions if tail else None,
+        tail_positions=tail,
+        headings=veh.rec_head if veh.uni is not None else None,
+        velocities=veh.rec_vel if veh.dbl is not None else None,
+        n_saturated=veh.n_sat,
+        max_waypoint_lag=veh.lag,
     )
+
+
+class _Vehicle:
+    """The vehicle arguments of the compiled loops (:func:`._loops.run_lanes`), both layouts.
+
+    Single integrators get None for ``uni`` and ``dbl`` and placeholder arrays, so that
+    their compiled loop is the one without vehicle state.
+    """
+
+    def __init__(self, kernel, state, n_trials: int, n: int, dim: int, n_records: int):
+        code, params = (0, None) if kernel in (None, 0) else kernel
+        self.uni = tuple(float(v) for v in params) if code == 1 else None
+        self.dbl = tuple(float(v) for v in params) if code == 2 else None
+        if code not in (0, 1, 2):
+            raise ValueError(f"unknown vehicle code {code!r}")
+        if code and state is None:
+            raise ValueError("a vehicle other than the single integrator needs its vehicle_state")
+        self.n_sat = np.zeros(n_trials, dtype=np.int64)
+        self.lag = np.zeros(n_trials)
+        self.rec_head = np.empty((1, 1, 1))
+        self.rec_vel = np.empty((1, 1, 1, 1))
+        self.state = state
+        self.dim = dim
+        if self.uni is not None:
+            self.rec_head = np.empty((n_trials, n_records, n))
+            self.rec_head[:, 0] = state.heading
+        if self.dbl is not None:
+            self.rec_vel = np.empty((n_trials, n_records, n, dim))
+            self.rec_vel[:, 0] = state.velocity
+
+    def args(self, lanes: bool) -> tuple:
+        """``uni, dbl, head, P, V, rec_head, rec_vel, n_sat, lag`` in the lane or the trial layout."""
+        dimp = max(self.dim, 2)
+        dummy = tuple(np.empty((1, 1)) for _ in range(dimp))
+        head, ps, vs = np.empty((1, 1)), dummy, dummy
+        s = self.state
+        if self.uni is not None:
+            head = np.ascontiguousarray(s.heading.T if lanes else s.heading, dtype=np.float64)
+        if self.dbl is not None:
+            if lanes:
+                ps, vs = lane_layout(s.bodies), lane_layout(s.velocity)
+            else:
+                pb, pv = coordinate_major(s.bodies), coordinate_major(s.velocity)
+                ps = tuple(pb[k] for k in range(len(pb)))
+                vs = tuple(pv[k] for k in range(len(pv)))
+        return self.uni, self.dbl, head, ps, vs, self.rec_head, self.rec_vel, self.n_sat, self.lag
 
 
 #: Formations of at most this many robots run with the trials in the SIMD lanes
@@ -280,6 +368,7 @@ def _run_lanes_batch(
     keys,
     chunk,
     progress,
+    veh,
 ):
     """:func:`run_batch` through the lanes engine (formations of up to LANE_MAX_ROBOTS robots)."""
     from ._loops import run_lanes
@@ -308,6 +397,7 @@ def _run_lanes_batch(
     sched = None if update_prob is None or update_prob >= 1.0 else float(update_prob)
     laws = law_args(spec, farr)
     lanes = lane_width(n_trials)
+    vargs = veh.args(lanes=True)
     for k0 in range(0, n_steps + 1, chunk):
         k1 = min(n_steps + 1, k0 + chunk)
         run_lanes(
@@ -340,26 +430,31 @@ def _run_lanes_batch(
             hist,
             x_init,
             held,
+            *vargs,
         )
         if progress is not None:
             progress(min(k1, n_steps) - min(k0, n_steps))
 
 
-def _conditions(sensing, update_prob, keys, p, n_trials: int, n: int):
-    """The ``sens, sched, state`` arguments of the compiled loops (see :func:`._loops.run_trials`)."""
+def _conditions(sensing, update_prob, keys, p, n_trials: int, n: int, true_stats: bool = False):
+    """The ``sens, sched, state`` arguments of the compiled loops (see :func:`._loops.run_trials`).
+
+    ``true_stats``: the loops record statistics of positions other than the law's
+    (the double integrator's bodies), so the true per-robot arrays are needed.
+    """
     dimp = p.shape[0]
     keys = np.zeros(n_trials, dtype=np.uint64) if keys is None else np.ascontiguousarray(keys, np.uint64)
     sched = None if update_prob is None or update_prob >= 1.0 else float(update_prob)
     if sensing is None:
-        one = np.empty((1, 1))
+        shape = (n_trials, n) if true_stats else (1, 1)
         state = (
             keys,
             np.empty((1, dimp, 1, 1)),
             np.empty((dimp, 1, 1)),
             tuple(np.empty((1, 1, 1)) for _ in range(dimp)),
             np.empty((1, 1, 1), dtype=np.bool_),
-            one,
-            one,
+            np.empty(shape),
+            np.empty(shape),
         )
         return None, sched, state
     delay = int(sensing[2])

@@ -6,7 +6,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .base import Vehicle
+from .base import Vehicle, VehicleState
 
 __all__ = ["SingleIntegrator"]
 
@@ -20,5 +20,7 @@ class SingleIntegrator(Vehicle):
         """Code 0: the compiled engine adds the move to the position."""
         return 0
 
-    def move(self, positions: np.ndarray, moves: np.ndarray) -> np.ndarray:
-        return positions + moves
+    def move(self, state: VehicleState, moves: np.ndarray) -> VehicleState:
+        """The points (and bodies) plus ``moves`` ``(n_trials, n_robots, dim)``."""
+        x = state.points + moves
+        return state.replace(points=x, bodies=x, step_length=np.sqrt(np.einsum("tik,tik->ti", moves, moves)))

@@ -1,0 +1,242 @@
+"""``unicycle``: a differential-drive robot steered through its look-ahead point.
+
+State: each robot's centre ``c`` and heading ``theta``. The law runs on the
+*look-ahead points* ``p = c + l [cos theta, sin theta]`` (the near-identity map
+of the Robotarium, :mod:`newtonform.vehicles.transforms`): the move ``m`` the law
+asks of a point becomes the velocity ``u = m / time_step`` and the commands
+
+    v = e_fwd . u,        omega = (e_perp . u) / l
+
+which move the point with velocity ``u`` (exactly, in continuous time). The
+commands are then limited (:func:`limit_commands`): ``|v| <= max_speed``,
+``|omega| <= max_turn_rate`` and wheel speeds ``|v +- omega wheel_base / 2| <=
+max_wheel_speed``; when a limit binds, ``v`` and ``omega`` are scaled down
+together by the one factor that meets every limit, so the ratio of the wheel
+speeds and the direction of the point's motion are kept (the point moves less,
+never elsewhere), and the command counts as saturated. The robot then moves
+with the constant commands for ``time_step`` along the exact arc
+(:func:`integrate_unicycle`). Over a finite step the heading turns, so the point
+lands within ``l (omega dt)^2 / 2`` of its waypoint even without saturation;
+that distance is the *lag* the results report (``max_waypoint_lag``).
+
+Units are the paper's: a step moves a point by at most ``lambda = 0.01`` and
+formations span a few units; ``look_ahead`` 0.05 (Robotarium's projection
+distance, about half a robot diameter) keeps the centres within 0.05 of the
+points. ``time_step`` 1 makes speeds distances per step. The robots' initial
+positions are their centres; their headings are ``initial_heading`` or, by
+default, uniform in ``[-pi, pi)`` from the trial's random key (the run's seed).
+Two-dimensional formations only.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import numpy as np
+
+from .._rng import STREAM_HEADING, uniform
+from ..exceptions import InputError
+from ..options import Option
+from ._options import TIME_STEP
+from .base import Vehicle, VehicleState, _fresh
+from .transforms import look_ahead_point, si_to_unicycle
+
+__all__ = ["Unicycle", "limit_commands", "integrate_unicycle", "wrap_angle"]
+
+#: Below this half turn per step the arc's chord factor sin(h)/h is its Taylor series.
+_SMALL_TURN = 1e-4
+
+
+def wrap_angle(theta: np.ndarray) -> np.ndarray:
+    """Angles ``theta`` (any shape) wrapped to ``[-pi, pi)``."""
+    two_pi = 2.0 * math.pi
+    return theta - two_pi * np.floor((theta + math.pi) / two_pi)
+
+
+def limit_commands(
+    speed: np.ndarray,
+    turn_rate: np.ndarray,
+    *,
+    max_speed: float,
+    max_turn_rate: float,
+    wheel_base: float,
+    max_wheel_speed: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Commands ``(v, omega)`` (same shapes) scaled down together to meet every limit.
+
+    The factor is ``min(1, max_speed / |v|, max_turn_rate / |omega|,
+    max_wheel_speed / max(|v + omega b / 2|, |v - omega b / 2|))`` with ``b =
+    wheel_base`` (Robotarium-style: both wheels slow down by the same factor).
+
+    Returns
+    -------
+    speed, turn_rate : ndarray
+        The limited commands.
+    saturated : ndarray of bool
+        Where the factor is below 1.
+    """
+    v = np.asarray(speed, dtype=float)
+    w = np.asarray(turn_rate, dtype=float)
+    wheel = np.maximum(np.abs(v + 0.5 * wheel_base * w), np.abs(v - 0.5 * wheel_base * w))
+    with np.errstate(divide="ignore"):
+        factor = np.minimum(
+            np.minimum(max_speed / np.abs(v), max_turn_rate / np.abs(w)), max_wheel_speed / wheel
+        )
+    saturated = factor < 1.0
+    factor = np.where(saturated, factor, 1.0)
+    return v * factor, w * factor, saturated
+
+
+def integrate_unicycle(
+    centre: np.ndarray, heading: np.ndarray, speed: np.ndarray, turn_rate: np.ndarray, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The exact motion of a unicycle under constant commands for a time ``dt``.
+
+    ``c' = c + v dt sinc(omega dt / 2) [cos, sin](theta + omega dt / 2)``,
+    ``theta' = theta + omega dt`` (the arc of radius ``v / omega``; a straight
+    segment when ``omega = 0``).
+
+    Parameters
+    ----------
+    centre : (..., 2)
+    heading, speed, turn_rate : (...)
+    dt : float
+
+    Returns
+    -------
+    centre : (..., 2)
+    heading : (...)
+        Wrapped to ``[-pi, pi)``.
+    """
+    h = 0.5 * np.asarray(turn_rate, dtype=float) * dt
+    small = np.abs(h) < _SMALL_TURN
+    safe = np.where(small, 1.0, h)
+    chord = np.where(small, 1.0 - h * h / 6.0, np.sin(safe) / safe)
+    mid = np.asarray(heading, dtype=float) + h
+    s = np.asarray(speed, dtype=float) * dt * chord
+    c = np.asarray(centre, dtype=float) + np.stack([s * np.cos(mid), s * np.sin(mid)], axis=-1)
+    return c, wrap_angle(mid + h)
+
+
+class Unicycle(Vehicle):
+    """A unicycle (differential drive) whose look-ahead point follows the law (module docstring)."""
+
+    name: ClassVar[str] = "unicycle"
+    records: ClassVar[tuple[str, ...]] = ("headings",)
+    options = (
+        Option(
+            "look_ahead",
+            float,
+            0.05,
+            "unicycle: distance of the controlled point ahead of the centre",
+            low=0.0,
+            low_open=True,
+        ),
+        TIME_STEP,
+        Option(
+            "max_speed",
+            float,
+            math.inf,
+            "unicycle: limit on the forward speed |v|",
+            low=0.0,
+            low_open=True,
+            allow_inf=True,
+        ),
+        Option(
+            "max_turn_rate",
+            float,
+            math.inf,
+            "unicycle: limit on the turn rate |omega| (rad per time)",
+            low=0.0,
+            low_open=True,
+            allow_inf=True,
+        ),
+        Option("wheel_base", float, 0.1, "unicycle: distance between the wheels", low=0.0, low_open=True),
+        Option(
+            "max_wheel_speed",
+            float,
+            math.inf,
+            "unicycle: limit on each wheel's rim speed",
+            low=0.0,
+            low_open=True,
+            allow_inf=True,
+        ),
+        Option(
+            "initial_heading",
+            float,
+            None,
+            "unicycle: every robot's heading at step 0 in radians (default: random from the seed)",
+            low=-math.pi,
+            high=math.pi,
+        ),
+    )
+
+    @property
+    def look_ahead(self) -> float:
+        return float(self.values["look_ahead"])
+
+    @property
+    def uses_keys(self) -> bool:
+        return self.values["initial_heading"] is None
+
+    def check_dim(self, dim: int) -> None:
+        """The unicycle moves in the plane: InputError for ``dim != 2``."""
+        if dim != 2:
+            raise InputError(
+                f"vehicle 'unicycle' moves in the plane: the formation must be 2-D, got {dim}-D; "
+                "use 'single-integrator' or 'double-integrator' in other dimensions"
+            )
+
+    def initial_headings(self, keys: np.ndarray, n_robots: int) -> np.ndarray:
+        """Headings ``(n_trials, n_robots)`` at step 0: the option's, or uniform from the trials' keys."""
+        keys = np.asarray(keys, dtype=np.uint64)
+        fixed = self.values["initial_heading"]
+        if fixed is not None:
+            return np.full((len(keys), n_robots), float(fixed))
+        u = uniform(keys[:, None], 0, np.arange(n_robots)[None, :], 0, STREAM_HEADING)
+        return wrap_angle(2.0 * math.pi * u - math.pi)
+
+    def init_state(self, positions: np.ndarray, keys: np.ndarray) -> VehicleState:
+        """Centres ``positions`` ``(n_trials, n_robots, 2)``, headings from :meth:`initial_headings`."""
+        centre = np.array(positions, dtype=float)
+        self.check_dim(centre.shape[-1])
+        heading = self.initial_headings(keys, centre.shape[1])
+        return _fresh(look_ahead_point(centre, heading, self.look_ahead), centre, heading=heading)
+
+    def kernel(self):
+        """``(1, (l, time_step, max_speed, max_turn_rate, wheel_base / 2, max_wheel_speed))``."""
+        v = self.values
+        return 1, (
+            float(v["look_ahead"]),
+            float(v["time_step"]),
+            float(v["max_speed"]),
+            float(v["max_turn_rate"]),
+            0.5 * float(v["wheel_base"]),
+            float(v["max_wheel_speed"]),
+        )
+
+    def move(self, state: VehicleState, moves: np.ndarray) -> VehicleState:
+        """Each look-ahead point asked to move by ``moves`` ``(n_trials, n_robots, 2)``."""
+        v = self.values
+        dt, ahead = float(v["time_step"]), self.look_ahead
+        speed, turn = si_to_unicycle(np.asarray(moves, dtype=float) / dt, state.heading, ahead)
+        speed, turn, sat = limit_commands(
+            speed,
+            turn,
+            max_speed=v["max_speed"],
+            max_turn_rate=v["max_turn_rate"],
+            wheel_base=v["wheel_base"],
+            max_wheel_speed=v["max_wheel_speed"],
+        )
+        centre, heading = integrate_unicycle(state.bodies, state.heading, speed, turn, dt)
+        points = look_ahead_point(centre, heading, ahead)
+        lag = np.sqrt((((state.points + moves) - points) ** 2).sum(axis=-1)).max(axis=1)
+        return state.replace(
+            points=points,
+            bodies=centre,
+            heading=heading,
+            step_length=np.abs(speed) * dt,
+            n_saturated=state.n_saturated + sat.sum(axis=1),
+            max_lag=np.maximum(state.max_lag, lag),
+        )
