@@ -16,8 +16,8 @@ speeds and the direction of the point's motion are kept (the point moves less,
 never elsewhere), and the command counts as saturated. The robot then moves
 with the constant commands for ``time_step`` along the exact arc
 (:func:`integrate_unicycle`). Over a finite step the heading turns, so the point
-lands within ``l (omega dt)^2 / 2`` of its waypoint even without saturation;
-that distance is the *lag* the results report (``max_waypoint_lag``).
+lands about ``(|v| + l |omega|) |omega| dt^2 / 2`` from its waypoint even without
+saturation; that distance is the *lag* the results report (``max_waypoint_lag``).
 
 Units are the paper's: a step moves a point by at most ``lambda = 0.01`` and
 formations span a few units; ``look_ahead`` 0.05 (Robotarium's projection
@@ -129,7 +129,7 @@ class Unicycle(Vehicle):
             "look_ahead",
             float,
             0.05,
-            "unicycle: distance of the controlled point ahead of the centre",
+            "distance of the controlled point ahead of the centre",
             low=0.0,
             low_open=True,
         ),
@@ -138,7 +138,7 @@ class Unicycle(Vehicle):
             "max_speed",
             float,
             math.inf,
-            "unicycle: limit on the forward speed |v|",
+            "limit on the forward speed |v|",
             low=0.0,
             low_open=True,
             allow_inf=True,
@@ -147,17 +147,17 @@ class Unicycle(Vehicle):
             "max_turn_rate",
             float,
             math.inf,
-            "unicycle: limit on the turn rate |omega| (rad per time)",
+            "limit on the turn rate |omega| (rad per time)",
             low=0.0,
             low_open=True,
             allow_inf=True,
         ),
-        Option("wheel_base", float, 0.1, "unicycle: distance between the wheels", low=0.0, low_open=True),
+        Option("wheel_base", float, 0.1, "distance between the wheels", low=0.0, low_open=True),
         Option(
             "max_wheel_speed",
             float,
             math.inf,
-            "unicycle: limit on each wheel's rim speed",
+            "limit on each wheel's rim speed",
             low=0.0,
             low_open=True,
             allow_inf=True,
@@ -166,7 +166,7 @@ class Unicycle(Vehicle):
             "initial_heading",
             float,
             None,
-            "unicycle: every robot's heading at step 0 in radians (default: random from the seed)",
+            "every robot's heading at step 0 in radians (default: random from the seed)",
             low=-math.pi,
             high=math.pi,
         ),
