@@ -349,3 +349,21 @@ def test_vehicle_is_a_sweep_axis(tmp_path):
         assert col in df.columns
     assert (df[df["vehicle"] == "single-integrator"]["max_waypoint_lag"] == 0).all()
     assert (df[df["vehicle"] != "single-integrator"]["max_waypoint_lag"] > 0).all()
+
+
+def test_animation_draws_unicycle_headings():
+    pytest.importorskip("matplotlib")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from newtonform.animation.frames import FormationFrames
+
+    traj = nf.simulate(
+        TRIANGLE, nf.random_initial_positions(TRIANGLE, rng=0), n_steps=8, vehicle="unicycle", seed=1
+    )
+    fr = FormationFrames(traj, colorbar=False)
+    fr.update(8)
+    np.testing.assert_allclose(np.arctan2(fr.arrows.V, fr.arrows.U), traj.headings[8], atol=1e-12)
+    plt.close(fr.ax.figure)

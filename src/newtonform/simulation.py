@@ -18,9 +18,10 @@ through it. A step is a pipeline of stages (:mod:`newtonform.pipeline`); step ``
 The driving loop is short on purpose, so that users can write their own::
 
     p = build_pipeline(formation, method="newton-pairwise", step_rule="adaptive")
+    state = p.vehicle.init_state(x, keys)  # x: (n_trials, n_robots, dim), the bodies
     for k in range(n_steps):
-        out = p.law.step(x, lam)         # x: (n_trials, n_robots, dim)
-        x = x + out.displacement
+        out = p.law.step(state.points, lam)
+        state = p.vehicle.move(state, out.displacement)  # single integrators: points + move
         lam = p.step_rule.update(lam, out.max_error)
 
 When every stage of the pipeline has a compiled implementation (each stage's
