@@ -10,6 +10,7 @@ Usage::
 
     python benchmarks/bench_vehicles.py
     python benchmarks/bench_vehicles.py --threads 1 --repeat 7
+    python benchmarks/bench_vehicles.py --cases 1000 --repeat 15
 """
 
 from __future__ import annotations
@@ -68,7 +69,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--threads", type=int, default=None, help="numba threads (default: all)")
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--cases", default="batch,1000", help="comma list of: batch, 1000")
     args = ap.parse_args(argv)
+    cases = args.cases.split(",")
     if args.threads:
         numba.set_num_threads(args.threads)
     print(f"numba threads: {numba.get_num_threads()}; best of {args.repeat}")
@@ -76,6 +79,8 @@ def main(argv=None) -> int:
         ("batch", "2000 trials x 6 robots x 300 steps"),
         ("1000", "1 trial x 1000 robots x 10 steps"),
     ):
+        if name not in cases:
+            continue
         f, x0, n_steps = case(name)
         times = {veh: time_vehicle(f, x0, n_steps, kw, args.repeat) for veh, kw in VEHICLES.items()}
         base = times["single-integrator"]
