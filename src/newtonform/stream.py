@@ -31,6 +31,7 @@ from ._tolerances import DEFAULT_TOLERANCE
 from ._validation import check_array, check_float, check_int
 from .exceptions import InputError
 from .pipeline import build_pipeline
+from .simulation import DEFAULT_WINDOW, _check_reach, _resolve_formation, _scene, _step_sizes
 from .stepping import Stepper
 from .trajectory import BatchResult, Trajectory
 
@@ -97,12 +98,10 @@ class FormationController:
         n_trials: int | None = None,
         n_steps: int | None = None,
         tolerance: float = DEFAULT_TOLERANCE,
-        window: int = 100,
+        window: int = DEFAULT_WINDOW,
         record: bool = True,
         **options,
     ):
-        from .simulation import _resolve_formation, _step_sizes
-
         where = "FormationController"
         self._f = _resolve_formation(formation)
         self._batch = n_trials is not None
@@ -172,8 +171,6 @@ class FormationController:
         return np.array(x if self._batch else x[None], dtype=float)
 
     def _start(self, x: np.ndarray) -> None:
-        from .simulation import _check_reach, _scene
-
         pipe = self.pipeline
         if getattr(pipe.safety, "path", None) is not None and self._n_steps is None:
             raise InputError("a reference path (safety option 'path') needs n_steps in FormationController")
