@@ -97,7 +97,11 @@ def compare(n_starts: int = 100, n_steps: int = 2000, *, seed: int = 0) -> dict[
 
 
 def summary(rows: list[dict]) -> dict[str, float]:
-    """Success rates, median times and path lengths, closest approach and contacts of one method."""
+    """Success rates, median times and path lengths, closest approach and contacts of one method.
+
+    Median times are over the successful runs; path lengths over all runs and over those
+    successful at 0.2 m.
+    """
     out: dict[str, float] = {"starts": len(rows)}
     for tol in TOLERANCES:
         t = np.array([r[f"time_{tol:g}"] for r in rows])
@@ -105,7 +109,10 @@ def summary(rows: list[dict]) -> dict[str, float]:
         out[f"success_{tol:g}"] = float(ok.mean())
         out[f"median_time_{tol:g}"] = float(np.median(t[ok])) if ok.any() else np.nan
     out["median_final_error"] = float(np.median([r["final_error"] for r in rows]))
-    out["median_path_length"] = float(np.median([r["path_length"] for r in rows]))
+    length = np.array([r["path_length"] for r in rows])
+    out["median_path_length"] = float(np.median(length))
+    ok = np.isfinite([r["time_0.2"] for r in rows])
+    out["median_path_length_success_0.2"] = float(np.median(length[ok])) if ok.any() else np.nan
     d = np.array([r["min_distance"] for r in rows])
     out["min_distance"] = float(d.min())
     out["runs_with_contact"] = int((d < 2 * RADIUS).sum())
