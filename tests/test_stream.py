@@ -210,3 +210,26 @@ def test_robotarium_saturation_and_unicycle_model():
     for _ in range(20000):
         fine = fine + h * np.column_stack([v * np.cos(fine[:, 2]), v * np.sin(fine[:, 2]), w])
     np.testing.assert_allclose(ex.unicycle_step(poses, v, w, ex.TIME_STEP), fine, atol=1e-6)
+
+
+def test_a_moving_formation_among_obstacles_needs_n_steps_and_matches_simulate():
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parents[1] / "examples" / "obstacle-field"
+    x0 = TRI.template - TRI.template.mean(axis=0) + np.array([2.0, 5.0])
+    kw = dict(
+        safety="cbf",
+        robot_radius=0.4,
+        world=str(here / "world.yaml"),
+        path=str(here / "path.yaml"),
+        formation_speed=0.005,
+    )
+    with pytest.raises(nf.InputError, match="needs n_steps"):
+        FormationController(TRI, **kw).step(x0)
+    ref = nf.simulate(TRI, x0, n_steps=20, **kw)
+    ctrl = FormationController(TRI, n_steps=20, **kw)
+    x = x0
+    for _ in range(20):
+        x = ctrl.step(x)
+    ctrl.observe(x)
+    np.testing.assert_array_equal(ctrl.trajectory().positions, ref.positions)
