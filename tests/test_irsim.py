@@ -155,3 +155,34 @@ def test_orca_comparison_example_runs():
     # 40 steps at 0.1 m/s: no robot travels more than 0.4 m (ORCA) or 40 lambda (newtonform)
     assert max(r["path_length"] for r in rows["orca"]) <= 6 * 0.4 * (1 + 1e-9)
     assert max(r["path_length"] for r in rows["newtonform"]) <= 6 * 40 * 0.01 * (1 + 1e-9)
+
+
+@pytest.mark.parametrize("mode", ["actions", "behavior"])
+def test_diff_robots_move_their_look_ahead_points_to_the_waypoints(mode):
+    # IR-SIM's diff step is Euler: p += v e(theta) dt, theta += omega dt. The look-ahead
+    # point p + l e(theta) then misses p~ + u dt by l |e^(i a) - 1 - i a| <= l a^2 / 2 with
+    # a = omega dt <= |u| dt / l <= lambda / l: at most lambda^2 / (2 l) per step.
+    from newtonform.laws import make_law
+
+    x0 = nf.random_initial_positions(TRI, rng=5)
+    th = np.random.default_rng(6).uniform(-np.pi, np.pi, 6)
+    look = 0.1
+    run = backend.run_irsim(
+        TRI,
+        initial_positions=x0,
+        n_steps=120,
+        step_size=0.02,
+        kinematics="diff",
+        headings=th,
+        look_ahead=look,
+        mode=mode,
+    )
+    assert run.meta["n_clipped"] == 0
+    np.testing.assert_allclose(run.positions[0], x0, rtol=0, atol=1e-12)
+    law = make_law("newton-pairwise", TRI)
+    x, lam = run.positions, run.step_sizes
+    want = x[:-1] + law.step(x[:-1], lam[:-1]).displacement
+    miss = np.linalg.norm(x[1:] - want, axis=-1)
+    bound = lam[:-1] ** 2 / (2 * look)
+    assert (miss <= bound * (1 + 1e-6) + 1e-12).all()
+    assert miss.max() > 1e-6  # the unicycle is not a single integrator: the bound is not empty

@@ -49,6 +49,8 @@ __all__ = [
     "NewtonformGroupBehavior",
     "BEHAVIOR_NAME",
     "DEFAULT_STEP_TIME",
+    "DEFAULT_LOOK_AHEAD",
+    "KINEMATICS",
 ]
 
 #: The name of the group behaviour newtonform registers with IR-SIM.
@@ -56,6 +58,12 @@ BEHAVIOR_NAME = "newtonform"
 
 #: IR-SIM's default ``world.step_time`` (seconds).
 DEFAULT_STEP_TIME = 0.1
+
+#: The IR-SIM kinematics the backend drives.
+KINEMATICS = ("omni", "diff")
+
+#: Default look-ahead distance (m) of diff robots: the law moves the point this far ahead.
+DEFAULT_LOOK_AHEAD = 0.1
 
 
 def import_irsim():
@@ -97,6 +105,7 @@ def world_yaml(
     headings=None,
     goals=None,
     group_behavior: dict | None = None,
+    kinematics: str = "omni",
     margin: float = 2.0,
 ) -> str:
     """The text of an IR-SIM world file with one omnidirectional robot per row of ``initial_positions``.
@@ -116,6 +125,9 @@ def world_yaml(
         Each robot's goal (IR-SIM's own behaviours, such as ORCA, head for it).
     group_behavior : dict, optional
         The group's ``group_behavior`` entry (e.g. ``{"name": "orca"}``).
+    kinematics : {"omni", "diff"}
+        The robots' kinematics; diff robots get ``vel_max = [max_speed, max_speed / 0.05]``
+        (the angular rate that a look-ahead of 0.05 m needs at top speed).
     margin : float
         Space around the robots' bounding box in the world's extent.
 
@@ -124,6 +136,8 @@ def world_yaml(
     """
     import yaml
 
+    if kinematics not in KINEMATICS:
+        raise InputError(f"kinematics must be one of {', '.join(KINEMATICS)}; got {kinematics!r}")
     x = _positions(initial_positions, "initial_positions")
     n = len(x)
     th = np.zeros(n) if headings is None else _vector(headings, n, "headings")
@@ -134,12 +148,12 @@ def world_yaml(
     robot = {
         "number": n,
         "distribution": {"name": "manual"},
-        "kinematics": {"name": "omni"},
+        "kinematics": {"name": kinematics},
         "shape": {"name": "circle", "radius": float(robot_radius)},
         "state": [[float(a), float(b), float(t)] for (a, b), t in zip(x, th, strict=True)],
-        "vel_max": [float(max_speed), float(max_speed)],
-        "vel_min": [-float(max_speed), -float(max_speed)],
+        "vel_max": [float(max_speed), float(max_speed) * (1.0 if kinematics == "omni" else 20.0)],
     }
+    robot["vel_min"] = [-v for v in robot["vel_max"]]
     if goals is not None:
         robot["goal"] = [[float(a), float(b), 0.0] for a, b in g]
     if group_behavior is not None:
@@ -190,34 +204,73 @@ def _env(world, **make_kwargs):
 
 
 def _robots(env, n_robots: int):
-    """The world's robots, checked: ``n_robots`` omnidirectional robots."""
+    """The world's robots, checked: ``n_robots`` robots of the kinematics driven here (omni, diff)."""
     robots = list(env.robot_list)
     if len(robots) != n_robots:
         raise InputError(f"the IR-SIM world has {len(robots)} robots but the formation has {n_robots}")
-    kinds = sorted({r.kinematics for r in robots} - {"omni"})
+    kinds = sorted({r.kinematics for r in robots} - set(KINEMATICS))
     if kinds:
-        raise InputError(f"the IR-SIM backend drives omni robots; the world has {', '.join(kinds)} robots")
+        raise InputError(
+            f"the IR-SIM backend drives {' and '.join(KINEMATICS)} robots; "
+            f"the world has {', '.join(kinds)} robots"
+        )
     return robots
 
 
-def _state(robots) -> tuple[np.ndarray, np.ndarray]:
-    """Positions ``(n_robots, 2)`` and headings ``(n_robots,)`` of IR-SIM robots."""
-    s = np.array([np.asarray(r.state, dtype=float)[:3, 0] for r in robots])
-    return s[:, :2].copy(), s[:, 2].copy()
+def _state(robots, look_ahead: float) -> tuple[np.ndarray, np.ndarray]:
+    """The controlled points ``(n_robots, 2)`` and headings ``(n_robots,)`` of IR-SIM robots.
 
-
-def _body_velocity(robots, positions, headings, waypoints, step_time):
-    """Body-frame velocities ``(n_robots, 2)`` reaching ``waypoints`` in one step, pre-clipped.
-
-    Returns the velocities and a bool ``(n_robots,)``: which robots were clipped.
+    An omni robot's point is its centre; a diff robot's its look-ahead point
+    (:func:`newtonform.vehicles.transforms.look_ahead_point`).
     """
-    v = (waypoints - positions) / step_time
+    from ..vehicles.transforms import look_ahead_point
+
+    s = np.array([np.asarray(r.state, dtype=float)[:3, 0] for r in robots])
+    x, th = s[:, :2].copy(), s[:, 2].copy()
+    diff = _is_diff(robots)
+    if diff.any():
+        x[diff] = look_ahead_point(x[diff], th[diff], look_ahead)
+    return x, th
+
+
+def _is_diff(robots) -> np.ndarray:
+    return np.array([r.kinematics == "diff" for r in robots])
+
+
+def _place(robots, points, look_ahead: float) -> None:
+    """Move the robots so that their controlled points are ``points`` ``(n_robots, 2)``, headings kept."""
+    from ..vehicles.transforms import centre_from_look_ahead
+
+    _, th = _state(robots, look_ahead)
+    centres = np.array(points, dtype=float)
+    diff = _is_diff(robots)
+    if diff.any():
+        centres[diff] = centre_from_look_ahead(centres[diff], th[diff], look_ahead)
+    for r, p, t in zip(robots, centres, th, strict=True):
+        r.set_state([float(p[0]), float(p[1]), float(t)], init=True)
+
+
+def _commands(robots, points, headings, waypoints, step_time, look_ahead: float):
+    """The actions ``(n_robots, 2)`` that carry each point to its waypoint in one step, pre-clipped.
+
+    Omni robots: the body-frame velocity ``R(theta)^T (waypoint - point) / dt``. Diff robots:
+    ``(v, omega)`` that move the look-ahead point with that velocity
+    (:func:`newtonform.vehicles.transforms.si_to_unicycle`). Returns the actions and a bool
+    ``(n_robots,)``: which robots were clipped to their ``[vel_min, vel_max]``.
+    """
+    from ..vehicles.transforms import si_to_unicycle
+
+    v = (waypoints - points) / step_time
     c, s = np.cos(headings), np.sin(headings)
-    body = np.column_stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]])
+    out = np.column_stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]])
+    diff = _is_diff(robots)
+    if diff.any():
+        speed, turn = si_to_unicycle(v[diff], headings[diff], look_ahead)
+        out[diff] = np.column_stack([speed, turn])
     lo = np.array([np.asarray(r.vel_min, dtype=float)[:2, 0] for r in robots])
     hi = np.array([np.asarray(r.vel_max, dtype=float)[:2, 0] for r in robots])
-    clipped = np.clip(body, lo, hi)
-    return clipped, (clipped != body).any(axis=1)
+    clipped = np.clip(out, lo, hi)
+    return clipped, (clipped != out).any(axis=1)
 
 
 def run_irsim(
@@ -233,25 +286,35 @@ def run_irsim(
     robot_radius: float = 0.2,
     max_speed: float | None = None,
     headings=None,
+    kinematics: str = "omni",
+    look_ahead: float = DEFAULT_LOOK_AHEAD,
     stop_when_converged: bool = False,
     seed=None,
     irsim_seed: int | None = None,
     **options,
 ):
-    """Run a newtonform law as the behaviour of the omnidirectional robots of an IR-SIM world.
+    """Run a newtonform law as the behaviour of the robots of an IR-SIM world (omni or diff).
 
     Parameters
     ----------
     formation : Formation or str
         A 2-D formation, or a built-in name.
     world : str or path, optional
-        An IR-SIM world file whose robots (``omni``, as many as the formation has) are
+        An IR-SIM world file whose robots (``omni`` or ``diff``, as many as the formation has) are
         the formation's robots, robot ``i`` the ``i``-th in the file. Without it, a world
         is written by :func:`world_yaml` from ``initial_positions``, ``step_time``,
         ``robot_radius``, ``max_speed`` and ``headings``.
     initial_positions : array_like, shape (n_robots, 2), optional
-        Where the robots start; with a world file, they are moved there first
+        Where the robots' controlled points start (the centre of an omni robot, the
+        look-ahead point of a diff robot); with a world file, they are moved there first
         (default: the file's states).
+    kinematics : {"omni", "diff"}
+        The robots of a world written here.
+    look_ahead : float
+        Diff robots: the law moves the point ``look_ahead`` ahead of each robot's centre,
+        an exact single integrator for the unicycle (``(v, omega)`` from
+        :func:`newtonform.vehicles.transforms.si_to_unicycle`); IR-SIM's Euler step of
+        the unicycle then misses the waypoint by at most ``lambda^2 / (2 look_ahead)``.
     n_steps : int
         Steps of IR-SIM (each ``step_time`` seconds).
     step_size, method, seed, **options
@@ -296,53 +359,60 @@ def run_irsim(
             robot_radius=robot_radius,
             max_speed=speed,
             headings=headings,
+            kinematics=kinematics,
             group_behavior={"name": BEHAVIOR_NAME, "run": token} if mode == "behavior" else None,
         )
         if mode == "behavior":  # the options reach the handler here (they need not be YAML)
-            _RUNS[token] = dict(formation=f, step_size=step_size, method=method, seed=seed, **options)
+            _RUNS[token] = dict(
+                formation=f, step_size=step_size, method=method, seed=seed, look_ahead=look_ahead, **options
+            )
     if mode == "behavior":
         register_behavior()
     make = {} if irsim_seed is None else {"seed": int(irsim_seed)}
     with _env(world, **make) as env, _forget(token):
         robots = _robots(env, f.n_robots)
-        if initial_positions is not None and not written:
-            x0 = _positions(initial_positions, "initial_positions", f.n_robots)
-            _, th = _state(robots)
-            for r, p, t in zip(robots, x0, th, strict=True):
-                r.set_state([float(p[0]), float(p[1]), float(t)], init=True)
+        if initial_positions is not None and (not written or kinematics == "diff"):
+            _place(robots, _positions(initial_positions, "initial_positions", f.n_robots), look_ahead)
         dt = float(env.step_time)
         if mode == "actions":
             ctrl = FormationController(f, step_size=step_size, method=method, seed=seed, **options)
-            n_clipped = _drive_actions(env, robots, ctrl, n_steps, dt, stop_when_converged)
+            n_clipped = _drive_actions(env, robots, ctrl, n_steps, dt, stop_when_converged, look_ahead)
         else:
             ctrl, n_clipped = _drive_behavior(env, robots, f, n_steps, stop_when_converged)
-        x, _ = _state(robots)
+            look_ahead = _handler(env, robots).look_ahead
+        x, _ = _state(robots, look_ahead)
         ctrl.observe(x)
     return ctrl.trajectory(meta={"backend": "irsim", "mode": mode, "step_time": dt, "n_clipped": n_clipped})
 
 
-def _drive_actions(env, robots, ctrl, n_steps: int, dt: float, stop: bool) -> int:
+def _drive_actions(env, robots, ctrl, n_steps: int, dt: float, stop: bool, look_ahead: float) -> int:
     """Step IR-SIM ``n_steps`` times with the controller's velocities as actions; clipped robot-steps."""
     ids = [r.id for r in robots]
     n_clipped = 0
     for _ in range(n_steps):
-        x, th = _state(robots)
+        x, th = _state(robots, look_ahead)
         if stop:
             ctrl.observe(x)
             if ctrl.converged:
                 break
         w = ctrl.step(x)
-        v, clipped = _body_velocity(robots, x, th, w, dt)
+        v, clipped = _commands(robots, x, th, w, dt, look_ahead)
         n_clipped += int(clipped.sum())
         env.step([v[i].reshape(2, 1) for i in range(len(robots))], action_id=ids)
     return n_clipped
+
+
+def _handler(env, robots):
+    """The group behaviour IR-SIM built for the robots' group (None if none)."""
+    group = next((g for g in env._object_groups if robots[0] in g.members), None)
+    return getattr(getattr(group, "group_behavior", None), "_invoke_func", None)
 
 
 def _drive_behavior(env, robots, formation, n_steps: int, stop: bool):
     """Step IR-SIM with the registered group behaviour; its controller and clipped robot-steps."""
     group = next((g for g in env._object_groups if robots[0] in g.members), None)
     gb = getattr(group, "group_behavior", None)
-    handler = getattr(gb, "_invoke_func", None)
+    handler = _handler(env, robots)
     if not isinstance(handler, NewtonformGroupBehavior):
         params = dict(getattr(gb, "behavior_dict", None) or {})
         if params.get("name") != BEHAVIOR_NAME:
@@ -361,7 +431,7 @@ def _drive_behavior(env, robots, formation, n_steps: int, stop: bool):
         )
     for _ in range(n_steps):
         if stop:
-            handler.controller.observe(_state(robots)[0])
+            handler.controller.observe(_state(robots, handler.look_ahead)[0])
             if handler.controller.converged:
                 break
         env.step()
@@ -369,42 +439,55 @@ def _drive_behavior(env, robots, formation, n_steps: int, stop: bool):
 
 
 class NewtonformGroupBehavior:
-    """IR-SIM group behaviour (``group_behavior: {name: newtonform, ...}``) of omni robots.
+    """IR-SIM group behaviour (``group_behavior: {name: newtonform, ...}``) of omni or diff robots.
 
     IR-SIM builds it once with the group's members and the ``group_behavior`` entry of
     the world file, then calls it every step with the members; it returns each
-    member's body-frame velocity ``(2, 1)`` that reaches its waypoint in one step.
+    member's action ``(2, 1)`` that carries its controlled point to its waypoint in one
+    step (see :func:`run_irsim`).
 
     Parameters
     ----------
     members : list of IR-SIM robots
     formation : Formation or str
         The formation (the built-in name in a world file), as many robots as members.
+    look_ahead : float
+        Diff robots' look-ahead distance.
     **options
         ``step_size``, ``method``, ``seed`` and any pipeline option, as for
         :class:`~newtonform.stream.FormationController`.
     """
 
-    def __init__(self, members, formation=None, name=BEHAVIOR_NAME, run: str | None = None, **options):
+    def __init__(
+        self,
+        members,
+        formation=None,
+        name=BEHAVIOR_NAME,
+        run: str | None = None,
+        look_ahead: float = DEFAULT_LOOK_AHEAD,
+        **options,
+    ):
         from ..simulation import _resolve_formation
         from ..stream import FormationController
 
         if run is not None:  # a world written by run_irsim: its options
             options = dict(_RUNS[run])
             formation = options.pop("formation")
+            look_ahead = options.pop("look_ahead")
         if formation is None:
             raise InputError(f"the group behaviour {BEHAVIOR_NAME!r} needs 'formation' (a built-in name)")
         f = _resolve_formation(formation)
         _robots_match(members, f.n_robots)
         self.controller = FormationController(f, **options)
+        self.look_ahead = float(look_ahead)
         self.n_clipped = 0
 
     def __call__(self, members, **_):
-        """The members' actions for this step: a list of ``(2, 1)`` body-frame velocities."""
-        x, th = _state(members)
+        """The members' actions for this step: a list of ``(2, 1)`` arrays."""
+        x, th = _state(members, self.look_ahead)
         w = self.controller.step(x)
         dt = float(members[0]._world_param.step_time)
-        v, clipped = _body_velocity(members, x, th, w, dt)
+        v, clipped = _commands(members, x, th, w, dt, self.look_ahead)
         self.n_clipped += int(clipped.sum())
         return [v[i].reshape(2, 1) for i in range(len(members))]
 
@@ -428,13 +511,14 @@ def _robots_match(members, n_robots: int) -> None:
 
 
 def register_behavior() -> None:
-    """Register :class:`NewtonformGroupBehavior` with IR-SIM as ``newtonform`` for omni robots (once)."""
+    """Register :class:`NewtonformGroupBehavior` with IR-SIM as ``newtonform`` for omni and diff robots."""
     import_irsim()
     from irsim.lib.behavior.behavior_registry import group_behaviors_class_map
 
-    key = ("omni", BEHAVIOR_NAME)
-    if group_behaviors_class_map.get(key) is not NewtonformGroupBehavior:
-        group_behaviors_class_map[key] = NewtonformGroupBehavior
+    for kind in KINEMATICS:
+        key = (kind, BEHAVIOR_NAME)
+        if group_behaviors_class_map.get(key) is not NewtonformGroupBehavior:
+            group_behaviors_class_map[key] = NewtonformGroupBehavior
 
 
 def run_orca(
@@ -496,7 +580,7 @@ def run_orca(
     with _env(text) as env:
         robots = _robots(env, f.n_robots)
         for _ in range(n_steps + 1):
-            x, _ = _state(robots)
+            x, _ = _state(robots, 0.0)
             xs.append(x)
             if len(xs) == n_steps + 1:
                 break
