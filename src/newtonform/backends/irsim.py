@@ -1,4 +1,4 @@
-"""IR-SIM backend: newtonform's laws drive the omnidirectional robots of an IR-SIM world.
+"""IR-SIM backend: newtonform's laws drive the robots of an IR-SIM world (omni and diff).
 
 IR-SIM (``hanruihua/ir-sim``, PyPI ``ir-sim``; extra ``pip install 'newtonform[irsim]'``)
 integrates its robots itself. Here newtonform is the robots' behaviour: each step the
@@ -26,6 +26,11 @@ the displacement): the closed loop is newtonform's own, to about ``1e-15`` per s
 Commands are pre-clipped here (IR-SIM then has nothing to clip, and skips its per-call
 warning text); a clipped robot falls short of its waypoint and the next step starts from
 where it really is. The number of clipped robot-steps is in the result's ``meta``.
+
+Differential-drive (``diff``) robots are driven through their look-ahead points
+(:mod:`newtonform.vehicles.transforms`): the law moves the point ``look_ahead`` ahead of
+each robot, and the robot is commanded the ``(v, omega)`` that moves that point with the
+waypoint's velocity.
 """
 
 from __future__ import annotations
