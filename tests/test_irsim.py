@@ -186,3 +186,20 @@ def test_diff_robots_move_their_look_ahead_points_to_the_waypoints(mode):
     bound = lam[:-1] ** 2 / (2 * look)
     assert (miss <= bound * (1 + 1e-6) + 1e-12).all()
     assert miss.max() > 1e-6  # the unicycle is not a single integrator: the bound is not empty
+
+
+def test_the_code_and_world_of_docs_backends_run(tmp_path, monkeypatch):
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "backends.md").read_text(encoding="utf-8")
+    monkeypatch.chdir(tmp_path)
+    for code in re.findall(r"```python\n(.*?)```", text, re.S):
+        code = code.replace("n_steps=1400", "n_steps=100").replace("ctrl.k < 2000", "ctrl.k < 100")
+        exec(compile(code, "docs/backends.md", "exec"), {})
+    (world,) = re.findall(r"```yaml\n(.*?)```", text, re.S)
+    (tmp_path / "world.yaml").write_text(world, encoding="utf-8")
+    run = backend.run_irsim(TRI, "world.yaml", n_steps=100, mode="behavior")
+    ref = nf.simulate(TRI, run.positions[0], n_steps=100, step_rule="adaptive")
+    np.testing.assert_allclose(run.positions, ref.positions, rtol=0, atol=_tolerance(ref, 100))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["world.yaml"]
