@@ -233,3 +233,26 @@ def test_a_moving_formation_among_obstacles_needs_n_steps_and_matches_simulate()
         x = ctrl.step(x)
     ctrl.observe(x)
     np.testing.assert_array_equal(ctrl.trajectory().positions, ref.positions)
+
+
+def test_stepper_halves_and_true_stats_by_hand():
+    from newtonform.laws import make_law
+    from newtonform.stepping import Stepper, true_stats
+
+    x = TRI.template[None].copy()
+    x[0, 0, 0] += 0.1  # robot 0 moves 0.1 along the edge to robot 1 (at distance 6)
+    err, dmin = true_stats(x, TRI)
+    d = np.linalg.norm(x[0][:, None] - x[0][None], axis=-1)
+    want = np.linalg.norm(TRI.template[:, None] - TRI.template[None], axis=-1)
+    assert err[0] == pytest.approx(np.abs(d - want).max()) and err[0] == pytest.approx(0.1)
+    assert dmin[0] == pytest.approx(d[~np.eye(6, dtype=bool)].min())
+    pipe = nf.build_pipeline(TRI, step_rule="adaptive")
+    st = Stepper(pipe, TRI, x, np.full((1, 6), 0.01), np.zeros(1, dtype=np.uint64))
+    sensed = st.sense(x)
+    move = st.move(x, sensed)
+    law = make_law("newton-pairwise", TRI).step(x, np.full((1, 6), 0.01))
+    np.testing.assert_array_equal(move.displacement, law.displacement)
+    assert st.k == 1 and not move.failed[0]
+    # the adaptive rule: robots whose errors are all below 2 lambda halve lambda
+    halved = law.max_error[0] < 0.02
+    np.testing.assert_array_equal(st.step_sizes[0], np.where(halved, 0.005, 0.01))
