@@ -198,6 +198,13 @@ def test_thinned_figures_say_so():
 @pytest.mark.slow
 def test_cli_large_n_run_fits_a_memory_limit(tmp_path):
     """3000 robots through the CLI with figures: the default template storage, figures thinned."""
+    # compile (or load) the kernels here first: the limit is on the run, not on numba's compiler
+    small = nf.get_formation("polygon-40", distance_storage="template")
+    x = nf.random_initial_positions(small, rng=0)
+    nf.simulate(small, x, n_steps=1, method="gradient-distance")
+    from newtonform._points import pair_error_sums  # the summary's pair sums above 2^22 pairs
+
+    pair_error_sums(x[None], small.template, None, small.adjacency)
     out = tmp_path / "out"
     child = (
         "import json, resource, sys\n"
