@@ -3,7 +3,8 @@
 ``save_animation(traj, "run.gif")`` writes one; the format follows the extension
 (:mod:`.save`). :class:`FormationFrames` holds the artists of one frame (robots as
 discs, headings, edges coloured by their error, trails, obstacles, step counter) and
-can be used on any axes; :func:`draw_obstacles` is the hook that draws a world's
+can be used on any axes; :func:`save_images` writes the RGB frames of another
+renderer (MuJoCo's) as a GIF or an MP4; :func:`draw_obstacles` is the hook that draws a world's
 obstacles; :func:`load_run` reads a ``newtonform simulate`` output directory.
 matplotlib is imported only when something is drawn.
 """
@@ -17,6 +18,7 @@ from .frames import (
     frame_indices,
     robot_radius,
 )
+from .images import save_images
 from .rundir import RUN_TRAJECTORY, RUN_WORLD, load_run, load_world
 from .save import (
     DEFAULT_DPI,
@@ -32,6 +34,7 @@ from .save import (
 
 __all__ = [
     "save_animation",
+    "save_images",
     "FormationFrames",
     "frame_indices",
     "robot_radius",

@@ -1,0 +1,282 @@
+"""The MuJoCo backend: servoed planar robots against their kinematic models, contacts, formations.
+
+References are independent of MuJoCo: the first-order servo recurrence under an implicit
+step (written out here), the unicycle's circle of radius v / omega, the formation's desired
+distances, and the single-integrator engine :func:`newtonform.simulate`.
+"""
+
+import importlib.util
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import newtonform as nf
+from newtonform.exceptions import InputError
+from newtonform.world import World
+
+H = 0.01  # the default physics step
+TAU = 0.02  # the default servo time constant
+
+
+@pytest.fixture(scope="module")
+def mj():
+    if importlib.util.find_spec("mujoco") is None:
+        pytest.importorskip("mujoco")
+    from newtonform.backends.mujoco import import_mujoco
+
+    return import_mujoco()  # before any plain "import mujoco": it picks EGL for offscreen frames
+
+
+def _lagged(u, n, h=H, tau=TAU):
+    """Position after n implicit steps of m dv/dt = kv (u - v) from rest (tau = m / kv)."""
+    v = x = 0.0
+    for _ in range(n):
+        v = (tau * v + h * u) / (tau + h)  # (m + h kv) v' = m v + h kv u
+        x += h * v
+    return x
+
+
+def test_servo_lag_is_the_gap_of_the_implicit_servo_recurrence():
+    from newtonform.backends.mujoco import servo_lag
+
+    for u, n in [(0.1, 1), (0.1, 10), (-0.3, 50), (1.0, 400)]:
+        assert servo_lag(u, n) == pytest.approx(u * n * H - _lagged(u, n), rel=1e-9)
+    assert servo_lag(0.5, 10_000) == pytest.approx(0.5 * TAU)
+
+
+def test_model_xml_compiles_to_three_joints_and_three_servos_per_robot(mj):
+    from newtonform.backends.mujoco import model_xml
+
+    w = World.from_dict(
+        {
+            "dim": 2,
+            "obstacles": [
+                {"type": "circle", "center": [5, 5], "radius": 1},
+                {"type": "polygon", "vertices": [[8, 0], [9, 0], [8.5, 1]]},
+                {"type": "box", "min": [0, 8], "max": [1, 9]},
+            ],
+        }
+    )
+    for base in ("holonomic", "unicycle"):
+        m = mj.MjModel.from_xml_string(
+            model_xml(np.zeros((4, 2)) + np.arange(4)[:, None], robot_radius=0.2, base=base, world=w)
+        )
+        assert (m.njnt, m.nu, m.nbody) == (12, 12, 5)
+        assert np.allclose(m.opt.gravity, 0.0)
+        names = [mj.mj_id2name(m, mj.mjtObj.mjOBJ_GEOM, g) for g in range(m.ngeom)]
+        assert {"obstacle0", "obstacle1", "obstacle2", "geom3"} <= set(names)
+        assert m.body_mass[1] == pytest.approx(1.0)
+
+
+def test_a_holonomic_robot_under_a_constant_command_is_the_lagged_kinematic_model(mj):
+    from newtonform.backends.mujoco import MujocoScene
+
+    # a heading does not turn the slides: they are the world axes
+    s = MujocoScene(np.array([[0.0, 0.0], [5.0, 5.0]]), robot_radius=0.25, headings=[1.0, -2.0])
+    u = np.array([[0.1, 0.0], [0.05, -0.2]])
+    s.command_velocities(u)
+    s.step(60)
+    expected = np.array([[0.0, 0.0], [5.0, 5.0]]) + np.vectorize(_lagged)(u, 60)
+    assert np.allclose(s.positions, expected, atol=1e-10)
+    gap = np.abs(u * 60 * H + [[0, 0], [5, 5]] - s.positions)
+    assert np.all(gap <= np.abs(u) * TAU + 1e-12) and gap.max() > 0.9 * 0.2 * TAU
+    assert np.allclose(s.headings, [1.0, -2.0], atol=1e-12)
+
+
+def test_a_unicycle_under_constant_commands_drives_the_circle_of_radius_v_over_omega(mj):
+    from newtonform.backends.mujoco import MujocoScene, servo_lag
+
+    v, omega = 0.2, 1.0
+    s = MujocoScene(np.zeros((1, 2)), robot_radius=0.25, base="unicycle")
+    s.command_unicycle([v], [omega])
+    pts = []
+    for _ in range(1300):  # two turns
+        s.step(1)
+        pts.append(s.positions[0])
+    # the hinge is a lone first-order servo: heading = omega t minus its lag, exactly
+    assert s.headings[0] == pytest.approx(omega * 1300 * H - float(servo_lag(omega, 1300)), abs=1e-9)
+    p = np.array(pts)[100:]  # after 50 servo time constants
+    a = np.c_[2 * p, np.ones(len(p))]
+    cx, cy, c = np.linalg.lstsq(a, (p**2).sum(axis=1), rcond=None)[0]
+    radius = np.sqrt(c + cx * cx + cy * cy)
+    # slip and time discretisation change the radius by less than one physics step of arc
+    assert abs(radius - v / omega) < v * H
+    assert np.ptp(np.hypot(p[:, 0] - cx, p[:, 1] - cy)) < v * H
+    # the centre is where the kinematic unicycle's is, to within the servo's trail v tau
+    assert np.hypot(cx, cy - v / omega) < v * TAU
+
+
+def test_contacts_keep_robots_from_passing_through_each_other_and_the_obstacles(mj):
+    from newtonform.backends.mujoco import MujocoScene
+
+    r = 0.25
+    s = MujocoScene(np.array([[0.0, 0.0], [1.0, 0.0]]), robot_radius=r)
+    s.command_velocities(np.array([[0.5, 0.0], [-0.5, 0.0]]))  # kinematically they swap places
+    gaps = []
+    for _ in range(200):
+        s.step(1)
+        gaps.append(np.linalg.norm(s.positions[1] - s.positions[0]) - 2 * r)
+    assert s.n_robot_contacts > 0
+    assert min(gaps) > -0.02 * r and s.max_penetration < 0.02 * r
+    assert s.positions[0, 0] < s.positions[1, 0]  # still in order
+
+    w = World.from_dict(
+        {
+            "dim": 2,
+            "obstacles": [
+                {"type": "box", "min": [1, -1], "max": [2, 1]},
+                {"type": "polygon", "vertices": [[0, 3], [1, 3], [0.5, 4]]},
+                {"type": "circle", "center": [-2, 0], "radius": 0.5},
+            ],
+        }
+    )
+    s = MujocoScene(np.array([[0.0, 0.0], [0.5, 2.0], [-1.0, 0.0]]), robot_radius=r, world=w)
+    s.command_velocities(np.array([[0.3, 0.0], [0.0, 0.3], [-0.3, 0.0]]))
+    worst = np.inf
+    for _ in range(500):  # 5 s at 0.3 m/s: 1.5 m into each obstacle if nothing stopped them
+        s.step(1)
+        worst = min(worst, float((w.clearance(s.positions) - r).min()))
+    assert s.n_obstacle_contacts > 0 and s.n_robot_contacts == 0
+    assert worst > -0.02 * r and s.max_penetration < 0.02 * r
+    assert np.all(w.clearance(s.positions) - r < 0.01)  # each robot is pressed against its obstacle
+
+
+def test_the_triangle_forms_under_the_newton_law(mj):
+    from newtonform.backends.mujoco import MujocoTrajectory, run_mujoco
+
+    f = nf.get_formation("paper-triangle")
+    x0 = nf.random_initial_positions(f, rng=0, robot_radius=0.25)
+    tr = run_mujoco(f, x0, n_steps=1000, step_rule="adaptive")
+    assert isinstance(tr, MujocoTrajectory) and tr.status == "converged", tr.message
+    d = np.linalg.norm(tr.final_positions[:, None] - tr.final_positions[None], axis=-1)
+    assert np.abs(d - np.asarray(f.distances)).max() < tr.tolerance
+    assert tr.positions.shape == (1001, 6, 2) and tr.headings.shape == (1001, 6)
+    assert tr.params["method"] == "newton-pairwise" and tr.params["base"] == "holonomic"
+    m = nf.metrics.trajectory_metrics(tr)  # the existing metrics take it
+    assert m["converged"] and m["shape_error"] < tr.tolerance
+
+
+def test_a_holonomic_run_is_the_single_integrator_run_within_the_servo_lag(mj):
+    from newtonform.backends.mujoco import DEFAULT_CONTROL_PERIOD, run_mujoco, servo_lag
+
+    f = nf.get_formation("paper-triangle")
+    x0 = nf.random_initial_positions(f, rng=1, robot_radius=0.25)
+    n, lam = 300, 0.01
+    ref = nf.simulate(f, x0, n_steps=n, step_size=lam, step_rule="adaptive")
+    assert ref.min_distance > 1.0  # no contact on the way
+    # driving the stopping points: exactly the single integrator, the centres trail by tau |u|
+    tr = run_mujoco(f, x0, n_steps=n, step_size=lam, step_rule="adaptive", compensate_lag=True)
+    assert tr.n_robot_contacts == 0
+    assert np.abs(tr.control_points - ref.positions).max() < 1e-9
+    lag = lam / DEFAULT_CONTROL_PERIOD * TAU
+    dev = np.linalg.norm(tr.positions - ref.positions, axis=-1)
+    assert dev.max() <= lag + 1e-9 and dev.max() > 0.9 * lag
+    # driving the centres: after one step each robot is one servo lag short of its waypoint
+    tr = run_mujoco(f, x0, n_steps=n, step_size=lam, step_rule="adaptive")
+    step = np.linalg.norm(ref.positions[1] - x0, axis=-1)
+    short = step - np.linalg.norm(tr.positions[1] - x0, axis=-1)
+    assert np.allclose(short, servo_lag(step / DEFAULT_CONTROL_PERIOD, 10), atol=1e-12)
+    assert np.linalg.norm(tr.positions - ref.positions, axis=-1)[:50].max() < 3 * lag
+
+
+def test_unicycles_drive_their_look_ahead_points_into_the_triangle(mj):
+    from newtonform.backends.mujoco import run_mujoco
+
+    f = nf.get_formation("paper-triangle")
+    x0 = nf.random_initial_positions(f, rng=0, robot_radius=0.25)
+    tr = run_mujoco(f, x0, n_steps=1000, step_rule="adaptive", base="unicycle")
+    ell = tr.params["look_ahead"]
+    assert ell == 0.5 and tr.control_max_error[-1] < tr.tolerance
+    ahead = tr.positions + ell * np.stack([np.cos(tr.headings), np.sin(tr.headings)], axis=-1)
+    assert np.allclose(ahead, tr.control_points, atol=1e-12)
+    assert tr.final_max_error <= tr.control_max_error[-1] + 2 * ell
+
+
+def test_a_custom_controller_is_called_with_the_measured_points(mj):
+    from newtonform.backends.mujoco import run_mujoco
+
+    f = nf.get_formation("paper-triangle")
+    x0 = f.template + 0.0
+    seen = []
+
+    def hold(p):
+        seen.append(p)
+        return p + [0.01, 0.0]  # the whole formation drifts in +x
+
+    tr = run_mujoco(f, x0, n_steps=20, controller=hold)
+    assert len(seen) == 20 and np.allclose(seen[0], x0)
+    assert tr.max_error.max() < 1e-9 and tr.method == "controller"
+    assert np.allclose(tr.final_positions[:, 0] - x0[:, 0], 20 * 0.01 - 0.1 * TAU, atol=1e-3)
+
+
+def test_the_animation_draws_a_mujoco_run_with_headings(mj, tmp_path):
+    from newtonform.animation import save_animation
+    from newtonform.backends.mujoco import run_mujoco
+
+    f = nf.get_formation("paper-triangle")
+    tr = run_mujoco(f, nf.random_initial_positions(f, rng=0, robot_radius=0.25), n_steps=10, base="unicycle")
+    out = save_animation(tr, tmp_path / "run.gif", max_frames=3)
+    assert out.stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"formation": "tetrahedron"}, "planar"),
+        ({"base": "tracked"}, "'base'"),
+        ({"control_period": 0.105}, "whole number"),
+        ({"compensate_lag": True, "base": "unicycle"}, "holonomic"),
+        ({"world": World.from_dict({"dim": 3, "obstacles": []})}, "3-D"),
+        ({"controller": lambda p: p, "weighting": "sum"}, "default controller"),
+        ({"robot_radius": -1.0}, "robot_radius"),
+    ],
+)
+def test_bad_input_is_refused_with_a_message(mj, kwargs, match):
+    from newtonform.backends.mujoco import run_mujoco
+
+    name = kwargs.pop("formation", "paper-triangle")
+    f = nf.get_formation(name)
+    x0 = np.random.default_rng(0).uniform(0, 10, (f.n_robots, f.dim))
+    with pytest.raises(InputError, match=match):
+        run_mujoco(f, x0, n_steps=2, **kwargs)
+
+
+def test_the_missing_extra_is_named(monkeypatch):
+    from newtonform.animation import MissingDependencyError
+    from newtonform.backends import mujoco as backend
+
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    with pytest.raises(MissingDependencyError, match=r"newtonform\[mujoco\]"):
+        backend.import_mujoco()
+
+
+def test_offscreen_frames_render_and_save(mj, tmp_path):
+    from newtonform.animation import save_images
+    from newtonform.backends.mujoco import run_mujoco
+    from newtonform.backends.mujoco_render import offscreen_available, render_frames
+
+    ok, why = offscreen_available()
+    if not ok:
+        pytest.skip(why)
+    f = nf.get_formation("paper-triangle")
+    tr = run_mujoco(f, nf.random_initial_positions(f, rng=0, robot_radius=0.25), n_steps=40)
+    frames = render_frames(tr, width=64, height=48, max_frames=3)
+    assert len(frames) == 3 and frames[0].shape == (48, 64, 3) and frames[0].dtype == np.uint8
+    assert frames[0].std() > 0 and not np.array_equal(frames[0], frames[-1])  # robots, and they moved
+    from PIL import Image
+
+    gif = save_images(frames, tmp_path / "run.gif", fps=5)
+    with Image.open(gif) as im:
+        assert im.n_frames == 3 and im.size == (64, 48)
+
+
+def test_without_gl_offscreen_is_reported_unavailable(mj):
+    code = (
+        "from newtonform.backends.mujoco_render import offscreen_available, render_frames\n"
+        "ok, why = offscreen_available()\nprint(ok, 'MUJOCO_GL=disable' in why)"
+    )
+    env = {**__import__("os").environ, "MUJOCO_GL": "disable"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    assert out.stdout.split() == ["False", "True"]
