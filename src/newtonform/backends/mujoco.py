@@ -405,8 +405,11 @@ class MujocoTrajectory(Trajectory):
         MuJoCo contacts (robot-robot, robot-obstacle) summed over the physics steps.
     max_penetration : float
         Deepest MuJoCo contact over the run (0 without contacts).
-    physics_seconds, law_seconds : float
-        Wall time spent in the physics steps and in the controller.
+    physics_seconds, law_seconds, setup_seconds : float
+        Wall time spent in the physics steps, in the controller and in building the model.
+    scene : MujocoScene
+        The model and its final state (what :func:`~newtonform.backends.mujoco_render.render_frames`
+        replays).
     """
 
     headings: np.ndarray | None = None
@@ -418,6 +421,7 @@ class MujocoTrajectory(Trajectory):
     max_penetration: float = 0.0
     physics_seconds: float = 0.0
     law_seconds: float = 0.0
+    setup_seconds: float = 0.0
     scene: MujocoScene | None = field(default=None, repr=False)
 
     def summary(self) -> dict:
@@ -605,9 +609,11 @@ def run_mujoco(
     if not callable(controller):
         raise InputError(f"{where}: controller must be callable positions -> waypoints")
 
+    t_setup = time.perf_counter()
     scene = MujocoScene(
         x0, robot_radius=radius, base=base, headings=headings, world=w, timestep=h, servo_time=servo_time
     )
+    t_setup = time.perf_counter() - t_setup
     from ..vehicles.transforms import look_ahead_point, si_to_unicycle
 
     n = f.n_robots
@@ -682,5 +688,6 @@ def run_mujoco(
         max_penetration=scene.max_penetration,
         physics_seconds=t_phys,
         law_seconds=t_law,
+        setup_seconds=t_setup,
         scene=scene,
     )

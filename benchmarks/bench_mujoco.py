@@ -1,0 +1,99 @@
+"""Cost per law step of the MuJoCo backend: physics substeps plus the law, at 6 and 100 robots.
+
+One law (control) step of :func:`newtonform.backends.mujoco.run_mujoco` is one call of the
+controller (the ``newton-pairwise`` law with the adaptive step rule, on one numba thread)
+and ``control_period / timestep`` = 10 physics steps (``mujoco.mj_step``, contacts on, with
+the contact counting of :meth:`MujocoScene.step`). Cases:
+
+* ``paper-triangle``: 6 robots, random starts in ``[0, 10]^2`` (seed 0), radius 0.25;
+* ``grid-10x10``: 100 robots, a 10 x 10 grid of spacing 2 as the formation, random starts
+  in ``[0, 30]^2`` (seed 0), radius 0.25.
+
+For each base (holonomic, unicycle) the table gives the wall time per law step, its share
+spent in physics and in the law (the rest is the driver's own NumPy), and the time of one
+``mj_step`` with the same robots under constant commands with contacts on and off.
+Timings are the best of ``--repeat`` runs of ``--steps`` law steps. The machine may be
+shared: compare ratios within one run.
+
+Usage::
+
+    python benchmarks/bench_mujoco.py
+    python benchmarks/bench_mujoco.py --steps 100 --repeat 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import newtonform as nf
+from newtonform.backends.mujoco import MujocoScene, run_mujoco
+from newtonform.shapes import grid
+
+R = 0.25
+
+
+def cases():
+    tri = nf.get_formation("paper-triangle")
+    big = grid(10, 10, spacing=2.0)
+    return [
+        ("paper-triangle", tri, nf.random_initial_positions(tri, rng=0, robot_radius=R)),
+        ("grid-10x10", big, nf.random_initial_positions(big, rng=0, box=(0.0, 30.0), robot_radius=R)),
+    ]
+
+
+def law_step_cost(f, x0, base, steps, repeat):
+    """Best (total, physics, law) seconds per law step over ``repeat`` runs (model building excluded)."""
+    run_mujoco(f, x0, n_steps=2, base=base, step_rule="adaptive", robot_radius=R)  # compile the law
+    best = None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        tr = run_mujoco(f, x0, n_steps=steps, base=base, step_rule="adaptive", robot_radius=R)
+        total = time.perf_counter() - t - tr.setup_seconds
+        row = (total / steps, tr.physics_seconds / steps, tr.law_seconds / steps)
+        best = row if best is None or row[0] < best[0] else best
+    return best
+
+
+def mj_step_cost(x0, base, contacts, repeat, n=500):
+    """Best seconds per ``mj_step`` under constant commands."""
+    scene = MujocoScene(x0, robot_radius=R, base=base)
+    if not contacts:
+        scene.model.opt.disableflags |= scene._mj.mjtDisableBit.mjDSBL_CONTACT
+    rng = np.random.default_rng(0)
+    if base == "holonomic":
+        scene.command_velocities(rng.normal(0, 0.1, x0.shape))
+    else:
+        scene.command_unicycle(rng.normal(0, 0.1, len(x0)), rng.normal(0, 0.3, len(x0)))
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        scene.step(n)
+        best = min(best, (time.perf_counter() - t) / n)
+    return best
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=200, help="law steps per timed run")
+    ap.add_argument("--repeat", type=int, default=3, help="timed runs; the best is reported")
+    args = ap.parse_args(argv)
+    print(
+        f"{'case':<15} {'N':>4} {'base':<9} {'per law step':>13} {'physics':>8} {'law':>6} "
+        f"{'mj_step':>9} {'no contacts':>12}"
+    )
+    for name, f, x0 in cases():
+        for base in ("holonomic", "unicycle"):
+            total, phys, law = law_step_cost(f, x0, base, args.steps, args.repeat)
+            on = mj_step_cost(x0, base, True, args.repeat)
+            off = mj_step_cost(x0, base, False, args.repeat)
+            print(
+                f"{name:<15} {f.n_robots:>4} {base:<9} {total * 1e3:>10.3f} ms {phys / total:>7.0%} "
+                f"{law / total:>6.0%} {on * 1e6:>6.1f} us {off * 1e6:>9.1f} us"
+            )
+
+
+if __name__ == "__main__":
+    main()
