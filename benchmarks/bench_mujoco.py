@@ -9,8 +9,10 @@ the contact counting of :meth:`MujocoScene.step`). Cases:
 * ``grid-10x10``: 100 robots, a 10 x 10 grid of spacing 2 as the formation, random starts
   in ``[0, 30]^2`` (seed 0), radius 0.25.
 
-For each base (holonomic, unicycle) the table gives the wall time per law step, its share
-spent in physics and in the law (the rest is the driver's own NumPy), and the time of one
+For each base (holonomic, unicycle) the table gives the wall time per law step of the
+control loop (``MujocoTrajectory.loop_seconds``: building the model and the final metrics
+excluded), its share spent in physics (with the per-step contact counting) and in the law
+(the rest is the driver's own NumPy between them), and the time of one
 ``mj_step`` with the same robots under constant commands with contacts on and off.
 Timings are the best of ``--repeat`` runs of ``--steps`` law steps. The machine may be
 shared: compare ratios within one run.
@@ -45,13 +47,12 @@ def cases():
 
 
 def law_step_cost(f, x0, base, steps, repeat):
-    """Best (total, physics, law) seconds per law step over ``repeat`` runs (model building excluded)."""
+    """Best (loop, physics, law) seconds per law step over ``repeat`` runs (the control loop only)."""
     run_mujoco(f, x0, n_steps=2, base=base, step_rule="adaptive", robot_radius=R)  # compile the law
     best = None
     for _ in range(repeat):
-        t = time.perf_counter()
         tr = run_mujoco(f, x0, n_steps=steps, base=base, step_rule="adaptive", robot_radius=R)
-        total = time.perf_counter() - t - tr.setup_seconds
+        total = tr.loop_seconds
         row = (total / steps, tr.physics_seconds / steps, tr.law_seconds / steps)
         best = row if best is None or row[0] < best[0] else best
     return best

@@ -405,8 +405,9 @@ class MujocoTrajectory(Trajectory):
         MuJoCo contacts (robot-robot, robot-obstacle) summed over the physics steps.
     max_penetration : float
         Deepest MuJoCo contact over the run (0 without contacts).
-    physics_seconds, law_seconds, setup_seconds : float
-        Wall time spent in the physics steps, in the controller and in building the model.
+    physics_seconds, law_seconds, setup_seconds, loop_seconds : float
+        Wall time spent in the physics steps, in the controller, in building the model and
+        in the whole control loop (physics, controller and the driver's own work).
     scene : MujocoScene
         The model and its final state (what :func:`~newtonform.backends.mujoco_render.render_frames`
         replays).
@@ -422,6 +423,7 @@ class MujocoTrajectory(Trajectory):
     physics_seconds: float = 0.0
     law_seconds: float = 0.0
     setup_seconds: float = 0.0
+    loop_seconds: float = 0.0
     scene: MujocoScene | None = field(default=None, repr=False)
 
     def summary(self) -> dict:
@@ -623,6 +625,7 @@ def run_mujoco(
     sizes = np.full((n_steps + 1, n), np.nan)
     t_law = t_phys = 0.0
     tau = float(servo_time)
+    t_loop = time.perf_counter()
     for k in range(n_steps + 1):
         c, th = scene.positions, scene.headings
         centres[k], heads[k] = c, th
@@ -652,6 +655,7 @@ def run_mujoco(
         t_law += t1 - t0
         t_phys += time.perf_counter() - t1
 
+    t_loop = time.perf_counter() - t_loop
     from ..metrics import closest_approach, path_lengths
 
     tol = DEFAULT_TOLERANCE if tolerance is None else check_float(tolerance, "tolerance", where, low=0.0)
@@ -689,5 +693,6 @@ def run_mujoco(
         physics_seconds=t_phys,
         law_seconds=t_law,
         setup_seconds=t_setup,
+        loop_seconds=t_loop,
         scene=scene,
     )
