@@ -17,10 +17,17 @@ excluded), its share spent in physics (with the per-step contact counting) and i
 Timings are the best of ``--repeat`` runs of ``--steps`` law steps. The machine may be
 shared: compare ratios within one run.
 
+``--starts K``: instead, the outcomes of the paper triangle (radius 0.25, adaptive step,
+1400 law steps) from the random starts of seeds ``0..K-1``: how many formed (max pair
+error of the driven points below the tolerance at the end), how many had robot-robot
+contacts, and how many of those formed; for ``nf.simulate`` (point robots, no contacts),
+holonomic MuJoCo robots, and unicycles with the look-ahead ``l = r`` and ``l = 2 r``.
+
 Usage::
 
     python benchmarks/bench_mujoco.py
     python benchmarks/bench_mujoco.py --steps 100 --repeat 5
+    python benchmarks/bench_mujoco.py --starts 20
 """
 
 from __future__ import annotations
@@ -76,11 +83,33 @@ def mj_step_cost(x0, base, contacts, repeat, n=500):
     return best
 
 
+def starts(k):
+    """Outcome counts of the paper triangle from seeds ``0..k-1`` (module docstring)."""
+    f = nf.get_formation("paper-triangle")
+    x0s = [nf.random_initial_positions(f, rng=s, robot_radius=R) for s in range(k)]
+    print(f"{'model':<26} {'formed':>7} {'contacts':>9} {'formed with contacts':>21}")
+    ref = [nf.simulate(f, x0, n_steps=1400, step_rule="adaptive") for x0 in x0s]
+    formed = sum(t.final_max_error < t.tolerance for t in ref)
+    print(f"{'simulate (point robots)':<26} {formed:>4}/{k} {'-':>9} {'-':>21}")
+    for label, kw in [
+        ("holonomic", {}),
+        ("unicycle, l = r", {"base": "unicycle", "look_ahead": R}),
+        ("unicycle, l = 2 r", {"base": "unicycle", "look_ahead": 2 * R}),
+    ]:
+        runs = [run_mujoco(f, x0, n_steps=1400, step_rule="adaptive", robot_radius=R, **kw) for x0 in x0s]
+        ok = np.array([t.control_max_error[-1] < t.tolerance for t in runs])
+        hit = np.array([t.n_robot_contacts > 0 for t in runs])
+        print(f"{label:<26} {ok.sum():>4}/{k} {hit.sum():>6}/{k} {(ok & hit).sum():>18}/{hit.sum()}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=200, help="law steps per timed run")
     ap.add_argument("--repeat", type=int, default=3, help="timed runs; the best is reported")
+    ap.add_argument("--starts", type=int, default=0, help="outcomes of the triangle from this many starts")
     args = ap.parse_args(argv)
+    if args.starts:
+        return starts(args.starts)
     print(
         f"{'case':<15} {'N':>4} {'base':<9} {'per law step':>13} {'physics':>8} {'law':>6} "
         f"{'mj_step':>9} {'no contacts':>12}"

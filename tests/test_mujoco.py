@@ -231,6 +231,8 @@ def test_the_animation_draws_a_mujoco_run_with_headings(mj, tmp_path):
         ({"world": World.from_dict({"dim": 3, "obstacles": []})}, "3-D"),
         ({"controller": lambda p: p, "weighting": "sum"}, "default controller"),
         ({"robot_radius": -1.0}, "robot_radius"),
+        ({"noise_std": 0.1}, "sensing"),
+        ({"safety": "cbf"}, "safety"),
     ],
 )
 def test_bad_input_is_refused_with_a_message(mj, kwargs, match):

@@ -317,8 +317,13 @@ class MujocoScene:
         )
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
+        n = self.n_robots
+        # views of the state and the commands, robot by robot (MjData's arrays never move)
+        self._qpos = self.data.qpos.reshape(n, 3)
+        self._qvel = self.data.qvel.reshape(n, 3)
+        self._ctrl = self.data.ctrl.reshape(n, 3)
         if headings is not None:
-            self._q()[:, 2] = np.asarray(headings, dtype=float)
+            self._qpos[:, 2] = np.asarray(headings, dtype=float)
         # body of each geom: 0 for the world's (obstacles), i + 1 for robot i
         self._geom_body = np.asarray(self.model.geom_bodyid).copy()
         mujoco.mj_forward(self.model, self.data)
@@ -330,29 +335,26 @@ class MujocoScene:
     def n_robots(self) -> int:
         return int(self.start.shape[0])
 
-    def _q(self) -> np.ndarray:
-        return self.data.qpos.reshape(self.n_robots, 3)
-
     @property
     def positions(self) -> np.ndarray:
         """The robots' centres, shape ``(n_robots, 2)`` (a copy)."""
-        return self.start + self._q()[:, :2]
+        return self.start + self._qpos[:, :2]
 
     @property
     def headings(self) -> np.ndarray:
         """The robots' headings in radians, shape ``(n_robots,)`` (unwrapped: the hinge angle)."""
-        return self._q()[:, 2].copy()
+        return self._qpos[:, 2].copy()
 
     @property
     def velocities(self) -> np.ndarray:
         """The centres' velocities, shape ``(n_robots, 2)``."""
-        return self.data.qvel.reshape(self.n_robots, 3)[:, :2].copy()
+        return self._qvel[:, :2].copy()
 
     def command_velocities(self, velocities, turn_rates=None) -> None:
         """Holonomic: servo the robots to world velocities ``(n_robots, 2)``, turn rates ``(n_robots,)``."""
         if self.base != "holonomic":
             raise InputError("command_velocities drives holonomic robots; use command_unicycle")
-        u = self.data.ctrl.reshape(self.n_robots, 3)
+        u = self._ctrl
         u[:, :2] = velocities
         u[:, 2] = 0.0 if turn_rates is None else turn_rates
 
@@ -360,7 +362,7 @@ class MujocoScene:
         """Unicycle: servo each robot to forward speed ``(n_robots,)`` and turn rate ``(n_robots,)``."""
         if self.base != "unicycle":
             raise InputError("command_unicycle drives unicycles; use command_velocities")
-        u = self.data.ctrl.reshape(self.n_robots, 3)
+        u = self._ctrl
         u[:, 0] = speeds
         u[:, 1] = 0.0
         u[:, 2] = turn_rates
@@ -385,7 +387,7 @@ class MujocoScene:
         """Nothing to release for physics; here for symmetry with the renderer."""
 
 
-@dataclass
+@dataclass(repr=False)  # Trajectory's one-line repr
 class MujocoTrajectory(Trajectory):
     """A :class:`~newtonform.trajectory.Trajectory` run in MuJoCo, with what only physics knows.
 
@@ -445,7 +447,23 @@ class _LawController:
     def __init__(self, formation, step_size, **pipeline):
         from ..pipeline import build_pipeline
 
-        self.pipeline = build_pipeline(formation, **pipeline)
+        self.pipeline = p = build_pipeline(formation, **pipeline)
+        extra = [
+            kind
+            for kind, ideal in [
+                ("sensing", p.sensing.is_ideal),
+                ("safety", p.safety.name == "none" and p.safety.scene_is_neutral),
+                ("schedule", p.schedule.is_synchronous),
+                ("vehicle", p.vehicle.name == "single-integrator"),
+            ]
+            if not ideal
+        ]
+        if extra:
+            raise InputError(
+                "run_mujoco's default controller runs the law and the step rule only; it cannot apply "
+                f"the options of the {', '.join(extra)} stage (robot size and obstacles are run_mujoco's "
+                "own robot_radius and world)"
+            )
         self.step_sizes = np.full((1, formation.n_robots), float(step_size))
 
     def __call__(self, positions: np.ndarray) -> np.ndarray:
@@ -550,8 +568,7 @@ def run_mujoco(
         Start headings, default 0.
     look_ahead : float, optional
         Unicycles: distance ``l`` of the driven point ahead of the centre, default
-        ``2 robot_radius`` (outside the body, so that two robots' points meet only after
-        their bodies would).
+        ``2 robot_radius`` (a point outside the body).
     compensate_lag : bool
         Holonomic robots: the controller sees each robot's stopping point
         ``centre + servo_time * velocity`` (where it would halt under a zero command)
@@ -626,34 +643,34 @@ def run_mujoco(
     t_law = t_phys = 0.0
     tau = float(servo_time)
     t_loop = time.perf_counter()
-    for k in range(n_steps + 1):
-        c, th = scene.positions, scene.headings
-        centres[k], heads[k] = c, th
-        if base == "unicycle":
-            p = look_ahead_point(c, th, ell)
-        else:
-            p = c + tau * scene.velocities if compensate_lag else c
-        points[k] = p
-        lam = getattr(controller, "step_sizes", None)
-        if lam is not None:
-            sizes[k] = np.asarray(lam, dtype=float).reshape(-1)[:n]
-        if k == n_steps:
-            break
-        t0 = time.perf_counter()
-        with _one_numba_thread():  # one trial: thread hand-offs cost more than they save
+    with _one_numba_thread():  # one trial: thread hand-offs cost more than they save
+        for k in range(n_steps + 1):
+            c, th = scene.positions, scene.headings
+            centres[k], heads[k] = c, th
+            if base == "unicycle":
+                p = look_ahead_point(c, th, ell)
+            else:
+                p = c + tau * scene.velocities if compensate_lag else c
+            points[k] = p
+            lam = getattr(controller, "step_sizes", None)
+            if lam is not None:
+                sizes[k] = np.asarray(lam, dtype=float).reshape(-1)[:n]
+            if k == n_steps:
+                break
+            t0 = time.perf_counter()
             target = np.asarray(controller(p.copy()), dtype=float)
-        t1 = time.perf_counter()
-        if target.shape != (n, 2) or not np.all(np.isfinite(target)):
-            raise InputError(f"{where}: the controller must return finite waypoints of shape {(n, 2)}")
-        u = (target - p) / period
-        if base == "holonomic":
-            scene.command_velocities(u)
-        else:
-            v, omega = si_to_unicycle(u, th, ell)
-            scene.command_unicycle(v, omega)
-        scene.step(n_sub)
-        t_law += t1 - t0
-        t_phys += time.perf_counter() - t1
+            t1 = time.perf_counter()
+            if target.shape != (n, 2) or not np.all(np.isfinite(target)):
+                raise InputError(f"{where}: the controller must return finite waypoints of shape {(n, 2)}")
+            u = (target - p) / period
+            if base == "holonomic":
+                scene.command_velocities(u)
+            else:
+                v, omega = si_to_unicycle(u, th, ell)
+                scene.command_unicycle(v, omega)
+            scene.step(n_sub)
+            t_law += t1 - t0
+            t_phys += time.perf_counter() - t1
 
     t_loop = time.perf_counter() - t_loop
     from ..metrics import closest_approach, path_lengths
