@@ -23,11 +23,16 @@ error of the driven points below the tolerance at the end), how many had robot-r
 contacts, and how many of those formed; for ``nf.simulate`` (point robots, no contacts),
 holonomic MuJoCo robots, and unicycles with the look-ahead ``l = r`` and ``l = 2 r``.
 
+``--render``: instead, the time of one 640 x 480 offscreen frame
+(:func:`newtonform.backends.mujoco_render.render_frames`, best of ``--repeat`` passes of 10
+frames of a 100-step triangle run).
+
 Usage::
 
     python benchmarks/bench_mujoco.py
     python benchmarks/bench_mujoco.py --steps 100 --repeat 5
     python benchmarks/bench_mujoco.py --starts 20
+    python benchmarks/bench_mujoco.py --render
 """
 
 from __future__ import annotations
@@ -102,14 +107,36 @@ def starts(k):
         print(f"{label:<26} {ok.sum():>4}/{k} {hit.sum():>6}/{k} {(ok & hit).sum():>18}/{hit.sum()}")
 
 
+def render(repeat):
+    """Best seconds per 640 x 480 frame (module docstring)."""
+    from newtonform.backends.mujoco_render import offscreen_available, render_frames
+
+    ok, why = offscreen_available()
+    if not ok:
+        print(why)
+        return
+    f = nf.get_formation("paper-triangle")
+    tr = run_mujoco(f, nf.random_initial_positions(f, rng=0, robot_radius=R), n_steps=100)
+    render_frames(tr, width=640, height=480, max_frames=2)
+    best = np.inf
+    for _ in range(repeat):
+        t = time.perf_counter()
+        render_frames(tr, width=640, height=480, max_frames=10)
+        best = min(best, (time.perf_counter() - t) / 10)
+    print(f"one 640 x 480 frame ({why}): {best * 1e3:.0f} ms")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=200, help="law steps per timed run")
     ap.add_argument("--repeat", type=int, default=3, help="timed runs; the best is reported")
     ap.add_argument("--starts", type=int, default=0, help="outcomes of the triangle from this many starts")
+    ap.add_argument("--render", action="store_true", help="time offscreen frames instead")
     args = ap.parse_args(argv)
     if args.starts:
         return starts(args.starts)
+    if args.render:
+        return render(args.repeat)
     print(
         f"{'case':<15} {'N':>4} {'base':<9} {'per law step':>13} {'physics':>8} {'law':>6} "
         f"{'mj_step':>9} {'no contacts':>12}"
