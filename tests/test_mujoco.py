@@ -192,6 +192,9 @@ def test_unicycles_drive_their_look_ahead_points_into_the_triangle(mj):
     ahead = tr.positions + ell * np.stack([np.cos(tr.headings), np.sin(tr.headings)], axis=-1)
     assert np.allclose(ahead, tr.control_points, atol=1e-12)
     assert tr.final_max_error <= tr.control_max_error[-1] + 2 * ell
+    law = tr.driven()  # the look-ahead points as a Trajectory: the law's own status
+    assert law.status == "converged" and np.array_equal(law.positions, tr.control_points)
+    assert law.final_max_error == pytest.approx(np.abs(law.final_errors[np.triu(f.adjacency)]).max())
 
 
 def test_a_custom_controller_is_called_with_the_measured_points(mj):

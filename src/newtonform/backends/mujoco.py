@@ -244,14 +244,16 @@ def model_xml(
         [
             '<mujoco model="newtonform">',
             f'<option timestep="{h!r}" gravity="0 0 0" integrator="implicitfast"/>',
-            '<visual><global offwidth="1280" offheight="1280"/></visual>',
+            '<visual><global offwidth="1280" offheight="1280"/>'
+            '<headlight ambient="0.35 0.35 0.35" diffuse="0.3 0.3 0.3" specular="0 0 0"/></visual>',
             "<asset>",
             *assets,
             "</asset>",
             "<worldbody>",
-            f'<light pos="{_fmt(centre)} {3 * size!r}" dir="0 0 -1" directional="true"/>',
+            f'<light pos="{_fmt(centre)} {3 * size!r}" dir="0 0 -1" directional="true" '
+            'diffuse="0.4 0.4 0.4"/>',
             f'<geom name="floor" type="plane" size="{size!r} {size!r} 0.1" pos="{_fmt(centre)} 0" '
-            'contype="0" conaffinity="0" rgba="0.92 0.92 0.92 1"/>',
+            'contype="0" conaffinity="0" rgba="0.85 0.85 0.85 1"/>',
             *obstacles,
             *bodies,
             "</worldbody>",
@@ -427,6 +429,32 @@ class MujocoTrajectory(Trajectory):
     setup_seconds: float = 0.0
     loop_seconds: float = 0.0
     scene: MujocoScene | None = field(default=None, repr=False)
+
+    def driven(self) -> Trajectory:
+        """The points the law drove as a plain :class:`Trajectory` (status and errors of the law).
+
+        For unicycles these are the look-ahead points, whose formation the law reaches
+        while the centres sit ``look_ahead`` behind them; for holonomic robots the
+        centres (or their stopping points with ``compensate_lag``).
+        """
+        from ..metrics import closest_approach, path_lengths
+
+        pts = self.control_points
+        return Trajectory(
+            formation=self.formation,
+            method=self.method,
+            config=dict(self.config),
+            steps=self.steps,
+            positions=pts,
+            step_sizes=self.step_sizes,
+            max_error=self.control_max_error,
+            tolerance=self.tolerance,
+            params=dict(self.params),
+            min_distance=float(closest_approach(pts)) if pts.shape[1] > 1 else float("inf"),
+            path_length=path_lengths(pts),
+            window=self.window,
+            meta=dict(self.meta),
+        )
 
     def summary(self) -> dict:
         """:meth:`Trajectory.summary` plus the MuJoCo columns."""
