@@ -74,7 +74,7 @@ def mj_step_cost(x0, base, contacts, repeat, n=500):
     """Best seconds per ``mj_step`` under constant commands."""
     scene = MujocoScene(x0, robot_radius=R, base=base)
     if not contacts:
-        scene.model.opt.disableflags |= scene._mj.mjtDisableBit.mjDSBL_CONTACT
+        scene.model.opt.disableflags |= scene.mujoco.mjtDisableBit.mjDSBL_CONTACT
     rng = np.random.default_rng(0)
     if base == "holonomic":
         scene.command_velocities(rng.normal(0, 0.1, x0.shape))

@@ -87,13 +87,15 @@ _HEIGHT_FRACTION = 0.5
 def import_mujoco():
     """The ``mujoco`` module, or a :class:`~newtonform.animation.MissingDependencyError`.
 
-    When ``MUJOCO_GL`` is unset and an EGL library is present, it is set to ``egl``
-    before the first import, so that offscreen frames
-    (:mod:`newtonform.backends.mujoco_render`) need no display; physics never needs GL.
+    Before the first import, ``MUJOCO_GL`` is set to ``egl`` when it is unset, an EGL
+    library is present and ``PYOPENGL_PLATFORM`` is unset or ``egl``, so that offscreen
+    frames (:mod:`newtonform.backends.mujoco_render`) need no display. Physics never
+    needs GL.
     """
     import sys
 
-    if "mujoco" not in sys.modules and not os.environ.get("MUJOCO_GL"):
+    platform = os.environ.get("PYOPENGL_PLATFORM", "egl").lower()
+    if "mujoco" not in sys.modules and not os.environ.get("MUJOCO_GL") and platform == "egl":
         import ctypes.util
 
         if ctypes.util.find_library("EGL"):
@@ -283,6 +285,8 @@ class MujocoScene:
 
     Attributes
     ----------
+    mujoco : module
+        The ``mujoco`` module (imported by :func:`import_mujoco`).
     model, data : mujoco.MjModel, mujoco.MjData
     n_robot_contacts, n_obstacle_contacts : int
         Robot-robot and robot-obstacle contacts summed over the physics steps so far.
@@ -302,7 +306,7 @@ class MujocoScene:
         servo_time: float = DEFAULT_SERVO_TIME,
     ):
         mujoco = import_mujoco()
-        self._mj = mujoco
+        self.mujoco = mujoco
         self.start = _check_xy(positions, "MujocoScene").copy()
         self.base = base
         self.robot_radius = float(robot_radius)
@@ -371,7 +375,7 @@ class MujocoScene:
 
     def step(self, n_physics_steps: int = 1) -> None:
         """Advance the physics ``n_physics_steps`` steps, counting the contacts after each."""
-        mj, m, d = self._mj, self.model, self.data
+        mj, m, d = self.mujoco, self.model, self.data
         body = self._geom_body
         for _ in range(int(n_physics_steps)):
             mj.mj_step(m, d)
@@ -384,9 +388,6 @@ class MujocoScene:
                 self.n_robot_contacts += int(robots.sum())
                 self.n_obstacle_contacts += int(nc - robots.sum())
                 self.max_penetration = max(self.max_penetration, float(-dist.min()))
-
-    def close(self) -> None:
-        """Nothing to release for physics; here for symmetry with the renderer."""
 
 
 @dataclass(repr=False)  # Trajectory's one-line repr

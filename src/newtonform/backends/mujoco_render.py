@@ -115,7 +115,7 @@ def render_frames(traj, *, width: int = 480, height: int = 480, max_frames: int 
     ok, why = offscreen_available()
     if not ok:
         raise OffscreenUnavailableError(why)
-    mujoco = scene._mj
+    mujoco = scene.mujoco
     model = scene.model
     data = mujoco.MjData(model)
     pos = np.asarray(traj.positions, dtype=float)
