@@ -11,9 +11,10 @@ the contact counting of :meth:`MujocoScene.step`). Cases:
 
 For each base (holonomic, unicycle) the table gives the wall time per law step of the
 control loop (``MujocoTrajectory.loop_seconds``: building the model and the final metrics
-excluded), its share spent in physics (with the per-step contact counting) and in the law
-(the rest is the driver's own NumPy between them), and the time of one
-``mj_step`` with the same robots under constant commands with contacts on and off.
+excluded), its share spent in physics (the commands, ``mj_step`` and the per-step contact
+counting) and in the law (the rest is the driver's own NumPy between them), the
+physics time per physics step, and for comparison the time per step of ``nf.simulate``
+(one trial of point robots, the compiled engine, ``10 --steps`` steps) from the same start.
 Timings are the best of ``--repeat`` runs of ``--steps`` law steps. The machine may be
 shared: compare ratios within one run.
 
@@ -43,10 +44,12 @@ import time
 import numpy as np
 
 import newtonform as nf
-from newtonform.backends.mujoco import MujocoScene, run_mujoco
+from newtonform.backends.mujoco import run_mujoco
 from newtonform.shapes import grid
 
 R = 0.25
+#: Physics steps per law step (the defaults: control period 0.1 s, time step 0.01 s).
+SUBSTEPS = 10
 
 
 def cases():
@@ -70,21 +73,14 @@ def law_step_cost(f, x0, base, steps, repeat):
     return best
 
 
-def mj_step_cost(x0, base, contacts, repeat, n=500):
-    """Best seconds per ``mj_step`` under constant commands."""
-    scene = MujocoScene(x0, robot_radius=R, base=base)
-    if not contacts:
-        scene.model.opt.disableflags |= scene.mujoco.mjtDisableBit.mjDSBL_CONTACT
-    rng = np.random.default_rng(0)
-    if base == "holonomic":
-        scene.command_velocities(rng.normal(0, 0.1, x0.shape))
-    else:
-        scene.command_unicycle(rng.normal(0, 0.1, len(x0)), rng.normal(0, 0.3, len(x0)))
+def simulate_cost(f, x0, steps, repeat):
+    """Best seconds per step of ``nf.simulate`` (one trial, single integrators) on the same start."""
+    nf.simulate(f, x0, n_steps=2, step_rule="adaptive")
     best = np.inf
     for _ in range(repeat):
         t = time.perf_counter()
-        scene.step(n)
-        best = min(best, (time.perf_counter() - t) / n)
+        nf.simulate(f, x0, n_steps=steps, step_rule="adaptive")
+        best = min(best, (time.perf_counter() - t) / steps)
     return best
 
 
@@ -139,16 +135,15 @@ def main(argv=None):
         return render(args.repeat)
     print(
         f"{'case':<15} {'N':>4} {'base':<9} {'per law step':>13} {'physics':>8} {'law':>6} "
-        f"{'mj_step':>9} {'no contacts':>12}"
+        f"{'per physics step':>17} {'simulate per step':>18}"
     )
     for name, f, x0 in cases():
+        si = simulate_cost(f, x0, 10 * args.steps, args.repeat)
         for base in ("holonomic", "unicycle"):
             total, phys, law = law_step_cost(f, x0, base, args.steps, args.repeat)
-            on = mj_step_cost(x0, base, True, args.repeat)
-            off = mj_step_cost(x0, base, False, args.repeat)
             print(
                 f"{name:<15} {f.n_robots:>4} {base:<9} {total * 1e3:>10.3f} ms {phys / total:>7.0%} "
-                f"{law / total:>6.0%} {on * 1e6:>6.1f} us {off * 1e6:>9.1f} us"
+                f"{law / total:>6.0%} {phys / SUBSTEPS * 1e6:>14.1f} us {si * 1e6:>15.1f} us"
             )
 
 
