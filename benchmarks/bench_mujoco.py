@@ -28,12 +28,17 @@ holonomic MuJoCo robots, and unicycles with the look-ahead ``l = r`` and ``l = 2
 (:func:`newtonform.backends.mujoco_render.render_frames`, best of ``--repeat`` passes of 10
 frames of a 100-step triangle run).
 
+``--threads``: instead, the median and best time of one ``newton-pairwise`` law step of
+the 6-robot triangle (one trial, as the MuJoCo loop calls it) on numba's default number of
+threads and on one thread (200 calls each), the reason the loop runs the law on one thread.
+
 Usage::
 
     python benchmarks/bench_mujoco.py
     python benchmarks/bench_mujoco.py --steps 100 --repeat 5
     python benchmarks/bench_mujoco.py --starts 20
     python benchmarks/bench_mujoco.py --render
+    python benchmarks/bench_mujoco.py --threads
 """
 
 from __future__ import annotations
@@ -122,17 +127,43 @@ def render(repeat):
     print(f"one 640 x 480 frame ({why}): {best * 1e3:.0f} ms")
 
 
+def threads():
+    """Median and best seconds of one 6-robot law step on the default and on one numba thread."""
+    import numba
+
+    from newtonform.pipeline import build_pipeline
+
+    f = nf.get_formation("paper-triangle")
+    law = build_pipeline(f).law
+    x = nf.random_initial_positions(f, rng=0)[None]
+    lam = np.full((1, f.n_robots), 0.01)
+    law.step(x, lam)
+    default = numba.get_num_threads()
+    for n in (default, 1):
+        numba.set_num_threads(n)
+        times = []
+        for _ in range(200):
+            t = time.perf_counter()
+            law.step(x, lam)
+            times.append(time.perf_counter() - t)
+        print(f"{n} numba thread(s): median {np.median(times) * 1e6:.0f} us, best {min(times) * 1e6:.0f} us")
+    numba.set_num_threads(default)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=200, help="law steps per timed run")
     ap.add_argument("--repeat", type=int, default=3, help="timed runs; the best is reported")
     ap.add_argument("--starts", type=int, default=0, help="outcomes of the triangle from this many starts")
     ap.add_argument("--render", action="store_true", help="time offscreen frames instead")
+    ap.add_argument("--threads", action="store_true", help="time the law on default vs one numba thread")
     args = ap.parse_args(argv)
     if args.starts:
         return starts(args.starts)
     if args.render:
         return render(args.repeat)
+    if args.threads:
+        return threads()
     print(
         f"{'case':<15} {'N':>4} {'base':<9} {'per law step':>13} {'physics':>8} {'law':>6} "
         f"{'per physics step':>17} {'simulate per step':>18}"

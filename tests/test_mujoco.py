@@ -197,6 +197,18 @@ def test_unicycles_drive_their_look_ahead_points_into_the_triangle(mj):
     assert law.final_max_error == pytest.approx(np.abs(law.final_errors[np.triu(f.adjacency)]).max())
 
 
+def test_the_pipelines_safety_filter_keeps_the_bodies_out_of_contact(mj):
+    from newtonform.backends.mujoco import run_mujoco
+
+    f = nf.get_formation("paper-triangle")
+    x0 = nf.random_initial_positions(f, rng=10, robot_radius=0.25)
+    bare = run_mujoco(f, x0, n_steps=200, step_rule="adaptive")
+    assert bare.n_robot_contacts > 0 and bare.min_clearance < 0  # the law alone drives them together
+    safe = run_mujoco(f, x0, n_steps=200, step_rule="adaptive", safety="cbf")
+    assert safe.params["safety"] == "cbf" and safe.params["robot_radius"] == 0.25
+    assert safe.n_robot_contacts == 0 and safe.min_clearance > 0
+
+
 def test_a_custom_controller_is_called_with_the_measured_points(mj):
     from newtonform.backends.mujoco import run_mujoco
 
@@ -234,8 +246,8 @@ def test_the_animation_draws_a_mujoco_run_with_headings(mj, tmp_path):
         ({"world": World.from_dict({"dim": 3, "obstacles": []})}, "3-D"),
         ({"controller": lambda p: p, "weighting": "sum"}, "default controller"),
         ({"robot_radius": -1.0}, "robot_radius"),
-        ({"noise_std": 0.1}, "sensing"),
-        ({"safety": "cbf"}, "safety"),
+        ({"vehicle": "single-integrator"}, "vehicles"),
+        ({"controller": object()}, "step"),
     ],
 )
 def test_bad_input_is_refused_with_a_message(mj, kwargs, match):

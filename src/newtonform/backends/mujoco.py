@@ -470,38 +470,6 @@ class MujocoTrajectory(Trajectory):
         }
 
 
-class _LawController:
-    """The law and the step rule of a pipeline as a callable ``positions (n, dim) -> waypoints``."""
-
-    def __init__(self, formation, step_size, **pipeline):
-        from ..pipeline import build_pipeline
-
-        self.pipeline = p = build_pipeline(formation, **pipeline)
-        extra = [
-            kind
-            for kind, ideal in [
-                ("sensing", p.sensing.is_ideal),
-                ("safety", p.safety.name == "none" and p.safety.scene_is_neutral),
-                ("schedule", p.schedule.is_synchronous),
-                ("vehicle", p.vehicle.name == "single-integrator"),
-            ]
-            if not ideal
-        ]
-        if extra:
-            raise InputError(
-                "run_mujoco's default controller runs the law and the step rule only; it cannot apply "
-                f"the options of the {', '.join(extra)} stage (robot size and obstacles are run_mujoco's "
-                "own robot_radius and world)"
-            )
-        self.step_sizes = np.full((1, formation.n_robots), float(step_size))
-
-    def __call__(self, positions: np.ndarray) -> np.ndarray:
-        x = positions[None]
-        out = self.pipeline.law.step(x, self.step_sizes)
-        self.step_sizes = self.pipeline.step_rule.update(self.step_sizes, out.max_error)
-        return positions + out.displacement[0]
-
-
 @contextmanager
 def _one_numba_thread():
     """Run the block with one numba thread (the compiled laws would otherwise use every core)."""
@@ -581,11 +549,13 @@ def run_mujoco(
         Start positions of the robots' centres.
     n_steps : int
         Control (law) steps; the physics takes ``control_period / timestep`` steps per law step.
-    controller : callable, optional
-        ``positions (n_robots, 2) -> waypoints (n_robots, 2)``, called once per control
-        step with the measured points (centres, or look-ahead points for unicycles).
-        Default: the law and step rule of ``build_pipeline(formation, **pipeline)``
-        with the step size ``step_size``.
+    controller : callable or FormationController, optional
+        ``positions (n_robots, 2) -> waypoints (n_robots, 2)`` (a callable, or an object
+        with that ``step`` method), called once per control step with the measured
+        points (centres, or look-ahead points for unicycles).
+        Default: a :class:`newtonform.stream.FormationController` of ``formation``
+        with ``step_size``, this ``robot_radius`` and ``world`` and the ``**pipeline``
+        keywords: the whole step pipeline (sensing, law, safety, step rule, schedule).
     base : ``"holonomic"`` or ``"unicycle"``
     control_period, timestep, servo_time : float
         Seconds; ``control_period`` must be a whole number of physics steps.
@@ -605,12 +575,14 @@ def run_mujoco(
         command exactly, ``s(k + 1) = s(k) + timestep * u`` (module docstring), so
         without contacts the driven points are exactly the single-integrator model of
         :func:`newtonform.simulate` and the centres trail them by ``servo_time * |velocity|``.
-    step_size : float
-        The law's ``lambda`` (default controller only).
+    step_size : float or array_like
+        The law's initial ``lambda_i`` (default controller only).
     tolerance, window : optional
         Convergence test of the result, as :func:`newtonform.simulate`.
     **pipeline
-        ``method``, ``step_rule`` and the law's options (default controller only).
+        Stage names (``method``, ``sensing``, ``safety``, ``schedule``, ``step_rule``),
+        any stage's options and ``seed``, as for :func:`newtonform.simulate` (default
+        controller only; there is no ``vehicle``: the bodies are the vehicles).
 
     Returns
     -------
@@ -649,13 +621,22 @@ def run_mujoco(
         raise InputError(
             f"{where}: compensate_lag is for holonomic robots (a unicycle drives its look-ahead point)"
         )
+    if "vehicle" in pipeline:
+        raise InputError(f"{where}: the MuJoCo bodies are the vehicles; there is no vehicle stage to choose")
     if controller is None:
-        lam = check_float(step_size, "step_size", where, low=0.0, low_open=True)
-        controller = _LawController(f, lam, **pipeline)
+        from ..stream import FormationController
+
+        scene = {"robot_radius": radius} if w is None else {"robot_radius": radius, "world": w}
+        controller = FormationController(
+            f, step_size=step_size, n_steps=n_steps, record=False, **scene, **pipeline
+        )
     elif pipeline:
         raise InputError(f"{where}: pipeline options {sorted(pipeline)} need the default controller")
-    if not callable(controller):
-        raise InputError(f"{where}: controller must be callable positions -> waypoints")
+    call = getattr(controller, "step", None) if not callable(controller) else controller
+    if not callable(call):
+        raise InputError(
+            f"{where}: controller must be a callable positions -> waypoints or have a step(positions) method"
+        )
 
     t_setup = time.perf_counter()
     scene = MujocoScene(
@@ -687,7 +668,7 @@ def run_mujoco(
             if k == n_steps:
                 break
             t0 = time.perf_counter()
-            target = np.asarray(controller(p.copy()), dtype=float)
+            target = np.asarray(call(p.copy()), dtype=float)
             t1 = time.perf_counter()
             if target.shape != (n, 2) or not np.all(np.isfinite(target)):
                 raise InputError(f"{where}: the controller must return finite waypoints of shape {(n, 2)}")
