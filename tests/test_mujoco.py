@@ -260,6 +260,21 @@ def test_bad_input_is_refused_with_a_message(mj, kwargs, match):
         run_mujoco(f, x0, n_steps=2, **kwargs)
 
 
+def test_a_scene_refuses_the_other_bases_commands_and_bad_models(mj):
+    from newtonform.backends.mujoco import MujocoScene, model_xml
+
+    s = MujocoScene(np.zeros((1, 2)), robot_radius=0.2)
+    with pytest.raises(InputError, match="unicycles"):
+        s.command_unicycle([0.1], [0.0])
+    u = MujocoScene(np.zeros((1, 2)), robot_radius=0.2, base="unicycle")
+    with pytest.raises(InputError, match="holonomic"):
+        u.command_velocities(np.zeros((1, 2)))
+    with pytest.raises(InputError, match="headings"):
+        model_xml(np.zeros((2, 2)), robot_radius=0.2, headings=[0.0])
+    with pytest.raises(InputError, match="planar"):
+        model_xml(np.zeros((2, 3)), robot_radius=0.2)
+
+
 def test_the_missing_extra_is_named(monkeypatch):
     from newtonform.animation import MissingDependencyError
     from newtonform.backends import mujoco as backend
