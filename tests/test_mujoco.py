@@ -143,7 +143,7 @@ def test_contacts_keep_robots_from_passing_through_each_other_and_the_obstacles(
     assert np.all(w.clearance(s.positions) - r < 0.01)  # each robot is pressed against its obstacle
 
 
-def test_the_triangle_forms_under_the_newton_law(mj):
+def test_the_triangle_forms_under_the_newton_law(mj, tmp_path):
     from newtonform.backends.mujoco import MujocoTrajectory, run_mujoco
 
     f = nf.get_formation("paper-triangle")
@@ -156,6 +156,9 @@ def test_the_triangle_forms_under_the_newton_law(mj):
     assert tr.params["method"] == "newton-pairwise" and tr.params["base"] == "holonomic"
     m = nf.metrics.trajectory_metrics(tr)  # the existing metrics take it
     assert m["converged"] and m["shape_error"] < tr.tolerance
+    back = nf.Trajectory.load(tr.save(tmp_path / "run.npz"))  # saved as a plain Trajectory
+    assert np.array_equal(back.positions, tr.positions) and back.status == "converged"
+    assert tr.summary()["backend"] == "mujoco" and "Trajectory(" in repr(tr)
 
 
 def test_a_holonomic_run_is_the_single_integrator_run_within_the_servo_lag(mj):
