@@ -44,7 +44,7 @@ def offscreen_available() -> tuple[bool, str]:
     import os
 
     try:
-        from .mujoco import import_mujoco
+        from .mujoco_model import import_mujoco
 
         mujoco = import_mujoco()
         model = mujoco.MjModel.from_xml_string(
