@@ -315,3 +315,16 @@ def test_without_gl_offscreen_is_reported_unavailable(mj):
     env = {**__import__("os").environ, "MUJOCO_GL": "disable"}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     assert out.stdout.split() == ["False", "True"]
+
+
+def test_the_crossing_example_starts_without_contacts(mj):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "mujoco_crossing.py"
+    spec = importlib.util.spec_from_file_location("mujoco_crossing", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    tr = mod.run(60, base="unicycle")
+    assert tr.params["safety"] == "cbf" and tr.n_robot_contacts == 0 and tr.n_obstacle_contacts == 0
+    assert tr.driven().final_max_error < 0.05  # it starts in shape and keeps it

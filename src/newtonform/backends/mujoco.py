@@ -247,8 +247,11 @@ def run_mujoco(
         with that ``step`` method), called once per control step with the measured
         points (centres, or look-ahead points for unicycles).
         Default: a :class:`newtonform.stream.FormationController` of ``formation``
-        with ``step_size``, this ``robot_radius`` and ``world`` and the ``**pipeline``
-        keywords: the whole step pipeline (sensing, law, safety, step rule, schedule).
+        with ``step_size``, ``world`` and the ``**pipeline`` keywords: the whole step
+        pipeline (sensing, law, safety, step rule, schedule). Its robot radius is
+        ``robot_radius``, and ``robot_radius + look_ahead`` for unicycles (the disc
+        around the driven point that holds the body), so a safety filter keeps the
+        bodies apart.
     base : ``"holonomic"`` or ``"unicycle"``
     control_period, timestep, servo_time : float
         Seconds; ``control_period`` must be a whole number of physics steps.
@@ -319,7 +322,10 @@ def run_mujoco(
     if controller is None:
         from ..stream import FormationController
 
-        scene = {"robot_radius": radius} if w is None else {"robot_radius": radius, "world": w}
+        # a unicycle's body lies within look_ahead of its driven point: a disc of radius
+        # robot_radius + look_ahead around the point covers it (what the safety stage keeps apart)
+        guard = radius + ell if base == "unicycle" else radius
+        scene = {"robot_radius": guard} if w is None else {"robot_radius": guard, "world": w}
         controller = FormationController(
             f, step_size=step_size, n_steps=n_steps, record=False, **scene, **pipeline
         )
