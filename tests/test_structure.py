@@ -22,7 +22,18 @@ MODULES = sorted(
     {"newtonform"}
     | {m.name for m in pkgutil.walk_packages([str(SRC)], prefix="newtonform.")} - {"newtonform.__main__"}
 )
-HEAVY = ("numba", "dask", "distributed", "pandas", "pyarrow", "matplotlib", "irsim", "pyrvo")
+HEAVY = (
+    "numba",
+    "dask",
+    "distributed",
+    "pandas",
+    "pyarrow",
+    "matplotlib",
+    "irsim",
+    "pyrvo",
+    "mujoco",
+    "OpenGL",
+)
 
 
 def test_every_module_imports_in_a_fresh_interpreter():
