@@ -136,6 +136,13 @@ def world_yaml(
     margin : float
         Space around the robots' bounding box in the world's extent.
 
+    Returns
+    -------
+    str
+        The YAML text of the world file.
+
+    Notes
+    -----
     The world uses ``collision_mode: unobstructed``: IR-SIM's default ``stop`` would
     freeze a robot at its first contact. Contacts are counted by newtonform instead.
     """
