@@ -178,7 +178,7 @@ def test_drawn_indices():
 
 
 def test_thinned_figures_say_so():
-    from newtonform.plotting.trajectory import new_axes, plot_distances, plot_final, plot_paths, zoom_figure
+    from newtonform.plotting.trajectory import new_axes, plot_distances, plot_final, plot_paths
 
     f = nf.get_formation("polygon-250", distance_storage="template")
     traj = nf.simulate(f, nf.random_initial_positions(f, rng=0), n_steps=600, method="gradient-distance")
@@ -193,7 +193,6 @@ def test_thinned_figures_say_so():
     plot_distances(traj, ax=ax)
     assert "300 of many pairs" in ax.get_title()
     assert len([ln for ln in ax.get_lines() if ln.get_linestyle() == "-"]) == 300
-    zoom_figure(traj)
 
 
 @pytest.mark.slow
@@ -236,3 +235,19 @@ def test_animation_frames_of_a_large_run_are_thinned():
     frames.update(2)
     small = FormationFrames(nf.simulate("polygon-5", traj.positions[0, :5], n_steps=2))
     assert len(small.ii) == 10 and len(small.trails) == 5 and "no edges" not in small.ax.get_title()
+
+
+def test_compiled_pair_sums_match_numpy():
+    from newtonform._points import neighbour_sums, pair_error_sums
+
+    rng = np.random.default_rng(2)
+    pts, edges = _sparse_points(seed=2)
+    adj = nf.Formation.from_points(pts, edges=edges).adjacency
+    vals = rng.normal(size=(30, 3))
+    ref = np.stack([vals[adj[i]].sum(axis=0) for i in range(30)])
+    np.testing.assert_allclose(neighbour_sums(adj, vals), ref, rtol=1e-14, atol=1e-14)
+    x = rng.uniform(0.0, 5.0, (2, 30, 2))
+    d = np.sqrt(((pts[:, None] - pts[None]) ** 2).sum(-1))
+    err = np.abs(np.sqrt(((x[:, :, None] - x[:, None]) ** 2).sum(-1)) - d)[:, np.triu(adj)].sum(axis=1)
+    np.testing.assert_allclose(pair_error_sums(x, pts, None, adj), err, rtol=1e-13)
+    np.testing.assert_allclose(pair_error_sums(x, pts, d, adj), err, rtol=1e-13)
