@@ -4,20 +4,29 @@ Prints, in one run, for a batch of six-robot trials (paper triangle: trials in t
 SIMD lanes) and for N = 1000 robots (one trial: the other robots in the lanes), the
 time of the ideal run with each vehicle model as a ratio to the single integrator's.
 Timings are the best of ``--repeat`` runs (compilation excluded); the machine may be
-shared, so compare the ratios, which are measured in one run.
+shared, so compare the ratios, which are measured in one run. ``--baseline REV`` instead
+times the single integrator's ideal runs (1000 six-robot trials x 300 steps, and 1000
+robots x 10 steps) by this tree and by git revision REV in two processes at once.
 
 Usage::
 
     python benchmarks/bench_vehicles.py
     python benchmarks/bench_vehicles.py --threads 1 --repeat 7
     python benchmarks/bench_vehicles.py --cases 1000 --repeat 15
+    python benchmarks/bench_vehicles.py --baseline 573c5b0 --repeat 25   # the single integrator, before/after
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
 import sys
+import tempfile
+import textwrap
 import time
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -65,13 +74,70 @@ def time_vehicle(f, x0, n_steps: int, kw: dict, repeat: int) -> float:
     return best(lambda: nf.simulate_batch(f, x0, n_steps=n_steps, record_every=None, seed=1, **kw), repeat)
 
 
+SIDE_SCRIPT = textwrap.dedent("""
+    import json, sys, time
+    import numba, numpy as np
+    import newtonform as nf
+    numba.set_num_threads(1)
+    out = {}
+    for name in ("batch", "1000"):
+        rng = np.random.default_rng(1)
+        if name == "batch":
+            f = nf.get_formation("paper-triangle")
+            x0 = nf.random_initial_positions(f, n_trials=1000, rng=rng); n_steps = 300
+        else:
+            side = 3.0 * np.sqrt(1000)
+            f = nf.Formation.from_points(rng.uniform(0.0, side, (1000, 2)), name="random-1000")
+            x0 = rng.uniform(0.0, side, (1, 1000, 2)); n_steps = 10
+        run = lambda: nf.simulate_batch(f, x0, n_steps=n_steps, record_every=None)
+        run()
+        b = float("inf")
+        for _ in range(int(sys.argv[1])):
+            t0 = time.perf_counter(); run(); b = min(b, time.perf_counter() - t0)
+        out[name] = b
+    print(json.dumps(out))
+""")
+
+
+def side_by_side(rev: str, repeat: int) -> dict[str, dict[str, float]]:
+    """Single-integrator ideal runs of this tree and of git revision ``rev``, in two processes at once.
+
+    Both run the same cases on one numba thread each, at the same time, so that a shared
+    machine's load weighs on both alike; returns ``{"this": {...}, rev: {...}}`` (seconds).
+    """
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory() as tmp:
+        archive = subprocess.run(["git", "archive", rev, "src"], cwd=root, capture_output=True, check=True)
+        subprocess.run(["tar", "-x", "-C", tmp], input=archive.stdout, check=True)
+        trees = {"this": root / "src", rev: Path(tmp) / "src"}
+        procs = {}
+        for label, src in trees.items():
+            env = dict(os.environ, PYTHONPATH=str(src), NUMBA_CACHE_DIR=str(Path(tmp) / f"cache-{label}"))
+            procs[label] = subprocess.Popen(
+                [sys.executable, "-c", SIDE_SCRIPT, str(repeat)], env=env, stdout=subprocess.PIPE, text=True
+            )
+        return {label: json.loads(p.communicate()[0].strip().splitlines()[-1]) for label, p in procs.items()}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--threads", type=int, default=None, help="numba threads (default: all)")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--cases", default="batch,1000", help="comma list of: batch, 1000")
+    ap.add_argument(
+        "--baseline",
+        metavar="REV",
+        help="instead: time the single integrator of this tree and of git revision REV side by side",
+    )
     args = ap.parse_args(argv)
     cases = args.cases.split(",")
+    if args.baseline:
+        res = side_by_side(args.baseline, args.repeat)
+        print(f"single integrator, one thread each, best of {args.repeat}, run side by side")
+        for name in ("batch", "1000"):
+            a, b = res[args.baseline][name], res["this"][name]
+            print(f"{name:>6}: {args.baseline} {a:.4f} s, this tree {b:.4f} s, ratio {a / b:.2f}")
+        return 0
     if args.threads:
         numba.set_num_threads(args.threads)
     print(f"numba threads: {numba.get_num_threads()}; best of {args.repeat}")
