@@ -110,7 +110,29 @@ def test_doc_commands_run(doc, lang, body, folders):
     assert out.returncode == 0, f"{doc.name}: {run}\n{out.stdout[-2000:]}\n{out.stderr[-3000:]}"
 
 
+def _benchmark_lines():
+    return sorted(
+        {s for p in _blocks() for s in _commands(p.values[1], p.values[2])[1] if "benchmarks/" in s}
+    )
+
+
 def test_doc_commands_are_found_and_skips_are_few():
     found = [_commands(p.values[1], p.values[2]) for p in _blocks()]
     assert sum(len(r) for r, _ in found) >= 15
-    assert sum(len(s) for _, s in found) <= 8
+    # benchmarks are checked below; the other skips are the environment, the suite, the site, a cluster
+    assert sum(len([x for x in s if "benchmarks/" not in x]) for _, s in found) <= 8
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("line", _benchmark_lines())
+def test_doc_benchmark_commands_name_real_scripts_and_flags(line):
+    # a benchmark runs for minutes, but the script it names must exist and take the flags shown
+    m = re.search(r"(benchmarks/\S+\.py)(.*)$", line)
+    script, flags = ROOT / m.group(1), shlex.split(m.group(2))
+    assert script.is_file(), line
+    out = subprocess.run(
+        [sys.executable, str(script), "--help"], capture_output=True, text=True, timeout=300, check=False
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    for flag in (f.split("=")[0] for f in flags if f.startswith("--")):
+        assert flag in out.stdout, f"{line}: {flag} is not an option of {script.name}"
