@@ -37,6 +37,9 @@ SKIP = [
     (r"sphinx-build", "the documentation site: tests/test_docs_site.py runs this command"),
 ]
 
+#: Skipped here but run by another test, so not counted among the skips.
+RUN_ELSEWHERE = r"sphinx-build"
+
 #: (pattern, replacement): shorten long runs.
 SHORTEN = [
     (r"--trials \d+", "--trials 2"),
@@ -113,4 +116,4 @@ def test_doc_commands_run(doc, lang, body, folders):
 def test_doc_commands_are_found_and_skips_are_few():
     found = [_commands(p.values[1], p.values[2]) for p in _blocks()]
     assert sum(len(r) for r, _ in found) >= 15
-    assert sum(len(s) for _, s in found) <= 8
+    assert sum(1 for _, s in found for ln in s if not re.search(RUN_ELSEWHERE, ln)) <= 8
