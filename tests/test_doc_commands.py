@@ -37,6 +37,9 @@ SKIP = [
     (r"sphinx-build", "the documentation site: tests/test_docs_site.py runs this command"),
 ]
 
+#: Skipped here but run by another test, so not counted among the skips.
+RUN_ELSEWHERE = r"sphinx-build"
+
 #: (pattern, replacement): shorten long runs.
 SHORTEN = [
     (r"--trials \d+", "--trials 2"),
@@ -119,8 +122,12 @@ def _benchmark_lines():
 def test_doc_commands_are_found_and_skips_are_few():
     found = [_commands(p.values[1], p.values[2]) for p in _blocks()]
     assert sum(len(r) for r, _ in found) >= 15
-    # benchmarks are checked below; the other skips are the environment, the suite, the site, a cluster
-    assert sum(len([x for x in s if "benchmarks/" not in x]) for _, s in found) <= 8
+    # benchmarks are checked below, the site by tests/test_docs_site.py; the other skips are the
+    # environment, the suite and a cluster
+    skipped = [
+        ln for _, s in found for ln in s if "benchmarks/" not in ln and not re.search(RUN_ELSEWHERE, ln)
+    ]
+    assert len(skipped) <= 8, skipped
 
 
 @pytest.mark.slow
