@@ -174,6 +174,9 @@ class SensingState:
         self.history: list[np.ndarray] = []
         t, n, dim = x0.shape
         self.known = np.broadcast_to(x0[:, None], (t, n, n, dim)).copy()
+        #: Every robot's own position at the time stamp of its step-``k`` observations,
+        #: ``X_i(k - D)`` (``X_i(0)`` while ``k < D``), ``(n_trials, n, dim)``: set by :meth:`observe`.
+        self.stamp = x0
 
     def observe(self, k: int, x: np.ndarray):
         s = self.s
@@ -183,6 +186,7 @@ class SensingState:
         if len(self.history) > d + 1:
             self.history.pop(0)
         base = self.history[0] if k >= d else self.x0  # X_j(k - D), or X_j(0) while k < D
+        self.stamp = base
         ii = np.arange(n)[None, :, None, None]
         jj = np.arange(n)[None, None, :, None]
         key = self.keys[:, None, None, None]

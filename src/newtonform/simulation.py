@@ -504,10 +504,11 @@ def _run_numpy(
         tail_positions[:, 0] = x
     sensed = None if pipe.sensing.is_ideal else pipe.sensing.start(x, keys, f.adjacency)
     for k in range(n_steps + 1):
-        observed = visible = None
+        observed = visible = own = None
         if sensed is not None:
             observed, visible = sensed.observe(k, x)
-        out = pipe.law.step(x, lam, observed=observed, visible=visible)
+            own = sensed.stamp
+        out = pipe.law.step(x, lam, observed=observed, visible=visible, own=own)
         if sensed is None:
             max_error[:, k] = out.max_error.max(axis=1)
             dmin = out.min_distance

@@ -53,6 +53,7 @@ __all__ = [
     "newton_robot",
     "gradient_robot",
     "consensus_robot",
+    "robust_robot",
     "robots_step",
     "run_trials",
     "run_blocks",
@@ -417,6 +418,259 @@ def consensus_robot(t, i, xs, dist, cs, adjrow, offset, hi, obs):
     return offset[i, 0] - acc0, offset[i, 1] - acc1, bits_f64(err_bits), bits_f64(dmin_bits), 0
 
 
+# -- newton-robust: the Newton step towards each robot's Procrustes-fitted target -----------
+#
+# Robot i fits the centred template to its table of observations over O(dim) by least
+# squares (newtonform.laws.newton_robust). Its sums are taken in coordinates relative to
+# itself, ``r_j = Y_j - X_i`` and ``e_j = c_j - c_i``, in one pass over the others:
+# ``W = 1 + sum_j w_j``, ``sc = sum_j w_j e_j``, ``sr = r_self + sum_j w_j r_j`` and
+# ``S = sum_j w_j e_j r_j^T`` (the robot's own term has ``e = 0``), so that
+# ``M = S - sc sr^T / W`` and ``A_i = -sc Q / W + sr / W`` with ``Q`` the best orthogonal
+# matrix for ``M``. A robot that fits no neighbour (``W = 1``) does not move.
+
+
+@njit(inline="always", **JIT)
+def _polar2(m00, m01, m10, m11):
+    """The best orthogonal ``Q`` (row placement ``c Q``) for the 2 x 2 ``M``: ``argmax tr(Q M^T)``.
+
+    Rotation ``[[C, -S], [S, C]]`` along ``(m00 + m11, m10 - m01)`` or reflection
+    ``[[C, S], [S, -C]]`` along ``(m00 - m11, m01 + m10)``, whichever attains more (the
+    rotation on a tie); the identity when ``M = 0``. Returns ``(q00, q01, q10, q11)``.
+    """
+    rc = m00 + m11
+    rs = m10 - m01
+    fc = m00 - m11
+    fs = m01 + m10
+    p = np.hypot(rc, rs)
+    q = np.hypot(fc, fs)
+    rot = p >= q
+    r = p if rot else q
+    if not r > 0.0:
+        return 1.0, 0.0, 0.0, 1.0
+    co = (rc if rot else fc) / r
+    si = (rs if rot else fs) / r
+    if rot:
+        return co, -si, si, co
+    return co, si, si, -co
+
+
+@njit(**JIT)
+def _polar_nd(m):
+    """The best orthogonal ``Q`` for the ``(dim, dim)`` array ``m``: ``U V^T`` of ``m = U S V^T``.
+
+    One-sided (Hestenes) Jacobi SVD, no LAPACK: plane rotations ``V`` of the columns of
+    ``A = m V`` until they are orthogonal, then ``U = A S^-1``. Columns of ``U`` whose
+    singular value is negligible (``<= 1e-13`` of the largest) are completed to an
+    orthonormal basis by Gram-Schmidt on the unit vectors (any completion is a best ``Q``).
+    """
+    d = m.shape[0]
+    a = m.copy()
+    v = np.eye(d)
+    for _ in range(60):
+        rotated = False
+        for p in range(d - 1):
+            for q in range(p + 1, d):
+                alpha = 0.0
+                beta = 0.0
+                gamma = 0.0
+                for k in range(d):
+                    alpha += a[k, p] * a[k, p]
+                    beta += a[k, q] * a[k, q]
+                    gamma += a[k, p] * a[k, q]
+                if gamma == 0.0 or abs(gamma) <= 1e-15 * np.sqrt(alpha * beta):
+                    continue
+                rotated = True
+                zeta = (beta - alpha) / (2.0 * gamma)
+                tn = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                cs = 1.0 / np.sqrt(1.0 + tn * tn)
+                sn = cs * tn
+                for k in range(d):
+                    ap = a[k, p]
+                    aq = a[k, q]
+                    a[k, p] = cs * ap - sn * aq
+                    a[k, q] = sn * ap + cs * aq
+                    vp = v[k, p]
+                    vq = v[k, q]
+                    v[k, p] = cs * vp - sn * vq
+                    v[k, q] = sn * vp + cs * vq
+        if not rotated:
+            break
+    sig = np.empty(d)
+    smax = 0.0
+    for j in range(d):
+        s2 = 0.0
+        for k in range(d):
+            s2 += a[k, j] * a[k, j]
+        sig[j] = np.sqrt(s2)
+        smax = max(smax, sig[j])
+    u = np.zeros((d, d))
+    ok = np.empty(d, dtype=np.bool_)
+    for j in range(d):
+        ok[j] = sig[j] > 1e-13 * smax and sig[j] > 0.0
+        if ok[j]:
+            for k in range(d):
+                u[k, j] = a[k, j] / sig[j]
+    for j in range(d):
+        if ok[j]:
+            continue
+        for e in range(d):  # the first unit vector that is independent of the columns so far
+            w = np.zeros(d)
+            w[e] = 1.0
+            for jj in range(d):
+                if ok[jj]:
+                    dot = 0.0
+                    for k in range(d):
+                        dot += u[k, jj] * w[k]
+                    for k in range(d):
+                        w[k] -= dot * u[k, jj]
+            nw = 0.0
+            for k in range(d):
+                nw += w[k] * w[k]
+            nw = np.sqrt(nw)
+            if nw > 0.5:
+                for k in range(d):
+                    u[k, j] = w[k] / nw
+                ok[j] = True
+                break
+    q = np.zeros((d, d))
+    for r in range(d):
+        for c in range(d):
+            acc = 0.0
+            for k in range(d):
+                acc += u[r, k] * v[c, k]
+            q[r, c] = acc
+    return q
+
+
+@njit(**JIT)
+def _own_offset(xs, own, c, t, i):
+    """Coordinate ``c`` of robot ``i``'s fitted own position minus its present one (0 without ``own``)."""
+    if own is None:
+        return 0.0
+    return own[c, t, i] - xs[c][t, i]
+
+
+@njit(**JIT)
+def robust_robot(t, i, xs, dist, cs, adjrow, robust, hi, obs):
+    """``A_i = Z_i - X_i`` of ``newton-robust`` for robot ``i`` of trial ``t``.
+
+    ``robust = (gain, template, snapshot, own)`` (:func:`newtonform.kernels.step.law_args`):
+    ``template`` the centred template ``(dim, n_robots)``, ``own`` None or each robot's own
+    fitted position ``(dim, n_trials, n_robots)``. Returns ``(a0, a1, max_error,
+    min_distance, n_degenerate)`` as :func:`newton_robot`, components 2.. in ``hi``; a
+    robot is degenerate when its cross-covariance is zero.
+    """
+    dim = len(xs)
+    tc = robust[1]
+    own = robust[3]
+    if obs is None:
+        x0 = xs[0][t]
+        x1 = xs[1][t]
+    else:  # robot i's knowledge of the others; its own position on the diagonal
+        x0 = obs[0][t, i]
+        x1 = obs[1][t, i]
+    n = x0.shape[0]
+    xi0 = xs[0][t, i]
+    xi1 = xs[1][t, i]
+    ci0 = tc[0, i]
+    ci1 = tc[1, i]
+    if dist is not None:
+        drow = dist[i]
+    err_bits = 0
+    dmin_bits = BITS_INF
+    if dim == 2:
+        w_s = 1.0
+        sc0 = sc1 = 0.0
+        sr0 = _own_offset(xs, own, 0, t, i)
+        sr1 = _own_offset(xs, own, 1, t, i)
+        s00 = s01 = s10 = s11 = 0.0
+        for j in range(n):
+            r0 = x0[j] - xi0
+            r1 = x1[j] - xi1
+            delta = np.sqrt(r0 * r0 + r1 * r1)
+            d = 0.0
+            if dist is not None:
+                d = drow[j]
+            if cs is not None:
+                d = _template_distance(cs, i, j)
+            nb = adjrow[j]
+            w = np.float64(nb)
+            e0 = (tc[0, j] - ci0) * w
+            e1 = (tc[1, j] - ci1) * w
+            w_s += w
+            sc0 += e0
+            sc1 += e1
+            sr0 += r0 * w
+            sr1 += r1 * w
+            s00 += e0 * r0
+            s01 += e0 * r1
+            s10 += e1 * r0
+            s11 += e1 * r1
+            err_bits = max(err_bits, f64_bits(abs(d - delta)) if nb else 0)
+            dmin_bits = min(dmin_bits, f64_bits(delta) if j != i else BITS_INF)
+        if w_s <= 1.0:
+            return 0.0, 0.0, bits_f64(err_bits), bits_f64(dmin_bits), 0
+        m00 = s00 - sc0 * sr0 / w_s
+        m01 = s01 - sc0 * sr1 / w_s
+        m10 = s10 - sc1 * sr0 / w_s
+        m11 = s11 - sc1 * sr1 / w_s
+        q00, q01, q10, q11 = _polar2(m00, m01, m10, m11)
+        a0 = (sr0 - (sc0 * q00 + sc1 * q10)) / w_s
+        a1 = (sr1 - (sc0 * q01 + sc1 * q11)) / w_s
+        zero = m00 == 0.0 and m01 == 0.0 and m10 == 0.0 and m11 == 0.0
+        return a0, a1, bits_f64(err_bits), bits_f64(dmin_bits), np.int64(zero)
+    w_s = 1.0
+    sc = np.zeros(dim)
+    sr = np.empty(dim)
+    s = np.zeros((dim, dim))
+    r = np.empty(dim)
+    e = np.empty(dim)
+    for c in range(dim):
+        sr[c] = _own_offset(xs, own, c, t, i)
+    for j in range(n):
+        r2 = 0.0
+        for c in range(dim):
+            r[c] = _other(xs, obs, c, t, i, j) - xs[c][t, i]
+            r2 += r[c] * r[c]
+        delta = np.sqrt(r2)
+        d = 0.0
+        if dist is not None:
+            d = drow[j]
+        if cs is not None:
+            d = _template_distance(cs, i, j)
+        nb = adjrow[j]
+        w = np.float64(nb)
+        w_s += w
+        for a in range(dim):
+            e[a] = (tc[a, j] - tc[a, i]) * w
+            sc[a] += e[a]
+            sr[a] += r[a] * w
+        for a in range(dim):
+            for b in range(dim):
+                s[a, b] += e[a] * r[b]
+        err_bits = max(err_bits, f64_bits(abs(d - delta)) if nb else 0)
+        dmin_bits = min(dmin_bits, f64_bits(delta) if j != i else BITS_INF)
+    for k in range(dim - 2):
+        hi[k] = 0.0
+    if w_s <= 1.0:
+        return 0.0, 0.0, bits_f64(err_bits), bits_f64(dmin_bits), 0
+    zero = True
+    for a in range(dim):
+        for b in range(dim):
+            s[a, b] -= sc[a] * sr[b] / w_s
+            zero = zero and s[a, b] == 0.0
+    q = _polar_nd(s)
+    out = np.empty(dim)
+    for b in range(dim):
+        acc = 0.0
+        for a in range(dim):
+            acc += sc[a] * q[a, b]
+        out[b] = (sr[b] - acc) / w_s
+    for k in range(dim - 2):
+        hi[k] = out[k + 2]
+    return out[0], out[1], bits_f64(err_bits), bits_f64(dmin_bits), np.int64(zero)
+
+
 @njit(**JIT)
 def _robot_block(
     item,
@@ -429,6 +683,7 @@ def _robot_block(
     newton,
     gradient,
     consensus,
+    robust,
     coincide_tol,
     block,
     direction,
@@ -481,6 +736,9 @@ def _robot_block(
         if consensus is not None:
             a0, a1, emax, dmin, ndeg = consensus_robot(t, i, xs, dist, cs, adjrow, consensus[0], acc, obs)
             scale = consensus[1]
+        if robust is not None:
+            a0, a1, emax, dmin, ndeg = robust_robot(t, i, xs, dist, cs, adjrow, robust, acc, obs)
+            scale = robust[0]
         v0 = scale * a0
         v1 = scale * a1
         norm2 = v0 * v0 + v1 * v1
@@ -524,6 +782,7 @@ def robots_step(
     newton,
     gradient,
     consensus,
+    robust,
     coincide_tol,
     block,
     direction,
@@ -549,18 +808,19 @@ def robots_step(
     cs : tuple of dim arrays (n_robots,) or None
         Template coordinates, used when ``dist`` is None.
     adj : (n_robots, n_robots) bool
-    newton, gradient, consensus : tuple or None
+    newton, gradient, consensus, robust : tuple or None
         The law, exactly one not None (the others' code is not compiled):
         ``newton = (weighting, singular_tol, on_target_tol)``,
         ``gradient = (squared, gain)``, ``consensus = (offset, gain)`` with
-        ``offset`` of shape ``(n_robots, dim)``.
+        ``offset`` of shape ``(n_robots, dim)``, ``robust = (gain, template,
+        snapshot, own)`` (:func:`robust_robot`).
     coincide_tol : float
     block : int
         Robots per work item.
     direction, move : (dim, n_trials, n_robots)
         Out: the direction (``A_i`` or ``u_i``) and the move of each robot:
         ``lambda_i A_i / ||A_i||`` (eq. 15-16) for Newton, ``gain u_i``
-        shortened to ``lambda_i`` for the baselines.
+        shortened to ``lambda_i`` for the baselines and ``newton-robust``.
     max_error, min_distance : (n_trials, n_robots)
         Out: ``max_j xi_ij`` over the pairs used and ``min_j delta_ij`` over ``j != i``
         (from what each robot knows).
@@ -589,6 +849,7 @@ def robots_step(
             newton,
             gradient,
             consensus,
+            robust,
             coincide_tol,
             block,
             direction,
@@ -709,6 +970,23 @@ def _sense_rows(t, k, lo, hi, xs, adj, sens, key, hist, x_init, obs, vis):
         vis[t, i, i] = False
 
 
+@njit(**JIT)
+def _robust_stamp(t, k, xs, hist, x_init, delay, own):
+    """``newton-robust``'s snapshot: ``own[c, t, i] = X_i(k - D)`` (``X_i(0)`` while ``k < D``)."""
+    if own is None:
+        return
+    n = xs[0].shape[1]
+    slot = (k - delay) % (delay + 1)
+    for c in range(len(xs)):
+        for j in range(n):
+            if delay == 0:
+                own[c, t, j] = xs[c][t, j]
+            elif k < delay:
+                own[c, t, j] = x_init[c, t, j]
+            else:
+                own[c, t, j] = hist[slot, c, t, j]
+
+
 @njit(**JIT_EXACT)
 def _true_rows(t, lo, hi, xs, dist, cs, adj, err_out, dmin_out):
     """True ``max_j xi_ij`` over neighbours and ``min_j delta_ij`` of robots ``lo..hi-1`` of trial ``t``."""
@@ -744,6 +1022,7 @@ def run_trials(
     newton,
     gradient,
     consensus,
+    robust,
     coincide_tol,
     block,
     rule,
@@ -845,6 +1124,7 @@ def run_trials(
                     newton,
                     gradient,
                     consensus,
+                    robust,
                     coincide_tol,
                     block,
                     direction,
@@ -861,6 +1141,8 @@ def run_trials(
             else:
                 _sense_history(t, k, xs, hist, sens[2])
                 _sense_rows(t, k, 0, n, xs, adj, sens, keys[t], hist, x_init, obs, vis)
+                if robust is not None:
+                    _robust_stamp(t, k, xs, hist, x_init, sens[2], robust[3])
                 _robot_block(
                     t,
                     np.int64(1),
@@ -872,6 +1154,7 @@ def run_trials(
                     newton,
                     gradient,
                     consensus,
+                    robust,
                     coincide_tol,
                     block,
                     direction,
@@ -949,6 +1232,7 @@ def run_blocks(
     newton,
     gradient,
     consensus,
+    robust,
     coincide_tol,
     block,
     rule,
@@ -1000,6 +1284,7 @@ def run_blocks(
                 newton,
                 gradient,
                 consensus,
+                robust,
                 coincide_tol,
                 block,
                 direction,
@@ -1015,6 +1300,9 @@ def run_blocks(
             terr, tdmin = err_i, dmin_i
         else:
             _sense_blocks(k, block, xs, adj, sens, keys, hist, x_init, obs, vis)
+            if robust is not None:
+                for t in range(n_trials):
+                    _robust_stamp(np.int64(t), k, xs, hist, x_init, sens[2], robust[3])
             robots_step(
                 xs,
                 lam,
@@ -1024,6 +1312,7 @@ def run_blocks(
                 newton,
                 gradient,
                 consensus,
+                robust,
                 coincide_tol,
                 block,
                 direction,
@@ -1343,6 +1632,58 @@ def _known(know, nbuf, X, c, j, ln, t):
 
 
 @njit(**JIT)
+def _lanes_robust_start(k, i, t0, t1, X, robust, know, hist, x_init):
+    """``newton-robust``'s sums of robot ``i`` in trials ``t0..t1-1`` before the other robots.
+
+    Rows: ``W``, ``sc`` (dim), ``sr`` (dim), ``S`` (dim x dim, row-major), as in
+    :func:`robust_robot`; the robot's own term is ``W = 1`` and, with the snapshot under
+    a delay, ``sr = X_i(k - D) - X_i(k)``.
+    """
+    dim = len(X)
+    B = t1 - t0
+    racc = np.zeros((1 + 2 * dim + dim * dim, B))
+    for ln in range(B):
+        racc[0, ln] = 1.0
+    if know is not None:
+        if robust[2] and know[2] > 0:
+            for c in range(dim):
+                for ln in range(B):
+                    t = t0 + ln
+                    racc[1 + dim + c, ln] = _base(X, hist, x_init, know[2], k, c, i, t) - X[c][i, t]
+    return racc
+
+
+@njit(**JIT)
+def _lanes_robust_finish(B, dim, racc, acc, ndeg):
+    """``A_i`` of ``newton-robust`` per lane from the sums of :func:`_lanes_robust_start`, into ``acc``."""
+    m = np.empty((dim, dim))
+    for ln in range(B):
+        w_s = racc[0, ln]
+        if w_s <= 1.0:
+            for c in range(dim):
+                acc[c, ln] = 0.0
+            continue
+        zero = True
+        for a in range(dim):
+            for b in range(dim):
+                v = racc[1 + 2 * dim + a * dim + b, ln] - racc[1 + a, ln] * racc[1 + dim + b, ln] / w_s
+                m[a, b] = v
+                zero = zero and v == 0.0
+        ndeg[ln] += np.int64(zero)
+        if dim == 2:
+            q00, q01, q10, q11 = _polar2(m[0, 0], m[0, 1], m[1, 0], m[1, 1])
+            acc[0, ln] = (racc[3, ln] - (racc[1, ln] * q00 + racc[2, ln] * q10)) / w_s
+            acc[1, ln] = (racc[4, ln] - (racc[1, ln] * q01 + racc[2, ln] * q11)) / w_s
+        else:
+            q = _polar_nd(m)
+            for b in range(dim):
+                sq = 0.0
+                for a in range(dim):
+                    sq += racc[1 + a, ln] * q[a, b]
+                acc[b, ln] = (racc[1 + dim + b, ln] - sq) / w_s
+
+
+@njit(**JIT)
 def _lanes_robot(
     k,
     i,
@@ -1356,6 +1697,7 @@ def _lanes_robot(
     newton,
     gradient,
     consensus,
+    robust,
     coincide_tol,
     know,
     radius2,
@@ -1397,6 +1739,8 @@ def _lanes_robot(
         werr = newton[0] == W_ERROR
         wsum = newton[0] == W_SUM
         tol2 = newton[2] * newton[2]
+    if robust is not None:
+        racc = _lanes_robust_start(k, i, t0, t1, X, robust, know, hist, x_init)
     for j in range(n):
         if j == i:
             continue
@@ -1476,6 +1820,17 @@ def _lanes_robot(
                 for c in range(2, dim):
                     acc[c, ln] += cc * (0.0 if coinc else X[c][i, t] - _known(know, nbuf, X, c, j, ln, t))
                 ndeg[ln] += np.int64(nb & coinc & (fv > 0.0))
+            if robust is not None:
+                w = np.float64(nb) * fv
+                racc[0, ln] += w
+                for a in range(dim):
+                    ea = (robust[1][a, j] - robust[1][a, i]) * w
+                    ra = _known(know, nbuf, X, a, j, ln, t) - X[a][i, t]
+                    racc[1 + a, ln] += ea
+                    racc[1 + dim + a, ln] += ra * w
+                    for b in range(dim):
+                        rb = _known(know, nbuf, X, b, j, ln, t) - X[b][i, t]
+                        racc[1 + 2 * dim + a * dim + b, ln] += ea * rb
             if consensus is not None:
                 m = np.float64(nb) * fv
                 acc[0, ln] += dx0 * m
@@ -1484,6 +1839,8 @@ def _lanes_robot(
                     acc[c, ln] += (X[c][i, t] - _known(know, nbuf, X, c, j, ln, t)) * m
             err[ln] = max(err[ln], abs(gap) * fv if nb else 0.0)
             dmin[ln] = min(dmin[ln], delta)
+    if robust is not None:
+        _lanes_robust_finish(B, dim, racc, acc, ndeg)
     # finish: the move of each lane (as _robot_block)
     for ln in range(B):
         t = t0 + ln
@@ -1495,6 +1852,8 @@ def _lanes_robot(
             scale = gradient[1]
         if consensus is not None:
             scale = consensus[1]
+        if robust is not None:
+            scale = robust[0]
         norm2 = 0.0
         for c in range(dim):
             v = scale * acc[c, ln]
@@ -1534,6 +1893,7 @@ def _lanes_law(
     newton,
     gradient,
     consensus,
+    robust,
     coincide_tol,
     know,
     radius2,
@@ -1569,6 +1929,7 @@ def _lanes_law(
             newton,
             gradient,
             consensus,
+            robust,
             coincide_tol,
             know,
             radius2,
@@ -1607,6 +1968,7 @@ def _lanes_law(
                     newton,
                     gradient,
                     consensus,
+                    robust,
                     coincide_tol,
                     know,
                     radius2,
@@ -1669,6 +2031,7 @@ def run_lanes(
     newton,
     gradient,
     consensus,
+    robust,
     coincide_tol,
     lanes,
     rule,
@@ -1751,6 +2114,7 @@ def run_lanes(
                 newton,
                 gradient,
                 consensus,
+                robust,
                 coincide_tol,
                 know,
                 radius2,
@@ -1841,6 +2205,7 @@ def lanes_step(
     newton,
     gradient,
     consensus,
+    robust,
     coincide_tol,
     lanes,
     direction,
@@ -1885,6 +2250,7 @@ def lanes_step(
             newton,
             gradient,
             consensus,
+            robust,
             coincide_tol,
             None,
             None,

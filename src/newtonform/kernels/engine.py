@@ -18,6 +18,7 @@ from .._tolerances import COINCIDE_TOL
 from ._formation import formation_arrays
 from ._loops import run_blocks, run_trials
 from .step import (
+    LAW_ROBUST,
     LawSpec,
     block_size,
     check_magnitude,
@@ -190,6 +191,8 @@ def run_batch(
         )
     run = run_trials if block >= n else run_blocks
     sens, sched, state = _conditions(sensing, update_prob, keys, p, n_trials, n)
+    if spec.law == LAW_ROBUST and spec.snapshot and sens is not None and sens[2] > 0:
+        laws = law_args(spec, farr, np.empty_like(p))
     for k0 in range(0, n_steps + 1, chunk):
         k1 = min(n_steps + 1, k0 + chunk)
         run(

@@ -38,6 +38,8 @@ __all__ = [
 
 #: Law codes of :class:`LawSpec`.
 LAW_NEWTON, LAW_GRADIENT_SQUARED, LAW_GRADIENT_DISTANCE, LAW_CONSENSUS = 0, 1, 2, 3
+#: Law code of ``newton-robust`` (:meth:`LawSpec.robust`).
+LAW_ROBUST = 4
 
 _WEIGHTINGS = {"error": W_ERROR, "inverse": W_INVERSE, "sum": W_SUM}
 _GRADIENTS = {"gradient-squared": LAW_GRADIENT_SQUARED, "gradient-distance": LAW_GRADIENT_DISTANCE}
@@ -47,12 +49,13 @@ _GRADIENTS = {"gradient-squared": LAW_GRADIENT_SQUARED, "gradient-distance": LAW
 class LawSpec:
     """A compiled formation law and its options.
 
-    Build with :meth:`newton`, :meth:`gradient` or :meth:`consensus`.
+    Build with :meth:`newton`, :meth:`gradient`, :meth:`consensus` or :meth:`robust`.
 
     Attributes
     ----------
     law : int
-        ``LAW_NEWTON``, ``LAW_GRADIENT_SQUARED``, ``LAW_GRADIENT_DISTANCE`` or ``LAW_CONSENSUS``.
+        ``LAW_NEWTON``, ``LAW_GRADIENT_SQUARED``, ``LAW_GRADIENT_DISTANCE``, ``LAW_CONSENSUS``
+        or ``LAW_ROBUST``.
     weighting : int
         Newton weighting code (eq. 19, 17, 12/14).
     singular_tol : float
@@ -60,7 +63,10 @@ class LawSpec:
     gain : float
         Gain of the baseline laws.
     offset : ndarray, shape (n_robots, dim), or None
-        Consensus offsets ``sum_j a_ij (c_i - c_j)``.
+        Consensus offsets ``sum_j a_ij (c_i - c_j)``; for ``newton-robust`` the template
+        centred on its centroid.
+    snapshot : bool
+        ``newton-robust``: a robot fits its own position at its observations' time stamp.
     """
 
     law: int
@@ -68,6 +74,7 @@ class LawSpec:
     singular_tol: float = DEFAULT_SINGULAR_TOL
     gain: float = 1.0
     offset: np.ndarray | None = field(default=None, repr=False)
+    snapshot: bool = False
 
     @classmethod
     def newton(cls, weighting: str = "error", singular_tol: float = DEFAULT_SINGULAR_TOL) -> LawSpec:
@@ -89,6 +96,12 @@ class LawSpec:
     def consensus(cls, offset: np.ndarray, gain: float) -> LawSpec:
         """Displacement consensus; ``offset`` is ``sum_j a_ij (c_i - c_j)``, shape ``(n_robots, dim)``."""
         return cls(LAW_CONSENSUS, gain=float(gain), offset=np.asarray(offset, dtype=np.float64))
+
+    @classmethod
+    def robust(cls, template: np.ndarray, gain: float, snapshot: bool = True) -> LawSpec:
+        """``newton-robust`` for ``template`` (shape ``(n_robots, dim)``) with gain ``g``."""
+        c = np.asarray(template, dtype=np.float64)
+        return cls(LAW_ROBUST, gain=float(gain), offset=c - c.mean(axis=0), snapshot=bool(snapshot))
 
 
 class KernelStep(NamedTuple):
@@ -151,19 +164,29 @@ def template_tuple(farr: FormationArrays):
     return farr.template
 
 
-def law_args(spec: LawSpec, farr: FormationArrays) -> tuple:
-    """The ``(newton, gradient, consensus)`` arguments of the compiled loops for ``spec``."""
+def law_args(spec: LawSpec, farr: FormationArrays, own=None) -> tuple:
+    """The ``(newton, gradient, consensus, robust)`` arguments of the compiled loops for ``spec``.
+
+    ``robust = (gain, template, snapshot, own)``: the centred template ``(max(dim, 2),
+    n_robots)``, and ``own`` the buffer ``(max(dim, 2), n_trials, n_robots)`` (or None)
+    holding each robot's own position at its observations' time stamp in the
+    robots-in-lanes engine.
+    """
     if spec.law == LAW_NEWTON:
-        return (spec.weighting, spec.singular_tol, ON_TARGET_TOL), None, None
+        return (spec.weighting, spec.singular_tol, ON_TARGET_TOL), None, None, None
     if spec.law == LAW_CONSENSUS:
         offset = np.zeros((farr.n_robots, max(farr.dim, 2)))
         offset[:, : farr.dim] = spec.offset
-        return None, None, (offset, spec.gain)
-    return None, (spec.law == LAW_GRADIENT_SQUARED, spec.gain), None
+        return None, None, (offset, spec.gain), None
+    if spec.law == LAW_ROBUST:
+        c = np.zeros((max(farr.dim, 2), farr.n_robots))
+        c[: farr.dim] = spec.offset.T
+        return None, None, None, (spec.gain, readonly(c), spec.snapshot, own)
+    return None, (spec.law == LAW_GRADIENT_SQUARED, spec.gain), None, None
 
 
 def kernel_step(
-    spec: LawSpec, positions, step_sizes, formation, *, observed=None, visible=None
+    spec: LawSpec, positions, step_sizes, formation, *, observed=None, visible=None, own=None
 ) -> KernelStep:
     """One step of ``spec``'s law for a batch.
 
@@ -177,6 +200,9 @@ def kernel_step(
         What each robot knows of the others (:meth:`newtonform.laws.Law.step`).
     visible : ndarray of bool, shape (n_trials, n_robots, n_robots), optional
         The pairs each robot uses (default the formation's adjacency).
+    own : ndarray, shape (n_trials, n_robots, dim), optional
+        Each robot's own position at its observations' time stamp (``newton-robust``
+        with the snapshot; default the present positions).
 
     Returns
     -------
@@ -214,13 +240,16 @@ def kernel_step(
         vis = np.ascontiguousarray(visible, dtype=np.bool_)
     elif obs is not None:
         vis = np.ascontiguousarray(np.broadcast_to(farr.adjacency[None], (n_trials, n, n)))
+    own_xs = None
+    if own is not None and spec.law == LAW_ROBUST and spec.snapshot:
+        own_xs = coordinate_major(np.asarray(own, dtype=np.float64))
     robots_step(
         xs,
         lam,
         farr.distances,
         template_tuple(farr),
         farr.adjacency,
-        *law_args(spec, farr),
+        *law_args(spec, farr, own_xs),
         COINCIDE_TOL,
         block,
         direction,

@@ -13,6 +13,7 @@ from .base import CompiledLaw, Law, StepOutput
 from .consensus import Consensus
 from .gradient import GradientDistance, GradientSquared
 from .newton_pairwise import WEIGHTINGS, NewtonPairwise
+from .newton_robust import NewtonRobust
 from .newton_single import NewtonSingle
 
 __all__ = [
@@ -23,6 +24,7 @@ __all__ = [
     "GradientSquared",
     "Law",
     "NewtonPairwise",
+    "NewtonRobust",
     "NewtonSingle",
     "StepOutput",
     "WEIGHTINGS",
@@ -36,7 +38,7 @@ LAWS = Registry("law", default="newton-pairwise", label="method")
 #: Register a law class under its ``name`` (a class decorator).
 register = LAWS.register
 
-for _cls in (NewtonPairwise, NewtonSingle, GradientSquared, GradientDistance, Consensus):
+for _cls in (NewtonPairwise, NewtonSingle, GradientSquared, GradientDistance, Consensus, NewtonRobust):
     register(_cls)
 
 

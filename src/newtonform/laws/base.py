@@ -78,6 +78,8 @@ class Law(Stage):
 
     kind: ClassVar[str] = "law"
     min_dim: ClassVar[int] = 1
+    #: Whether :meth:`_step` takes ``own`` (each robot's position at its observations' time stamp).
+    uses_own_stamp: ClassVar[bool] = False
 
     def __init__(self, formation: Formation, **options):
         super().__init__(**options)
@@ -106,6 +108,7 @@ class Law(Stage):
         *,
         observed: np.ndarray | None = None,
         visible: np.ndarray | None = None,
+        own: np.ndarray | None = None,
     ) -> StepOutput:
         """One step of every robot in every trial.
 
@@ -122,6 +125,10 @@ class Law(Stage):
             ``visible[t, i, j]``: robot ``i`` uses robot ``j`` this step (it is a
             neighbour in the formation's graph and within sensing range);
             default the formation's adjacency.
+        own : ndarray, shape (n_trials, n_robots, dim), optional
+            Each robot's own position at the time stamp of its observations (under a
+            sensing delay of D steps, ``X_i(k - D)``); default ``positions``. Only laws
+            with ``uses_own_stamp`` use it.
 
         Returns
         -------
@@ -140,6 +147,10 @@ class Law(Stage):
             raise InputError(f"observed must have shape {(t, n, n, dim)}; got {observed.shape}")
         if visible is not None and (visible.shape != (t, n, n) or visible.dtype != bool):
             raise InputError(f"visible must be a bool array of shape {(t, n, n)}")
+        if own is not None and np.shape(own) != positions.shape:
+            raise InputError(f"own must have shape {positions.shape}; got {np.shape(own)}")
+        if own is not None and self.uses_own_stamp:
+            return self._step(positions, step_sizes, observed, visible, own=own)
         return self._step(positions, step_sizes, observed, visible)
 
     @abstractmethod
