@@ -14,9 +14,15 @@ the negative gradient of ``V = 1/2 sum_{i<j} (||p_i - p_j|| - d_ij)^2``.
 
 Each robot moves ``gain * u_i``, shortened to ``lambda_i`` when longer (the
 Newton methods' step length, so all laws share one top speed). The default gain
-is ``1 / L`` with ``L`` a Gershgorin bound on the Hessian of ``V`` at the
-formation (``4 deg d_max^2`` and ``2 deg`` respectively, ``deg`` the largest
-number of neighbours): the unclipped, linearized step then contracts.
+(``gain_rule="gershgorin"``) is ``1 / L`` with ``L`` a Gershgorin bound on the
+Hessian of ``V`` at the formation (``4 deg d_max^2`` and ``2 deg`` respectively,
+``deg`` the largest number of neighbours): the unclipped, linearized step then
+contracts. ``gain_rule="stability-bound"`` takes ``0.9 * 2 / lambda_max(H)`` with
+``H`` the Hessian of ``V`` at the template: ``2 R^T R`` (squared) and ``Rn^T Rn``
+(distance), ``R`` the rigidity matrix and ``Rn`` its rows divided by ``d_ij``. The
+linearized iteration ``x <- x - k H x`` is stable exactly for ``k < 2 / lambda_max``;
+the bound's gain is 4-5 times the Gershgorin one on the paper's shapes, which shortens
+the slow end of the convergence (``docs/methods.md``).
 
 ``step`` runs the compiled kernel (:mod:`newtonform.kernels`); ``_step_numpy`` is the
 NumPy-vectorized reference it is tested and benchmarked against.
@@ -28,20 +34,81 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..exceptions import InputError
 from ..formation import Formation
+from ..options import Option
+from ..rigidity import rigidity_matrix
 from ._geometry import clipped_moves, pair_geometry, pair_summaries
 from .base import GAIN_OPTION, CompiledLaw, StepOutput
 
-__all__ = ["GradientSquared", "GradientDistance"]
+__all__ = ["GradientSquared", "GradientDistance", "GAIN_RULES", "template_hessian", "stability_gain"]
+
+#: Choices of ``gain_rule``: how a gradient law's gain is chosen when ``gain`` is not given.
+GAIN_RULES = ("gershgorin", "stability-bound")
+
+#: The fraction of the stability bound ``2 / lambda_max`` that ``stability-bound`` takes.
+STABILITY_FRACTION = 0.9
+
+
+def template_hessian(formation: Formation, kind: str) -> np.ndarray:
+    """The Hessian of a gradient law's potential at the formation's template.
+
+    Parameters
+    ----------
+    formation : Formation
+    kind : {"squared", "distance"}
+        ``V = 1/4 sum (||p_i - p_j||^2 - d^2)^2`` (``H = 2 R^T R``) or
+        ``V = 1/2 sum (||p_i - p_j|| - d)^2`` (``H = Rn^T Rn``), sums over the edges.
+
+    Returns
+    -------
+    ndarray, shape (n_robots * dim, n_robots * dim)
+        Robot-major (``p_0x, p_0y, p_1x, ...``).
+    """
+    edges = np.asarray(formation.edges, dtype=np.int64).reshape(-1, 2)
+    r = rigidity_matrix(formation.template, edges)
+    if kind == "squared":
+        return 2.0 * r.T @ r
+    if kind == "distance":
+        c = np.asarray(formation.template, dtype=float)
+        lengths = np.linalg.norm(c[edges[:, 0]] - c[edges[:, 1]], axis=1)
+        rn = r / lengths[:, None]
+        return rn.T @ rn
+    raise InputError(f"kind must be 'squared' or 'distance'; got {kind!r}")
+
+
+def stability_gain(formation: Formation, kind: str) -> float:
+    """``0.9 * 2 / lambda_max(H)``, ``H`` = :func:`template_hessian` (``kind`` squared or distance)."""
+    lmax = float(np.linalg.eigvalsh(template_hessian(formation, kind))[-1])
+    return STABILITY_FRACTION * 2.0 / lmax
 
 
 class _GradientLaw(CompiledLaw):
-    options: ClassVar[tuple] = (GAIN_OPTION,)
+    options: ClassVar[tuple] = (
+        GAIN_OPTION,
+        Option(
+            "gain_rule",
+            str,
+            "gershgorin",
+            "gradient laws' gain when gain is not given: 1 / a Gershgorin bound on the Hessian "
+            "(gershgorin) or 0.9 * 2 / its largest eigenvalue at the template (stability-bound)",
+            choices=GAIN_RULES,
+        ),
+    )
+    _potential: ClassVar[str] = ""
 
     def __init__(self, formation: Formation, **options):
         super().__init__(formation, **options)
+        rule = self.values["gain_rule"]
         if self.values["gain"] is None:
-            self.values["gain"] = self.default_gain(formation)
+            if rule == "stability-bound":
+                self.values["gain"] = stability_gain(formation, self._potential)
+            else:
+                self.values["gain"] = self.default_gain(formation)
+        elif rule != "gershgorin":
+            raise InputError(
+                f"{self.name}: give gain or gain_rule={rule!r}, not both (got gain={self.values['gain']:g})"
+            )
 
     @property
     def gain(self) -> float:
@@ -79,9 +146,12 @@ class GradientSquared(_GradientLaw):
     formation : Formation
     gain : float, optional
         Default ``1 / (4 deg d_max^2)``.
+    gain_rule : {"gershgorin", "stability-bound"}, default "gershgorin"
+        The gain when ``gain`` is not given (see the module docstring).
     """
 
     name: ClassVar[str] = "gradient-squared"
+    _potential: ClassVar[str] = "squared"
 
     @staticmethod
     def default_gain(formation: Formation) -> float:
@@ -102,9 +172,12 @@ class GradientDistance(_GradientLaw):
     formation : Formation
     gain : float, optional
         Default ``1 / (2 deg)``.
+    gain_rule : {"gershgorin", "stability-bound"}, default "gershgorin"
+        The gain when ``gain`` is not given (see the module docstring).
     """
 
     name: ClassVar[str] = "gradient-distance"
+    _potential: ClassVar[str] = "distance"
 
     @staticmethod
     def default_gain(formation: Formation) -> float:
