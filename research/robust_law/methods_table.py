@@ -10,6 +10,7 @@ interval, median steps, steps / physical limit, steps to 1e-6, failure classes).
     nice -n 19 .venv/bin/python research/robust_law/methods_table.py sensing --trials 500
     nice -n 19 .venv/bin/python research/robust_law/methods_table.py 3d --trials 200
     nice -n 19 .venv/bin/python research/robust_law/methods_table.py sparse --trials 500
+    nice -n 19 .venv/bin/python research/robust_law/methods_table.py large --trials 1
 """
 
 from __future__ import annotations
@@ -169,15 +170,45 @@ def cmd_sparse(a):
             print(summarize(name, err, tail, lim, f.template, f" ({time.time() - t:.0f} s)"), flush=True)
 
 
+def cmd_large(a):
+    """N = 1000 (25 x 40 grid, spacing 0.2, complete graph), one start, the compiled engine."""
+    g = np.stack(np.meshgrid(np.arange(40), np.arange(25)), -1).reshape(-1, 2) * 0.2
+    f = nf.Formation.from_points(g.astype(float), name="grid-25x40")
+    x0 = nf.random_initial_positions(f, n_trials=a.trials, rng=a.seed)
+    t = time.time()
+    lim = limit.physical_limit(x0, f.template, LAM)
+    print(f"\n### N = 1000 (25 x 40 grid, spacing 0.2), {a.trials} start(s) (seed {a.seed}); limit {lim} "
+          f"({time.time() - t:.0f} s)\n")
+    print("| law | condition | final max err | steps to 0.05 | steps / limit | steps to 1e-6 | wall |")
+    print("|---|---|---|---|---|---|---|")
+    for method, opts in (
+        ("newton-robust", {}),
+        ("newton-robust", {"noise_std": 0.05}),
+        ("newton-robust", {"delay_steps": 5}),
+        ("gradient-squared", {"gain_rule": "stability-bound"}),
+        ("newton-pairwise", {}),
+    ):
+        t = time.time()
+        b = nf.simulate_batch(f, x0, n_steps=a.steps, method=method, record_every=None, seed=1, **opts)
+        err = b.max_error
+        k = convergence_steps(err, TOL)
+        k6 = convergence_steps(err, 1e-6)
+        cond = ", ".join(f"{k_}={v}" for k_, v in opts.items()) or "nominal"
+        print(f"| {method} | {cond} | {np.round(err[:, -1], 6)} | {k} | {np.round(k / lim, 3)} | {k6} | "
+              f"{time.time() - t:.0f} s |", flush=True)
+
+
 def main():
     p = argparse.ArgumentParser()
-    p.add_argument("cmd", choices=["nominal", "sensing", "3d", "sparse"])
+    p.add_argument("cmd", choices=["nominal", "sensing", "3d", "sparse", "large"])
     p.add_argument("--trials", type=int, default=2000)
     p.add_argument("--seed", type=int, default=12345)
     p.add_argument("--laws", default="")
+    p.add_argument("--steps", type=int, default=1500, help="steps of the large run")
     p.add_argument("--single", action="store_true", help="also newton-single (NumPy loop, slow)")
     a = p.parse_args()
-    {"nominal": cmd_nominal, "sensing": cmd_sensing, "3d": cmd_3d, "sparse": cmd_sparse}[a.cmd](a)
+    cmds = {"nominal": cmd_nominal, "sensing": cmd_sensing, "3d": cmd_3d, "sparse": cmd_sparse, "large": cmd_large}
+    cmds[a.cmd](a)
 
 
 if __name__ == "__main__":
