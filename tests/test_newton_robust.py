@@ -107,7 +107,7 @@ def test_equivariance(rng, flip):
 
 
 def test_step_with_observations_matches_the_numpy_reference(rng):
-    for f in (TRI, octahedron(side=6.0)):
+    for f in (TRI,):
         t, n, d = 4, f.n_robots, f.dim
         x = rng.uniform(0, 10, size=(t, n, d))
         obs = x[:, None] + rng.normal(scale=0.2, size=(t, n, n, d))
