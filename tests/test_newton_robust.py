@@ -298,3 +298,16 @@ def test_gain_rule_options():
         make_law("consensus", TRI, gain_rule="stability-bound")
     p = nf.build_pipeline(PAR, method="gradient-distance", gain_rule="stability-bound").params()
     assert p["gain_rule"] == "stability-bound" and p["gain"] == pytest.approx(stability_gain(PAR, "distance"))
+
+
+def test_one_dimensional_formation(rng):
+    # O(1) is {+1, -1}: the fit may mirror the line; the compiled engine pads it to 2-D
+    f = nf.Formation.from_points([[0.0], [1.0], [3.0], [6.0]])
+    x0 = rng.uniform(0, 10, size=(6, 4, 1))
+    b = nf.simulate_batch(f, x0, n_steps=1500, method="newton-robust", record_every=None)
+    assert (b.max_error[:, -1] < 1e-9).all()
+    lam = np.full((6, 4), 0.01)
+    law = NewtonRobust(f)
+    np.testing.assert_allclose(
+        law.step(x0, lam).displacement, law._step_numpy(x0, lam).displacement, atol=1e-15
+    )
