@@ -311,3 +311,10 @@ def test_one_dimensional_formation(rng):
     np.testing.assert_allclose(
         law.step(x0, lam).displacement, law._step_numpy(x0, lam).displacement, atol=1e-15
     )
+
+
+def test_stability_bound_refuses_a_dense_hessian_too_large():
+    pts = np.stack(np.meshgrid(np.arange(50.0), np.arange(41.0)), -1).reshape(-1, 2)
+    big = nf.Formation.from_points(pts, distance_storage="template")
+    with pytest.raises(nf.InputError, match="needs n_robots \\* dim <= 4000"):
+        make_law("gradient-squared", big, gain_rule="stability-bound")

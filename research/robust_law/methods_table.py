@@ -188,6 +188,8 @@ def cmd_large(a):
         ("gradient-squared", {"gain_rule": "stability-bound"}),
         ("newton-pairwise", {}),
     ):
+        if a.laws and method not in a.laws.split(","):
+            continue
         t = time.time()
         b = nf.simulate_batch(f, x0, n_steps=a.steps, method=method, record_every=None, seed=1, **opts)
         err = b.max_error

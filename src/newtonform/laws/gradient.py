@@ -37,7 +37,6 @@ import numpy as np
 from ..exceptions import InputError
 from ..formation import Formation
 from ..options import Option
-from ..rigidity import rigidity_matrix
 from ._geometry import clipped_moves, pair_geometry, pair_summaries
 from .base import GAIN_OPTION, CompiledLaw, StepOutput
 
@@ -50,6 +49,11 @@ GAIN_RULES = ("gershgorin", "stability-bound")
 STABILITY_FRACTION = 0.9
 
 
+#: Largest ``n_robots * dim`` for which ``gain_rule="stability-bound"`` is computed (a dense
+#: eigenvalue problem of that order: 4000 takes about 0.5 GB and seconds).
+MAX_HESSIAN_ORDER = 4000
+
+
 def template_hessian(formation: Formation, kind: str) -> np.ndarray:
     """The Hessian of a gradient law's potential at the formation's template.
 
@@ -58,23 +62,41 @@ def template_hessian(formation: Formation, kind: str) -> np.ndarray:
     formation : Formation
     kind : {"squared", "distance"}
         ``V = 1/4 sum (||p_i - p_j||^2 - d^2)^2`` (``H = 2 R^T R``) or
-        ``V = 1/2 sum (||p_i - p_j|| - d)^2`` (``H = Rn^T Rn``), sums over the edges.
+        ``V = 1/2 sum (||p_i - p_j|| - d)^2`` (``H = Rn^T Rn``), sums over the edges,
+        ``R`` the rigidity matrix (:func:`newtonform.rigidity.rigidity_matrix`) and ``Rn``
+        its rows divided by ``d_ij``.
 
     Returns
     -------
     ndarray, shape (n_robots * dim, n_robots * dim)
-        Robot-major (``p_0x, p_0y, p_1x, ...``).
+        Robot-major (``p_0x, p_0y, p_1x, ...``), assembled block by block (``R`` itself,
+        ``n_edges x n_robots dim``, is never formed).
+
+    Raises
+    ------
+    InputError
+        ``kind`` is unknown, or ``n_robots * dim`` exceeds :data:`MAX_HESSIAN_ORDER`.
     """
-    edges = np.asarray(formation.edges, dtype=np.int64).reshape(-1, 2)
-    r = rigidity_matrix(formation.template, edges)
+    if kind not in ("squared", "distance"):
+        raise InputError(f"kind must be 'squared' or 'distance'; got {kind!r}")
+    c = np.asarray(formation.template, dtype=float)
+    n, dim = c.shape
+    if n * dim > MAX_HESSIAN_ORDER:
+        raise InputError(
+            f"gain_rule='stability-bound' needs n_robots * dim <= {MAX_HESSIAN_ORDER} (a dense Hessian); "
+            f"this formation has {n} x {dim}: give gain instead"
+        )
+    diff = c[:, None, :] - c[None, :, :]  # (n, n, dim)
+    w = formation.adjacency.astype(float)
     if kind == "squared":
-        return 2.0 * r.T @ r
-    if kind == "distance":
-        c = np.asarray(formation.template, dtype=float)
-        lengths = np.linalg.norm(c[edges[:, 0]] - c[edges[:, 1]], axis=1)
-        rn = r / lengths[:, None]
-        return rn.T @ rn
-    raise InputError(f"kind must be 'squared' or 'distance'; got {kind!r}")
+        w = 2.0 * w
+    else:
+        sq = np.einsum("ijk,ijk->ij", diff, diff)
+        w = np.divide(w, sq, out=np.zeros_like(w), where=sq > 0)
+    blocks = -w[:, :, None, None] * diff[:, :, :, None] * diff[:, :, None, :]  # (n, n, dim, dim)
+    idx = np.arange(n)
+    blocks[idx, idx] = -blocks.sum(axis=1)
+    return blocks.transpose(0, 2, 1, 3).reshape(n * dim, n * dim)
 
 
 def stability_gain(formation: Formation, kind: str) -> float:
