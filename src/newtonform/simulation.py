@@ -6,10 +6,11 @@ through it. A step is a pipeline of stages (:mod:`newtonform.pipeline`); step ``
 1. sensing: what each robot knows of the others at step ``k`` (exact current
    positions in the paper; delayed, lossy, noisy or range-limited otherwise);
 2. law: every robot's move from its own position and that knowledge, with the
-   step sizes ``lambda_i(k)`` (NOTES.md section 2, eq. 15);
+   step sizes ``lambda_i(k)`` (docs/paper-reading.md section 2, eq. 15);
 3. safety: a filter between the moves and the vehicles (none by default);
 4. vehicle: the robots follow their moves (single integrators:
-   ``X_i(k+1) = X_i(k) + move_i``);
+   ``X_i(k+1) = X_i(k) + move_i``; unicycles steer their look-ahead points,
+   double integrators track their waypoints: ``newtonform.vehicles``);
 5. schedule: only the robots that update this step move (all, in the paper);
 6. step rule: ``lambda_i(k+1)`` from ``lambda_i(k)`` and ``xi_ij(k)`` (the
    adaptive rule halves it, section II).
@@ -17,9 +18,10 @@ through it. A step is a pipeline of stages (:mod:`newtonform.pipeline`); step ``
 The driving loop is short on purpose, so that users can write their own::
 
     p = build_pipeline(formation, method="newton-pairwise", step_rule="adaptive")
+    state = p.vehicle.init_state(x, keys)  # x: (n_trials, n_robots, dim), the bodies
     for k in range(n_steps):
-        out = p.law.step(x, lam)         # x: (n_trials, n_robots, dim)
-        x = x + out.displacement
+        out = p.law.step(state.points, lam)
+        state = p.vehicle.move(state, out.displacement)  # single integrators: points + move
         lam = p.step_rule.update(lam, out.max_error)
 
 When every stage of the pipeline has a compiled implementation (each stage's
@@ -46,16 +48,13 @@ from ._validation import check_array, check_float, check_int
 from .exceptions import FormationError, InputError
 from .formation import Formation
 from .pipeline import Pipeline, build_pipeline
+from .stepping import Stepper, true_stats
 from .trajectory import BatchResult, Trajectory
 
 __all__ = ["simulate", "simulate_batch", "random_initial_positions", "DEFAULT_BOX", "DEFAULT_WINDOW"]
 
 #: Default region of random initial positions: uniform in ``[0, 10]^dim``.
 DEFAULT_BOX = (0.0, 10.0)
-
-#: A filtered move counts as changed when it differs from the nominal move by more than
-#: this fraction of the robot's step size (``n_filter_active``).
-_CHANGED_RTOL = 1e-9
 
 #: Default number of final steps over which steady-state errors are measured
 #: (and over which a noisy run must stay below tolerance to count as converged).
@@ -99,15 +98,21 @@ def random_initial_positions(
         Default the formation's. With a radius > 0 no two robots overlap (centres at
         least ``2 robot_radius`` apart).
 
-    With neither obstacles nor a radius the draws are the plain uniform ones. Otherwise
-    each configuration is drawn robot by robot by rejection (uniform candidates until one
-    fits, :meth:`newtonform.world.World.sample_free`), the whole configuration again when
-    a robot finds no room; the result still depends only on ``rng``.
+    Returns
+    -------
+    ndarray, shape (n_robots, dim) or (n_trials, n_robots, dim)
 
     Raises
     ------
     InputError
         When no configuration fits after many draws (the box is too small).
+
+    Notes
+    -----
+    With neither obstacles nor a radius the draws are the plain uniform ones. Otherwise
+    each configuration is drawn robot by robot by rejection (uniform candidates until one
+    fits, :meth:`newtonform.world.World.sample_free`), the whole configuration again when
+    a robot finds no room; the result still depends only on ``rng``.
     """
     f = _resolve_formation(formation)
     low, high = _check_box(box, "random_initial_positions")
@@ -279,9 +284,10 @@ def simulate_batch(
         step_rule=step_rule,
         **options,
     )
+    pipe.vehicle.check_dim(f.dim)
     scene = _scene(pipe, f, x, n_steps)
     f = scene.formation
-    random = pipe.sensing.needs_knowledge or not pipe.schedule.is_synchronous
+    random = pipe.sensing.needs_knowledge or not pipe.schedule.is_synchronous or pipe.vehicle.uses_keys
     keys = trial_keys(seed, n_trials) if random else np.zeros(n_trials, dtype=np.uint64)
 
     every = record_every or max(n_steps, 1)
@@ -297,6 +303,8 @@ def simulate_batch(
     )
     rec_steps = sorted(set(range(0, n_steps + 1, every)) | {0, n_steps})
     compiled = None if scene.active else pipe.compiled()
+    if compiled is None:
+        _check_numpy_memory(pipe.law, n_trials)
     if compiled is not None:
         from .kernels import check_magnitude
 
@@ -323,8 +331,14 @@ def simulate_batch(
                 sensing=compiled["sensing"],
                 update_prob=compiled["schedule"],
                 keys=keys,
+                vehicle=compiled["vehicle"],
+                vehicle_state=None if compiled["vehicle"] == 0 else pipe.vehicle.init_state(x, keys),
             )
             arrays = dict(
+                headings=run.headings,
+                velocities=run.velocities,
+                n_saturated=run.n_saturated,
+                max_waypoint_lag=run.max_waypoint_lag,
                 positions=run.positions,
                 step_sizes=run.step_sizes,
                 max_error=run.max_error,
@@ -485,7 +499,6 @@ def _run_numpy(
 
         tracking = np.empty((n_trials, n_steps + 1))
         motion_shape = np.empty((n_trials, n_steps + 1))
-    filter_status = getattr(pipe.safety, "filter_status", None)
     filtering = pipe.safety.name != "none"
     n_stops = np.zeros(n_trials, dtype=np.int64)
     n_active = np.zeros(n_trials, dtype=np.int64)
@@ -502,63 +515,46 @@ def _run_numpy(
     tail_positions = np.empty((n_trials, tail + 1, f.n_robots, f.dim)) if tail else None
     if tail_positions is not None and n_steps == tail:
         tail_positions[:, 0] = x
-    sensed = None if pipe.sensing.is_ideal else pipe.sensing.start(x, keys, f.adjacency)
+    vehicle = pipe.vehicle
+    state = vehicle.init_state(x, keys)
+    records = _vehicle_records(state, len(rec_steps))
+    x = state.points
+    stepper = Stepper(
+        pipe, f, x, lam, keys, world=scene.world, reference=ref, tracking_gain=scene.tracking_gain
+    )
     for k in range(n_steps + 1):
-        observed = visible = own = None
-        if sensed is not None:
-            observed, visible = sensed.observe(k, x)
-            own = sensed.stamp
-        out = pipe.law.step(x, lam, observed=observed, visible=visible, own=own)
-        if sensed is None:
-            max_error[:, k] = out.max_error.max(axis=1)
-            dmin = out.min_distance
+        sensed = stepper.sense(x)
+        if vehicle.errors_of_bodies:
+            max_error[:, k], dmin = true_stats(state.bodies, f)
         else:
-            err, dmin = _true_stats(x, f)
-            max_error[:, k] = err
+            max_error[:, k] = sensed.max_error
+            dmin = sensed.min_distance
         np.minimum(min_distance, dmin, out=min_distance)
         if contacts is not None:
-            contacts.record(k, x, dmin)
+            bodies = state.bodies
+            contacts.record(k, bodies, dmin if bodies is x else true_stats(bodies, f)[1])
         if ref is not None:
             tracking[:, k] = np.linalg.norm(x.mean(axis=1) - ref[k], axis=-1)
             motion_shape[:, k] = shape_error(x, f.template)
         if k == n_steps:
             break
-        n_degenerate += out.n_degenerate
-        nominal = out.displacement
-        if ref is not None:
-            from .reference import tracking_moves
-
-            nominal = tracking_moves(nominal, x, lam, ref[k], ref[k + 1], scene.tracking_gain)
-        if not filtering:
-            disp = nominal
-        elif filter_status is not None:
-            disp, status = filter_status(x, nominal, lam, robot_radius=scene.radius, world=scene.world)
-            n_stops += status != 0
-            changed = (np.abs(disp - nominal).max(axis=2) > _CHANGED_RTOL * lam).any(axis=1)
-            n_active += changed
-            last_active[changed] = k
-        else:
-            disp = pipe.safety.filter(x, nominal, lam)
-        bad = ~np.isfinite(disp).all(axis=(1, 2))
-        if bad.any():
-            disp[bad] = 0.0
-            failed |= bad
-        new_lam = pipe.step_rule.update(lam, out.max_error)
-        if not pipe.schedule.is_synchronous:
-            active = pipe.schedule.active(k, keys, f.n_robots)
-            disp = np.where(active[..., None], disp, 0.0)
-            new_lam = np.where(active, new_lam, lam)
-        path_length += np.sqrt(np.einsum("tik,tik->ti", disp, disp))
-        if pipe.vehicle.name == "single-integrator":
-            x += disp
-        else:
-            x = pipe.vehicle.move(x, disp)
-        lam = new_lam
+        n_degenerate += sensed.law.n_degenerate
+        move = stepper.move(x, sensed)
+        disp = move.displacement
+        n_stops += move.stopped
+        n_active += move.changed
+        last_active[move.changed] = k
+        failed |= move.failed
+        state = vehicle.move(state, disp)
+        x = state.points
+        path_length += state.step_length
+        lam = stepper.step_sizes
         r = rec_index.get(k + 1)
         if r is not None:
-            positions[:, r], sizes[:, r] = x, lam
+            positions[:, r], sizes[:, r] = state.bodies, lam
+            _record_vehicle(records, r, state)
         if tail_positions is not None and k + 1 >= n_steps - tail:
-            tail_positions[:, k + 1 - (n_steps - tail)] = x
+            tail_positions[:, k + 1 - (n_steps - tail)] = state.bodies
         if bar is not None:
             bar.update(1)
     return dict(
@@ -570,10 +566,32 @@ def _run_numpy(
         n_degenerate=n_degenerate,
         failed=failed,
         tail_positions=tail_positions,
+        **records,
+        n_saturated=state.n_saturated,
+        max_waypoint_lag=state.max_lag,
         **_scene_stats(
             contacts, n_trials, filtering, (n_stops, n_active, last_active), tracking, motion_shape
         ),
     )
+
+
+def _vehicle_records(state, n_records: int) -> dict:
+    """The recorded ``headings`` and ``velocities`` (None where the model has none), slot 0 set."""
+    out = {"headings": None, "velocities": None}
+    if state.heading is not None:
+        out["headings"] = np.empty((*state.heading.shape[:1], n_records, state.heading.shape[1]))
+    if state.velocity is not None:
+        out["velocities"] = np.empty((state.velocity.shape[0], n_records, *state.velocity.shape[1:]))
+    _record_vehicle(out, 0, state)
+    return out
+
+
+def _record_vehicle(records: dict, r: int, state) -> None:
+    """Store the state's headings and velocities in record slot ``r``."""
+    if records["headings"] is not None:
+        records["headings"][:, r] = state.heading
+    if records["velocities"] is not None:
+        records["velocities"][:, r] = state.velocity
 
 
 def _scene_stats(contacts, n_trials: int, filtering: bool, counts, tracking, motion_shape) -> dict:
@@ -584,18 +602,6 @@ def _scene_stats(contacts, n_trials: int, filtering: bool, counts, tracking, mot
     if tracking is not None:
         out["tracking_error"], out["motion_shape_error"] = tracking, motion_shape
     return out
-
-
-def _true_stats(x: np.ndarray, f: Formation) -> tuple[np.ndarray, np.ndarray]:
-    """Max pair error over the controlled pairs and min distance of true positions ``(n_trials, n, dim)``."""
-    from .metrics import pair_distances
-
-    d = pair_distances(x)
-    n = f.n_robots
-    err = np.abs(d - np.asarray(f.distances))
-    err = np.where(f.adjacency[None], err, 0.0).max(axis=(1, 2))
-    off = ~np.eye(n, dtype=bool)
-    return err, d[:, off].min(axis=1)
 
 
 def simulate(
@@ -715,6 +721,20 @@ def _progress(total: int, enabled, desc: str):
     from tqdm.auto import tqdm
 
     return tqdm(total=total, desc=desc, unit="step", leave=False, file=sys.stderr)
+
+
+def _check_numpy_memory(law, n_trials: int) -> None:
+    """Refuse up front a run of the NumPy loop whose step temporaries would not fit in memory."""
+    from ._memory import check_fits
+
+    n = law.formation.n_robots
+    check_fits(
+        law.numpy_step_bytes(n_trials),
+        f"{law.name} with {n} robots runs in NumPy with {n} x {n} pair arrays per trial "
+        f"({n_trials} trial(s)) and",
+        "use fewer robots, or a law with a compiled kernel (newton-pairwise, gradient-squared, "
+        "gradient-distance, consensus) and no robot radius, world or path",
+    )
 
 
 def _check_memory(

@@ -2,7 +2,7 @@
 
 A law is bound to one :class:`~newtonform.formation.Formation` and maps a
 batch of positions to the moves of one synchronous step (every robot moves from
-the step-``k`` positions, NOTES.md section 2).
+the step-``k`` positions, docs/paper-reading.md section 2).
 
 Shapes: positions ``(n_trials, n_robots, dim)``; step sizes
 ``(n_trials, n_robots)``.
@@ -95,6 +95,32 @@ class Law(Stage):
         super().__init_subclass__(**kwargs)
         if "_step" in cls.__dict__ and "kernel" not in cls.__dict__:
             cls.kernel = Law.kernel  # a new Python step is not what an inherited kernel computes
+
+    def numpy_step_bytes(self, n_trials: int) -> float:
+        """Bytes of the temporaries one step of the NumPy reference builds for ``n_trials`` trials.
+
+        About ``4 dim + 8`` float64 arrays of shape ``(n_trials, n_robots, n_robots)``
+        (:mod:`newtonform.laws._geometry`: differences, unit vectors, moving targets,
+        distances, gaps, errors, masks). What :func:`newtonform.simulate_batch` checks
+        against the available memory before it runs the NumPy loop.
+        """
+        f = self.formation
+        return 8.0 * n_trials * float(f.n_robots) ** 2 * (4 * f.dim + 8)
+
+    @property
+    def distance_matrix(self) -> np.ndarray:
+        """The desired distances as an ``(n_robots, n_robots)`` array, for the NumPy references.
+
+        ``formation.distances`` itself, or, for a formation with template storage, the
+        matrix computed once from the template (the compiled laws never need it).
+        """
+        d = self.formation.distances
+        if isinstance(d, np.ndarray):
+            return d
+        cached = self.__dict__.get("_distance_matrix")
+        if cached is None:
+            cached = self.__dict__["_distance_matrix"] = np.asarray(d)
+        return cached
 
     @property
     def config(self) -> dict:

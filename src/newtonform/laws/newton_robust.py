@@ -218,6 +218,6 @@ class NewtonRobust(CompiledLaw):
             observed=observed,
             own=own if self.snapshot else None,
         )
-        g = pair_geometry(positions, f.distances, observed)
+        g = pair_geometry(positions, self.distance_matrix, observed)
         max_err, min_dist = pair_summaries(g, adj)
         return StepOutput(clipped_moves(a, self.gain, step_sizes), max_err, min_dist, degenerate.sum(axis=1))
