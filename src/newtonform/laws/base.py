@@ -10,6 +10,7 @@ Shapes: positions ``(n_trials, n_robots, dim)``; step sizes
 
 from __future__ import annotations
 
+import inspect
 from abc import abstractmethod
 from dataclasses import dataclass
 from typing import ClassVar
@@ -78,8 +79,9 @@ class Law(Stage):
 
     kind: ClassVar[str] = "law"
     min_dim: ClassVar[int] = 1
-    #: Whether :meth:`_step` takes ``own`` (each robot's position at its observations' time stamp).
-    uses_own_stamp: ClassVar[bool] = False
+    #: Whether :meth:`_step` takes ``own`` (each robot's position at its observations' time
+    #: stamp): set for each subclass from its ``_step``'s signature.
+    _takes_own: ClassVar[bool] = False
 
     def __init__(self, formation: Formation, **options):
         super().__init__(**options)
@@ -95,6 +97,8 @@ class Law(Stage):
         super().__init_subclass__(**kwargs)
         if "_step" in cls.__dict__ and "kernel" not in cls.__dict__:
             cls.kernel = Law.kernel  # a new Python step is not what an inherited kernel computes
+        if "_step" in cls.__dict__:
+            cls._takes_own = "own" in inspect.signature(cls._step).parameters
 
     def numpy_step_bytes(self, n_trials: int) -> float:
         """Bytes of the temporaries one step of the NumPy reference builds for ``n_trials`` trials.
@@ -154,7 +158,7 @@ class Law(Stage):
         own : ndarray, shape (n_trials, n_robots, dim), optional
             Each robot's own position at the time stamp of its observations (under a
             sensing delay of D steps, ``X_i(k - D)``); default ``positions``. Only laws
-            with ``uses_own_stamp`` use it.
+            whose ``_step`` takes an ``own`` argument get it.
 
         Returns
         -------
@@ -175,7 +179,7 @@ class Law(Stage):
             raise InputError(f"visible must be a bool array of shape {(t, n, n)}")
         if own is not None and np.shape(own) != positions.shape:
             raise InputError(f"own must have shape {positions.shape}; got {np.shape(own)}")
-        if own is not None and self.uses_own_stamp:
+        if own is not None and self._takes_own:
             return self._step(positions, step_sizes, observed, visible, own=own)
         return self._step(positions, step_sizes, observed, visible)
 

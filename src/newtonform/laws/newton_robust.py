@@ -154,7 +154,6 @@ class NewtonRobust(CompiledLaw):
     """
 
     name: ClassVar[str] = "newton-robust"
-    uses_own_stamp: ClassVar[bool] = True
     options: ClassVar[tuple] = (
         Option(
             "robust_gain",
