@@ -113,7 +113,7 @@ class _GradientLaw(CompiledLaw):
             "gain_rule",
             str,
             "gershgorin",
-            "gradient laws' gain when gain is not given: 1 / a Gershgorin bound on the Hessian "
+            "the gain when gain is not given: 1 / a Gershgorin bound on the Hessian "
             "(gershgorin) or 0.9 * 2 / its largest eigenvalue at the template (stability-bound)",
             choices=GAIN_RULES,
         ),

@@ -159,7 +159,7 @@ class NewtonRobust(CompiledLaw):
             "robust_gain",
             float,
             0.1,
-            "newton-robust: the move is min(lambda, robust_gain * |A_i|) (1: the full Newton step)",
+            "the move is min(lambda, robust_gain * |A_i|) (1: the full Newton step)",
             low=0.0,
             high=1.0,
             low_open=True,
@@ -168,8 +168,8 @@ class NewtonRobust(CompiledLaw):
             "own_position",
             str,
             "snapshot",
-            "newton-robust: fit the robot's own position at the observations' time stamp "
-            "(snapshot) or its present one (current)",
+            "fit the robot's own position at its observations' time stamp (snapshot) "
+            "or its present one (current)",
             choices=OWN_POSITIONS,
         ),
     )
