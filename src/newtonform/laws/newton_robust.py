@@ -150,7 +150,8 @@ class NewtonRobust(CompiledLaw):
     own_position : {"snapshot", "current"}, default "snapshot"
         The position of itself a robot fits with its observations: ``snapshot`` its own
         position at their time stamp (under ``delay_steps`` D, ``X_i(k - D)``; the same as
-        ``current`` without delay), ``current`` its present one.
+        ``current`` without delay; observations held after lost updates are older, and the
+        snapshot does not follow them), ``current`` its present one.
     """
 
     name: ClassVar[str] = "newton-robust"
