@@ -408,3 +408,23 @@ def test_compiled_kernels_load_from_the_disk_cache_in_a_new_process():
     )
     stats = json.loads(out.stdout.strip().splitlines()[-1])
     assert stats == {"hits": 1, "misses": 0}
+
+
+def test_small_steps_run_on_one_thread_with_the_same_bits(monkeypatch):
+    import numba
+
+    from newtonform.kernels import step as kstep
+
+    f = nf.get_formation("paper-triangle")
+    x0 = nf.random_initial_positions(f, n_trials=3, rng=5)
+    lam = np.full((3, f.n_robots), 0.01)
+    before = numba.get_num_threads()
+    small = kstep.newton_pairwise_step(x0, lam, f)
+    assert numba.get_num_threads() == before
+    seen = []
+    kstep.few_threads(lambda: seen.append(numba.get_num_threads()), 1)()
+    assert seen == [1] and numba.get_num_threads() == before
+    monkeypatch.setattr(kstep, "FEW_THREADS_WORK", 0)  # every step on all threads
+    wide = kstep.newton_pairwise_step(x0, lam, f)
+    assert np.array_equal(small.displacement, wide.displacement)
+    assert np.array_equal(small.max_error, wide.max_error)

@@ -28,6 +28,8 @@ __all__ = [
     "coordinate_major",
     "law_args",
     "template_tuple",
+    "few_threads",
+    "FEW_THREADS_WORK",
     "consensus_step",
     "gradient_step",
     "kernel_step",
@@ -243,7 +245,7 @@ def kernel_step(
     own_xs = None
     if own is not None and spec.law == LAW_ROBUST and spec.snapshot:
         own_xs = coordinate_major(np.asarray(own, dtype=np.float64))
-    robots_step(
+    few_threads(robots_step, n_trials * n * n)(
         xs,
         lam,
         farr.distances,
@@ -269,6 +271,31 @@ def kernel_step(
         min_distance=dmin.min(axis=1),
         n_degenerate=ndeg.sum(axis=1),
     )
+
+
+#: Pair updates below which one step runs on one numba thread: waking the other
+#: threads costs more than such a step, and far more on a loaded machine, where a
+#: thread waits for a time slice (a six-robot step: 36 us on one thread against
+#: 23 ms on two at a load of 14 on 2 cores). Results do not depend on the threads.
+FEW_THREADS_WORK = 1 << 15
+
+
+def few_threads(kernel, work: int):
+    """``kernel``, called on one numba thread when ``work`` is below :data:`FEW_THREADS_WORK`."""
+    if work >= FEW_THREADS_WORK:
+        return kernel
+
+    def call(*args):
+        import numba
+
+        before = numba.get_num_threads()
+        numba.set_num_threads(1)
+        try:
+            return kernel(*args)
+        finally:
+            numba.set_num_threads(before)
+
+    return call
 
 
 def newton_pairwise_step(
