@@ -12,6 +12,8 @@ used to depend on the batch.
 
 from __future__ import annotations
 
+import inspect
+
 import numba
 import numpy as np
 import pytest
@@ -37,9 +39,12 @@ def _numpy_law(cls, formation):
     if not hasattr(cls, "_step_numpy"):
         return None
 
+    takes_own = "own" in inspect.signature(cls._step_numpy).parameters
+
     class NumpyReference(cls):
-        def _step(self, positions, step_sizes, observed, visible):
-            return self._step_numpy(positions, step_sizes, observed, visible)
+        def _step(self, positions, step_sizes, observed, visible, own=None):
+            extra = {"own": own} if takes_own else {}
+            return self._step_numpy(positions, step_sizes, observed, visible, **extra)
 
     return NumpyReference(formation)
 
