@@ -198,13 +198,10 @@ def test_thinned_figures_say_so():
 @pytest.mark.slow
 def test_cli_large_n_run_fits_a_memory_limit(tmp_path):
     """3000 robots through the CLI with figures: the default template storage, figures thinned."""
-    # compile (or load) the kernels here first: the limit is on the run, not on numba's compiler
-    small = nf.get_formation("polygon-40", distance_storage="template")
-    x = nf.random_initial_positions(small, rng=0)
-    nf.simulate(small, x, n_steps=1, method="gradient-distance")
-    from newtonform._points import pair_error_sums  # the summary's pair sums above 2^22 pairs
-
-    pair_error_sums(x[None], small.template, None, small.adjacency)
+    # the same run here first, without figures: numba compiles (or loads) the kernels in this
+    # process, and the limit is on the run in the child, not on the compiler
+    args = ["simulate", "--formation", "polygon-3000", "--method", "gradient-distance", "--steps", "3"]
+    assert main([*args, "--no-figures", "--output-dir", str(tmp_path / "warm")]) == 0
     out = tmp_path / "out"
     child = (
         "import json, resource, sys\n"
@@ -212,7 +209,6 @@ def test_cli_large_n_run_fits_a_memory_limit(tmp_path):
         "rc = main(sys.argv[1:])\n"
         "print(json.dumps([rc, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss]))\n"
     )
-    args = ["simulate", "--formation", "polygon-3000", "--method", "gradient-distance", "--steps", "3"]
     proc = subprocess.run(
         [sys.executable, "-c", child, *args, "--output-dir", str(out)], capture_output=True, text=True
     )
