@@ -9,6 +9,7 @@ __all__ = [
     "ON_TARGET_TOL",
     "DEFAULT_SINGULAR_TOL",
     "DEFAULT_TOLERANCE",
+    "FINE_TOLERANCE",
     "MAX_COORDINATE",
 ]
 
@@ -28,6 +29,11 @@ DEFAULT_SINGULAR_TOL = 1e-12
 #: Default convergence tolerance on the max pair error: five times the paper's
 #: ``lambda = 0.01``, above the fixed-step oscillation of about ``lambda``.
 DEFAULT_TOLERANCE = 0.05
+
+#: The fine tolerance of the ``fine_convergence_step`` results column: the first step
+#: from which the max pair error stays below 1e-6 (the shape formed to numerical
+#: precision, not just to the tolerance).
+FINE_TOLERANCE = 1e-6
 
 #: Largest coordinate or desired distance the compiled kernels accept. The pair
 #: formulas form products of up to eight lengths, which stay finite in float64

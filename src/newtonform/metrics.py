@@ -6,8 +6,12 @@ histories ``(..., n_steps + 1, n_robots, dim)``.
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
+
 import numpy as np
 
+from ._tolerances import FINE_TOLERANCE
 from .formation import Formation
 
 __all__ = [
@@ -24,9 +28,18 @@ __all__ = [
     "closest_approach",
     "contact_pairs",
     "contact_counts",
+    "final_window",
+    "failure_classes",
+    "alignment_columns",
+    "failure_columns",
     "batch_metrics",
     "trajectory_metrics",
     "METRIC_COLUMNS",
+    "FAILURE_CLASSES",
+    "FAILURE_METRICS",
+    "FINE_TOLERANCE",
+    "MOTION_FRACTION",
+    "OSCILLATION_NET_FRACTION",
 ]
 
 #: The per-trial metric columns of :func:`batch_metrics`, in order.
@@ -57,7 +70,41 @@ METRIC_COLUMNS = (
     "tracking_error_mean",
     "tracking_error_final",
     "motion_shape_error_mean",
+    "failure_class",
+    "fine_convergence_step",
+    "physical_limit",
+    "steps_over_limit",
+    "procrustes_residual",
+    "procrustes_residual_reflected",
+    "mirrored",
 )
+
+#: Why a run ended where it did: the ``failure_class`` column, a refinement of ``status``
+#: (:func:`newtonform.trajectory.classify_status`). ``stalled`` runs split into
+#: ``local-minimum``, ``oscillation`` and ``drift`` by how the robots moved over the
+#: final window (:func:`failure_classes`); every other status maps to one class.
+FAILURE_CLASSES = {
+    "none": "status converged: the max pair error ended below the tolerance",
+    "still-moving": "status not_converged: the max pair error was still falling (by at least "
+    "STALL_FRACTION * tolerance over the final window) when the steps ran out",
+    "local-minimum": "stalled, and the configuration has stopped: no robot gets MOTION_FRACTION * window "
+    "* lambda away from where it was at the start of the final window (it may still jitter in place)",
+    "oscillation": "stalled, and the robots go back and forth: some robot gets that far, and the largest "
+    "net displacement over the window is below OSCILLATION_NET_FRACTION times the largest distance "
+    "travelled",
+    "drift": "stalled, and the robots move mostly one way without reducing the error (a rigid drift "
+    "or rotation of a wrong configuration)",
+    "deadlock": "status deadlock: stuck while the safety filter holds the robots back",
+    "failed": "status failed: a non-finite move froze the trial",
+}
+
+#: Motion threshold of :func:`failure_classes`, as a fraction of ``window * lambda``
+#: (the distance a robot moving at full speed covers in the window).
+MOTION_FRACTION = 0.05
+
+#: :func:`failure_classes`: a stalled run whose largest net displacement is below this
+#: fraction of its largest distance travelled goes back and forth (an oscillation).
+OSCILLATION_NET_FRACTION = 0.5
 
 #: What the scene columns of :data:`METRIC_COLUMNS` mean (``docs/safety.md``). A contact
 #: is a pair of robots closer than ``2 robot_radius`` (a robot closer than
@@ -75,6 +122,22 @@ SCENE_METRICS = {
     "tracking_error_mean": "mean over the steps of ||centroid - reference point|| (NaN without a path)",
     "tracking_error_final": "||centroid - reference point|| at the last step (NaN without a path)",
     "motion_shape_error_mean": "mean over the steps of the Procrustes shape error (NaN without a path)",
+}
+
+#: What the failure and alignment columns of :data:`METRIC_COLUMNS` mean (``docs/metrics.md``).
+FAILURE_METRICS = {
+    "failure_class": "none, still-moving, local-minimum, oscillation, drift, deadlock or failed "
+    "(FAILURE_CLASSES)",
+    "fine_convergence_step": "first step from which the max pair error stays below FINE_TOLERANCE = 1e-6 "
+    "(with the window rule of convergence_step), -1 if never",
+    "physical_limit": "min over placements of the template (rotation, reflection, translation) of the "
+    "largest distance a robot must travel from its start, divided by the initial lambda (steps)",
+    "steps_over_limit": "convergence_step / physical_limit (NaN if not converged or the limit is 0)",
+    "procrustes_residual": "RMS distance of the final positions to the template after the best rotation "
+    "and translation",
+    "procrustes_residual_reflected": "the same with reflections allowed (equals shape_error)",
+    "mirrored": "procrustes_residual exceeds procrustes_residual_reflected by more than 1e-6: the "
+    "formation is closer to the template's mirror image",
 }
 
 
@@ -262,6 +325,180 @@ def contact_pairs(positions: np.ndarray, robot_radius: float) -> tuple[np.ndarra
     return i[close], j[close]
 
 
+def final_window(steps, positions, n_steps: int, window: int, tail_positions=None):
+    """The positions over a run's final window, from what the engines return.
+
+    With ``tail_positions`` (the last ``tail`` steps and the final one, every step) the
+    last ``min(tail, window)`` steps of it; otherwise the recorded positions from the
+    last record at or before step ``n_steps - window`` on (every step with
+    ``record_every=1``; thinned records give a shorter list over a slightly longer span).
+
+    Parameters
+    ----------
+    steps : array_like of int, shape (n_records,)
+        The recorded steps (``0`` and ``n_steps`` always among them).
+    positions : ndarray, shape (..., n_records, n_robots, dim)
+    n_steps, window : int
+    tail_positions : ndarray, shape (..., tail + 1, n_robots, dim), optional
+
+    Returns
+    -------
+    window_positions : ndarray, shape (..., m, n_robots, dim)
+    span : int
+        Steps between the first and last of them.
+    """
+    w = max(int(window), 1)
+    if tail_positions is not None and tail_positions.shape[-3] >= 2:
+        span = min(tail_positions.shape[-3] - 1, w)
+        return tail_positions[..., -(span + 1) :, :, :], span
+    steps = np.asarray(steps)
+    before = np.flatnonzero(steps <= max(int(n_steps) - w, 0))
+    first = int(before[-1]) if before.size else 0
+    return positions[..., first:, :, :], int(n_steps) - int(steps[first])
+
+
+def failure_classes(status, window_positions, span, step_size) -> np.ndarray:
+    """Why each run ended where it did: the ``failure_class`` of :data:`FAILURE_CLASSES`.
+
+    A refinement of ``status`` (:func:`newtonform.trajectory.classify_status`):
+    ``converged`` -> ``none``, ``not_converged`` -> ``still-moving``, ``deadlock`` and
+    ``failed`` unchanged, and ``stalled`` split by the motion over the final window.
+    With ``thr = MOTION_FRACTION * span * step_size``, ``reach`` the largest
+    ``||x_i(k) - x_i(first)||`` over the robots and the window, ``path`` the largest
+    distance a robot travelled along ``window_positions`` and ``net`` the largest
+    ``||x_i(last) - x_i(first)||``: ``local-minimum`` when ``reach < thr`` (stopped,
+    perhaps jittering in place); else ``oscillation`` when ``net <
+    OSCILLATION_NET_FRACTION * path`` (back and forth); else ``drift``.
+
+    Parameters
+    ----------
+    status : array_like of str, shape (...)
+    window_positions : ndarray, shape (..., m, n_robots, dim)
+        From :func:`final_window`.
+    span : int
+        Steps covered by ``window_positions``.
+    step_size : float or ndarray, shape (...)
+        The run's (initial, largest) ``lambda``.
+
+    Returns
+    -------
+    ndarray of str (object), shape (...)
+    """
+    status = np.asarray(status, dtype=object)
+    wp = np.asarray(window_positions, dtype=float)
+    moves = np.sqrt((np.diff(wp, axis=-3) ** 2).sum(axis=-1))  # (..., m - 1, n)
+    path = moves.sum(axis=-2).max(axis=-1)
+    away = np.sqrt(((wp - wp[..., :1, :, :]) ** 2).sum(axis=-1))  # (..., m, n)
+    reach = away.max(axis=(-2, -1))
+    net = away[..., -1, :].max(axis=-1)
+    thr = MOTION_FRACTION * float(span) * np.asarray(step_size, dtype=float)
+    stalled = np.where(
+        reach < thr, "local-minimum", np.where(net < OSCILLATION_NET_FRACTION * path, "oscillation", "drift")
+    )
+    named = {"converged": "none", "not_converged": "still-moving", "deadlock": "deadlock", "failed": "failed"}
+    out = np.empty(status.shape, dtype=object)
+    flat, res, st = status.reshape(-1), out.reshape(-1), np.broadcast_to(stalled, status.shape).reshape(-1)
+    for i, v in enumerate(flat):
+        res[i] = str(st[i]) if v == "stalled" else named[str(v)]
+    return out if out.ndim else out.item()
+
+
+_LIMITS: OrderedDict = (
+    OrderedDict()
+)  # recent physical limits, so sweep cells sharing starts compute them once
+_LIMITS_SIZE = 64
+
+
+def _physical_limit(x0: np.ndarray, template: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """:func:`newtonform.alignment.physical_limit`, NaN beyond 3-D, cached on the inputs' bytes."""
+    if x0.shape[-1] > 3:
+        return np.full(x0.shape[:-2], np.nan)
+    key = hashlib.sha256()
+    for a in (x0, template, lam):
+        a = np.ascontiguousarray(a, dtype=float)
+        key.update(str(a.shape).encode())
+        key.update(a.tobytes())
+    k = key.hexdigest()
+    if k in _LIMITS:
+        _LIMITS.move_to_end(k)
+        return _LIMITS[k].copy()
+    from .alignment import physical_limit
+
+    out = np.asarray(physical_limit(x0, template, lam))
+    _LIMITS[k] = out.copy()
+    while len(_LIMITS) > _LIMITS_SIZE:
+        _LIMITS.popitem(last=False)
+    return out
+
+
+def alignment_columns(initial_positions, final_positions, template, step_size, convergence_step) -> dict:
+    """The columns ``physical_limit`` ... ``mirrored`` of :data:`METRIC_COLUMNS`.
+
+    Parameters
+    ----------
+    initial_positions, final_positions : ndarray, shape (..., n_robots, dim)
+    template : ndarray, shape (n_robots, dim)
+    step_size : float or ndarray, shape (...)
+        The initial ``lambda`` (the largest over the robots: the limit stays a lower bound).
+    convergence_step : int or ndarray of int, shape (...)
+        -1 where the run did not converge.
+
+    Returns
+    -------
+    dict of ndarray, shape (...) each: ``physical_limit`` (steps, NaN beyond 3-D),
+    ``steps_over_limit``, ``procrustes_residual``, ``procrustes_residual_reflected``,
+    ``mirrored``.
+    """
+    from .alignment import MIRROR_TOL, procrustes_residual
+
+    lam = np.asarray(step_size, dtype=float)
+    limit = _physical_limit(
+        np.asarray(initial_positions, dtype=float), np.asarray(template, dtype=float), lam
+    )
+    k = np.asarray(convergence_step, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where((k >= 0) & (limit > 0), k / np.where(limit > 0, limit, 1.0), np.nan)
+    proper = procrustes_residual(final_positions, template, reflection=False)
+    reflected = procrustes_residual(final_positions, template, reflection=True)
+    return {
+        "physical_limit": limit,
+        "steps_over_limit": ratio,
+        "procrustes_residual": proper,
+        "procrustes_residual_reflected": reflected,
+        "mirrored": proper - reflected > MIRROR_TOL,
+    }
+
+
+def failure_columns(res, batch: bool = False) -> dict:
+    """``failure_class``, ``fine_convergence_step`` and the alignment columns of a run.
+
+    Parameters
+    ----------
+    res : Trajectory or BatchResult
+    batch : bool, default False
+        True for a BatchResult: arrays of shape ``(n_trials,)``; else Python scalars.
+    """
+    lead = (slice(None),) if batch else ()
+    tail = getattr(res, "tail_positions", None)
+    wpos, span = final_window(res.steps, res.positions, res.n_steps, res.window, tail)
+    lam = res.step_sizes[(*lead, 0)].max(axis=-1)
+    status = res.status
+    fine = convergence_steps(res.max_error, FINE_TOLERANCE, res.window if res.stochastic else 1)
+    fine = np.where(res.failed, -1, fine)
+    conv = res.convergence_step
+    conv = np.asarray(-1 if conv is None else conv)
+    out = {
+        "failure_class": failure_classes(status, wpos, span, lam),
+        "fine_convergence_step": fine,
+        **alignment_columns(
+            res.positions[(*lead, 0)], res.final_positions, res.formation.template, lam, conv
+        ),
+    }
+    if not batch:
+        out = {k: (v if isinstance(v, str) else np.asarray(v).item()) for k, v in out.items()}
+    return out
+
+
 def _path_means(err):
     if err is None:
         return None
@@ -302,6 +539,7 @@ def batch_metrics(batch) -> dict[str, np.ndarray]:
         "n_degenerate": batch.n_degenerate,
         "failed": batch.failed,
         **_scene_columns(batch, batch.n_trials),
+        **failure_columns(batch, True),
     }
 
 
@@ -353,4 +591,5 @@ def trajectory_metrics(traj, *, window: int = 100) -> dict[str, float]:
         "n_degenerate": traj.n_degenerate,
         "failed": traj.failed,
         **_scene_columns(traj, None),
+        **failure_columns(traj, False),
     }

@@ -26,7 +26,7 @@ import numpy as np
 
 from .exceptions import InputError
 from .formation import Formation
-from .metrics import convergence_steps, edge_errors, pair_distances, steady_state_error
+from .metrics import convergence_steps, edge_errors, failure_columns, pair_distances, steady_state_error
 
 __all__ = ["Trajectory", "BatchResult", "STATUS_MESSAGES", "STALL_FRACTION", "classify_status"]
 
@@ -317,6 +317,7 @@ class Trajectory:
                     "motion_shape_error_mean": float(self.motion_shape_error.mean()),
                 }
             ),
+            **failure_columns(self),
             "message": self.message,
             **self.meta,
         }
