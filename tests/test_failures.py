@@ -1,6 +1,7 @@
 """Why a run fails (failure_class), steps to 1e-6 and the alignment columns of the results."""
 
 import numpy as np
+import pytest
 
 import newtonform as nf
 from newtonform import metrics
@@ -119,3 +120,46 @@ def test_steps_over_limit_is_nan_without_convergence_and_the_limit_nan_beyond_3d
     assert m["physical_limit"][0] > 0 and np.isnan(m["steps_over_limit"][0])
     short = metrics.batch_metrics(nf.simulate_batch(TRI, TRI.template[None] * 2, n_steps=3))
     assert short["failure_class"].tolist() == ["still-moving"]  # 3 steps: shorter than the window
+
+
+def _results_table():
+    from newtonform.sweep.results import rows_from_batch
+
+    x0 = nf.random_initial_positions(TRI, n_trials=12, rng=12345)
+    frames = []
+    for method in ("newton-pairwise", "gradient-squared"):
+        b = nf.simulate_batch(TRI, x0, n_steps=1200, method=method, record_every=None, tail=100)
+        params = {"method": method, "formation": TRI.name, "step_size": 0.01, "box": 10.0}
+        params |= {"n_steps": 1200, "tolerance": b.tolerance}
+        frames.append(rows_from_batch(b, params, np.arange(12), [f"s/t{t}" for t in range(12)]))
+    import pandas as pd
+
+    return pd.concat(frames, ignore_index=True)
+
+
+def test_the_summary_counts_failure_classes_and_the_report_tables_them(tmp_path):
+    from newtonform.sweep.report import write_report
+    from newtonform.sweep.summary import FAILURE_COUNT_COLUMNS, method_labels, summarize
+
+    df = _results_table()
+    s = summarize(df).set_index("method")
+    for method, g in df.groupby(method_labels(df)):
+        counts = g["failure_class"].value_counts()
+        for col, cls in FAILURE_COUNT_COLUMNS.items():
+            assert s.loc[method, col] == counts.get(cls, 0)
+        assert s.loc[method, "mirrored_share"] == pytest.approx(g["mirrored"].astype(bool).mean())
+        conv = g["converged"].astype(bool)
+        assert s.loc[method, "steps_over_limit_median"] == pytest.approx(
+            np.median(g.loc[conv, "convergence_step"] / g.loc[conv, "physical_limit"])
+        )
+        assert s.loc[method, "physical_limit_median"] == pytest.approx(np.median(g["physical_limit"]))
+    paper = "newton-pairwise/error"
+    assert s.loc[paper, "n"] > s.loc[paper, "successes"]  # some failures to count
+    text = write_report(df, tmp_path, n_failed_examples=0).read_text()
+    assert "## Why trials failed" in text and "## Against the physical limit" in text
+    section = text.split("## Why trials failed")[1].split("## ")[0]
+    row = next(ln for ln in section.splitlines() if ln.startswith(f"| paper-triangle | {paper} | 12 |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    np_row = s.loc[paper]
+    assert cells[3] == str(12 - np_row["successes"])
+    assert cells[4:9] == [str(np_row[c]) for c in FAILURE_COUNT_COLUMNS]

@@ -450,9 +450,12 @@ def test_write_report_files_and_markdown(results_dir, tmp_path):
     assert set(links) == expected
     for name in links:
         assert _png_ok(tmp_path / "out" / name), name
-    # the table: header, alignment row, one line per summary row
+    # the results table (the first): header, alignment row, one line per summary row
     s = summarize(load_results(results_dir))
-    table = [ln for ln in text.splitlines() if ln.startswith("| ")]
+    lines = text.splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("| "))
+    end = next(i for i in range(start, len(lines)) if not lines[i].startswith("| "))
+    table = lines[start:end]
     assert table[0].startswith("| formation | method | `n_robots` | `step_rule` | trials | success")
     assert len(table) == 2 + len(s)
     first = s.iloc[0]

@@ -10,6 +10,7 @@ __all__ = [
     "TargetFunctionError",
     "InputError",
     "SingularJacobianError",
+    "NonRigidFormationWarning",
 ]
 
 
@@ -31,3 +32,12 @@ class TargetFunctionError(InputError):
 
 class SingularJacobianError(NewtonformError, ArithmeticError):
     """The Jacobian of a target function is singular at the evaluation point."""
+
+
+class NonRigidFormationWarning(UserWarning):
+    """The formation's graph is not infinitesimally rigid at its template.
+
+    Its controlled distances do not hold the shape: the robots can end in other shapes
+    with every controlled distance right. Issued once per ``simulate`` /
+    ``simulate_batch`` call and once per formation of a sweep.
+    """

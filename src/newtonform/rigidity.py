@@ -60,6 +60,7 @@ __all__ = [
     "separating_pairs",
     "henneberg_graph",
     "knn_graph",
+    "rigidity_warning",
 ]
 
 #: Relative tolerance of every rank decision: a singular value (or a stress-matrix
@@ -625,6 +626,67 @@ def analyze_rigidity(
         separating_pairs=tuple(pairs),
         flip_warning=warning,
     )
+
+
+_WARNINGS: dict[tuple, str | None] = {}  # (template, graph) bytes -> warning text (None: rigid)
+
+
+def _fingerprint(f: Formation) -> tuple:
+    t = np.ascontiguousarray(f.template, dtype=float)
+    return t.shape, t.tobytes(), np.packbits(np.asarray(f.adjacency, dtype=bool)).tobytes()
+
+
+def _spans(points: np.ndarray) -> bool:
+    """Whether ``points (n, d)`` span ``min(n - 1, d)`` affine dimensions (relative to ``RANK_RTOL``)."""
+    n, d = points.shape
+    if n <= 1:
+        return True
+    s = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
+    return _count_above(s, RANK_RTOL) == min(n - 1, d)
+
+
+def rigidity_warning(formation: Formation) -> str | None:
+    """The text of the non-rigid warning for a formation, or None when its graph is rigid at the template.
+
+    Infinitesimal rigidity at the template (:func:`analyze_rigidity`). A complete graph
+    whose template spans ``min(n - 1, dim)`` dimensions is rigid without the analysis;
+    a graph too large for the dense analysis (:data:`MAX_MATRIX_ENTRIES`) is not
+    checked (None). Cached per formation (template and graph), so that repeated runs
+    (sweep chunks) do not pay for it.
+
+    Parameters
+    ----------
+    formation : Formation
+
+    Returns
+    -------
+    str or None
+    """
+    key = _fingerprint(formation)
+    if key in _WARNINGS:
+        return _WARNINGS[key]
+    text = None
+    n, dim = formation.n_robots, formation.dim
+    if not (formation.is_complete and _spans(np.asarray(formation.template, dtype=float))):
+        n_edges = int(np.triu(formation.adjacency, 1).sum())
+        if n_edges * n * dim <= MAX_MATRIX_ENTRIES:
+            report = analyze_rigidity(formation)
+            if not report.infinitesimally_rigid:
+                why = (
+                    "a special position of a generically rigid graph (e.g. collinear robots): the distances "
+                    "hold the shape only weakly"
+                    if report.generically_rigid
+                    else "the controlled distances do not fix the shape, and the robots can end in another "
+                    "shape with every controlled distance right"
+                )
+                text = (
+                    f"formation {formation.name!r} is not rigid at its template: "
+                    f"{report.degrees_of_freedom} internal degree(s) of freedom (rigidity matrix rank "
+                    f"{report.rank} of {report.expected_rank}); {why}. Add edges (newtonform.rigidity."
+                    "henneberg_graph or knn_graph); 'newtonform formations --check' prints the report"
+                )
+    _WARNINGS[key] = text
+    return text
 
 
 # -- generators -----------------------------------------------------------------------------------

@@ -62,6 +62,18 @@ _CHANGED_RTOL = 1e-9
 DEFAULT_WINDOW = 100
 
 
+def _warn_if_not_rigid(f: Formation, stacklevel: int) -> None:
+    """A NonRigidFormationWarning when the graph is not rigid at the template (rigidity.rigidity_warning)."""
+    import warnings
+
+    from .exceptions import NonRigidFormationWarning
+    from .rigidity import rigidity_warning
+
+    text = rigidity_warning(f)
+    if text is not None:
+        warnings.warn(text, NonRigidFormationWarning, stacklevel=stacklevel + 1)
+
+
 def _resolve_formation(formation) -> Formation:
     if isinstance(formation, Formation):
         return formation
@@ -202,6 +214,7 @@ def simulate_batch(
     tail: int = 0,
     progress: bool | str = False,
     meta: list | None = None,
+    check_rigidity: bool = True,
     **options,
 ) -> BatchResult:
     """Simulate ``n_trials`` independent runs at once.
@@ -251,6 +264,12 @@ def simulate_batch(
         ``range_noise_std``, ``delay_steps``, ``loss_prob``, ``sensing_radius``
         (sensing), ``update_prob`` (schedule), ...
 
+    check_rigidity : bool, default True
+        Warn (:class:`~newtonform.exceptions.NonRigidFormationWarning`, once per
+        call) when the formation's graph is not infinitesimally rigid at its template
+        (:func:`newtonform.rigidity.rigidity_warning`, cached per formation). Sweeps
+        check each formation once and pass False to their chunks.
+
     Returns
     -------
     BatchResult
@@ -264,6 +283,8 @@ def simulate_batch(
         record_every = check_int(record_every, "record_every", where, low=1)
     tail = min(check_int(tail, "tail", where, low=0), n_steps)
     x = check_array(initial_positions, "initial_positions", where, shape=(None, f.n_robots, f.dim)).copy()
+    if check_rigidity:
+        _warn_if_not_rigid(f, stacklevel=3)
     n_trials = x.shape[0]
     if n_trials < 1:
         raise InputError(f"The 'initial_positions' parameter of {where} needs at least one trial.")

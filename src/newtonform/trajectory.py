@@ -317,7 +317,7 @@ class Trajectory:
                     "motion_shape_error_mean": float(self.motion_shape_error.mean()),
                 }
             ),
-            **failure_columns(self),
+            **{k: _json_number(v) for k, v in failure_columns(self).items()},
             "message": self.message,
             **self.meta,
         }
@@ -576,6 +576,11 @@ _SCENE_SCALARS = (
     "n_filter_active",
     "last_filter_step",
 )
+
+
+def _json_number(v):
+    """NaN as None (JSON has no NaN)."""
+    return None if isinstance(v, float) and v != v else v
 
 
 def _advice(traj: Trajectory) -> str:

@@ -14,9 +14,12 @@ from pathlib import Path
 
 import pandas as pd
 
+from ..metrics import MOTION_FRACTION, OSCILLATION_NET_FRACTION
 from ..stats import normal_quantile
+from ..trajectory import STALL_FRACTION
 from .results import RESULT_COLUMNS
 from .summary import (
+    FAILURE_COUNT_COLUMNS,
     SPLIT_PARAMETERS,
     SUMMARY_INPUT_COLUMNS,
     SUMMARY_STAT_COLUMNS,
@@ -132,6 +135,103 @@ def _table(summary, varying: list[str], confidence: float) -> list[str]:
         ]
         lines.append("| " + " | ".join(cells) + " |")
     return lines
+
+
+def _group_cells(d: dict, varying: list[str]) -> list[str]:
+    return [
+        _md_escape(d["formation"]),
+        _md_escape(d["method"]),
+        *[_md_escape(_fmt_value(d[p])) for p in varying],
+    ]
+
+
+def _failure_table(summary, varying: list[str]) -> list[str]:
+    """Failure classes per row of the summary: counts of the trials that did not converge."""
+    head = [
+        "formation",
+        "method",
+        *[f"`{p}`" for p in varying],
+        "trials",
+        "not converged",
+        *[f"`{c}`" for c in FAILURE_COUNT_COLUMNS.values()],
+        "`failed`",
+        "mirrored",
+    ]
+    align = [":--"] * (2 + len(varying)) + ["--:"] * (len(head) - 2 - len(varying))
+    lines = ["| " + " | ".join(head) + " |", "| " + " | ".join(align) + " |"]
+    for d in summary.to_dict("records"):
+        counts = [str(int(d[k])) for k in FAILURE_COUNT_COLUMNS]
+        cells = _group_cells(d, varying) + [
+            str(d["n"]),
+            str(d["n"] - d["successes"]),
+            *counts,
+            str(int(d["n_failed"])),
+            _fmt_pct(d["mirrored_share"]),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _limit_table(summary, varying: list[str]) -> list[str]:
+    """Speed against the physical limit, and steps to 1e-6, per row of the summary."""
+    head = [
+        "formation",
+        "method",
+        *[f"`{p}`" for p in varying],
+        "physical limit: median",
+        "steps: median",
+        "steps / limit: median",
+        "steps to 1e-6: median",
+        "reaching 1e-6",
+    ]
+    align = [":--"] * (2 + len(varying)) + ["--:"] * (len(head) - 2 - len(varying))
+    lines = ["| " + " | ".join(head) + " |", "| " + " | ".join(align) + " |"]
+    for d in summary.to_dict("records"):
+        cells = _group_cells(d, varying) + [
+            _fmt_num(d["physical_limit_median"], ".4g"),
+            _fmt_steps(d["steps_median"]),
+            _fmt_num(d["steps_over_limit_median"], ".4g"),
+            _fmt_steps(d["fine_steps_median"]),
+            _fmt_pct(d["fine_share"]),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _failure_definitions() -> list[str]:
+    return [
+        "Every trial that did not converge has one failure class (column `failure_class`, "
+        "`newtonform.metrics.FAILURE_CLASSES`), from its maximum pair error over the last "
+        "`oscillation_window` steps and its robots' motion over them (lambda: the initial step size, "
+        f"threshold {MOTION_FRACTION:g} x window x lambda):",
+        "",
+        "- `still-moving`: the error was still falling (by at least "
+        f"{STALL_FRACTION:g} x tolerance over the window) when the steps ran out;",
+        "- `local-minimum`: the error stopped falling and no robot got as far as the threshold from where "
+        "it was at the start of the window: the configuration has stopped (it may jitter in place);",
+        "- `oscillation`: the error stopped falling, the robots move beyond the threshold and go back and "
+        f"forth (the largest net displacement is below {OSCILLATION_NET_FRACTION:g} x the largest distance "
+        "travelled);",
+        "- `drift`: the error stopped falling and the robots move mostly one way;",
+        "- `deadlock`: stuck while the safety filter changed moves; `failed`: a non-finite move.",
+        "",
+        "**Mirrored**: the share of all trials whose final positions are closer to the mirror image of the "
+        "shape than to the shape (column `mirrored`).",
+        "",
+    ]
+
+
+def _limit_definitions() -> list[str]:
+    return [
+        "The **physical limit** of a start (column `physical_limit`) is the smallest, over every placement "
+        "of the shape (rotation, reflection, translation), of the largest distance a robot must travel, "
+        "divided by the initial lambda: no law moving each robot at most lambda per step can form the shape "
+        "in fewer steps. **Steps / limit** is the median over the successful trials of their convergence "
+        "step divided by their own start's limit (column `steps_over_limit`). **Steps to 1e-6**: the "
+        "median over the trials that get there of the first step from which the maximum pair error stays "
+        "below 1e-6 (column `fine_convergence_step`), and their share of all trials.",
+        "",
+    ]
 
 
 def _fixed_lines(fixed: dict, varying: list[str], df) -> list[str]:
@@ -255,6 +355,8 @@ def write_report(
             "",
         ]
     text += ["## Results", "", *_table(summary, varying, confidence), ""]
+    text += ["## Why trials failed", "", *_failure_definitions(), *_failure_table(summary, varying), ""]
+    text += ["## Against the physical limit", "", *_limit_definitions(), *_limit_table(summary, varying), ""]
 
     fig, ax = psweep.new_figure(figsize=psweep.success_rates_figsize(summary))
     psweep.plot_success_rates(summary, ax=ax)

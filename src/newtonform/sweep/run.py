@@ -34,7 +34,7 @@ import numpy as np
 
 from .._validation import check_float, check_int
 from ..exceptions import InputError
-from ..simulation import random_initial_positions, simulate_batch
+from ..simulation import _warn_if_not_rigid, random_initial_positions, simulate_batch
 from .results import RESULT_COLUMNS, read_results, rows_from_batch
 from .spec import SpecError, SweepCell, SweepChunk, SweepSpec
 from .store import (
@@ -190,6 +190,7 @@ def run_trials(spec: SweepSpec, cell: int | SweepCell, trials):
         window=spec.oscillation_window,
         record_every=None,
         tail=spec.oscillation_window,
+        check_rigidity=False,  # run_sweep checks each formation once
         **cell.options,
     )
     keys = [seed_key(spec, cell.formation_index, t) for t in trials]
@@ -259,6 +260,8 @@ def run_sweep(
         raise InputError(f"The 'scheduler' parameter of run_sweep must be an address. Got {scheduler!r}.")
     if scheduler is not None:
         check_scheduler_address(scheduler)
+    for f in spec.formation_objects():  # once per formation, not once per chunk
+        _warn_if_not_rigid(f, stacklevel=2)
     existed = Path(results_dir).exists()
     written: list[str] = []  # "" once this call holds the store, then the chunks it wrote
     try:

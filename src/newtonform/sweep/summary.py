@@ -36,6 +36,7 @@ __all__ = [
     "SPLIT_PARAMETERS",
     "SUMMARY_INPUT_COLUMNS",
     "SUMMARY_STAT_COLUMNS",
+    "FAILURE_COUNT_COLUMNS",
 ]
 
 #: Law options that name a variant of the law (string options, e.g. ``weighting``):
@@ -79,7 +80,54 @@ SUMMARY_STAT_COLUMNS = (
     "min_distance_median",
     "min_distance_min",
     "n_failed",
+    "n_still_moving",
+    "n_local_minimum",
+    "n_oscillation",
+    "n_drift",
+    "n_deadlock",
+    "mirrored_share",
+    "physical_limit_median",
+    "steps_over_limit_median",
+    "fine_steps_median",
+    "fine_share",
 )
+
+#: The failure class counted by each ``n_<class>`` column of a summary (``failure_class``
+#: of :data:`newtonform.metrics.FAILURE_CLASSES`; ``failed`` is ``n_failed``).
+FAILURE_COUNT_COLUMNS = {
+    "n_still_moving": "still-moving",
+    "n_local_minimum": "local-minimum",
+    "n_oscillation": "oscillation",
+    "n_drift": "drift",
+    "n_deadlock": "deadlock",
+}
+
+
+def _failure_stats(g, conv: np.ndarray) -> dict:
+    """The failure and physical-limit statistics of one group (NaN / 0 for tables without the columns)."""
+    out: dict = {k: 0 for k in FAILURE_COUNT_COLUMNS}
+    if "failure_class" in g.columns:
+        cls = g["failure_class"].astype(object).to_numpy()
+        out.update({k: int((cls == v).sum()) for k, v in FAILURE_COUNT_COLUMNS.items()})
+    nan = math.nan
+    out["mirrored_share"] = (
+        float(g["mirrored"].astype(bool).to_numpy().mean()) if "mirrored" in g.columns else nan
+    )
+    col = g.get("physical_limit")
+    out["physical_limit_median"] = nan if col is None else median_iqr(col.to_numpy(dtype=float)).median
+    col = g.get("steps_over_limit")
+    out["steps_over_limit_median"] = (
+        nan if col is None else median_iqr(col.to_numpy(dtype=float), where=conv).median
+    )
+    col = g.get("fine_convergence_step")
+    if col is None:
+        out["fine_steps_median"] = out["fine_share"] = nan
+    else:
+        fine = col.to_numpy(dtype=float)
+        reached = fine >= 0
+        out["fine_steps_median"] = median_iqr(fine, where=reached).median
+        out["fine_share"] = float(reached.mean())
+    return out
 
 
 # -- loading ---------------------------------------------------------------------------
@@ -298,6 +346,21 @@ def summarize(df, *, confidence: float = 0.95) -> pd.DataFrame:
             approach of two robots during a trial.
         ``n_failed``
             trials stopped by a non-finite move (column ``failed``).
+        ``n_still_moving``, ``n_local_minimum``, ``n_oscillation``, ``n_drift``, ``n_deadlock``
+            trials of each failure class (column ``failure_class``,
+            :data:`FAILURE_COUNT_COLUMNS`).
+        ``mirrored_share``
+            share of all trials whose final shape is closer to the mirror image (``mirrored``).
+        ``physical_limit_median``
+            median over all trials of ``physical_limit`` (steps).
+        ``steps_over_limit_median``
+            median of ``steps_over_limit`` over the successful trials.
+        ``fine_steps_median``, ``fine_share``
+            median ``fine_convergence_step`` (steps to 1e-6) over the trials that reach
+            it, and their share of all trials.
+
+        Tables without the failure columns (written before they existed) get zero
+        counts and NaN for the others.
 
     Raises
     ------
@@ -335,12 +398,14 @@ def summarize(df, *, confidence: float = 0.95) -> pd.DataFrame:
                 "min_distance_median": median_iqr(md).median,
                 "min_distance_min": float(md.min()) if md.size else math.nan,
                 "n_failed": int(g["failed"].to_numpy(dtype=bool).sum()),
+                **_failure_stats(g, conv),
             }
         )
     out = pd.DataFrame(rows)
     out["n"] = out["n"].astype(np.int64)
     out["successes"] = out["successes"].astype(np.int64)
-    out["n_failed"] = out["n_failed"].astype(np.int64)
+    for col in ("n_failed", *FAILURE_COUNT_COLUMNS):
+        out[col] = out[col].astype(np.int64)
     out["success_rate"] = out["successes"] / out["n"]
     low, high = wilson_interval(out["successes"].to_numpy(), out["n"].to_numpy(), confidence)
     out["success_low"], out["success_high"] = low, high
