@@ -45,8 +45,14 @@ def test_rigid_graphs_do_not_warn_and_the_check_can_be_skipped():
 def test_the_warning_agrees_with_the_rigidity_report_and_is_cached(monkeypatch):
     assert rigidity.analyze_rigidity(FLEXIBLE).infinitesimally_rigid is False
     assert rigidity.rigidity_warning(BRACED) is None
-    line = nf.Formation.from_points([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]], name="collinear")
-    assert "special position" in rigidity.rigidity_warning(line)  # complete, but not rigid at the template
+    # K4 minus an edge is generically rigid; with robots 1, 2, 3 collinear its triangle 1-2-3 flexes
+    pts = [[0.0, 1.0], [0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]
+    special = nf.Formation.from_points(pts, edges=[(0, 1), (0, 3), (1, 3), (1, 2), (2, 3)], name="special")
+    assert not rigidity.analyze_rigidity(special).infinitesimally_rigid
+    assert "special position" in rigidity.rigidity_warning(special)
+    # a complete graph on collinear robots is not rigid at the template, but its distances fix the shape
+    assert rigidity.rigidity_warning(nf.get_formation("line-4")) is None
+    assert not rigidity.analyze_rigidity(nf.get_formation("line-4")).infinitesimally_rigid
     calls = []
     real = rigidity.analyze_rigidity
     monkeypatch.setattr(rigidity, "analyze_rigidity", lambda *a, **k: calls.append(1) or real(*a, **k))

@@ -39,6 +39,7 @@ __all__ = [
     "FAILURE_METRICS",
     "FINE_TOLERANCE",
     "MOTION_FRACTION",
+    "LIMIT_STEP_TOL",
     "OSCILLATION_NET_FRACTION",
 ]
 
@@ -102,6 +103,13 @@ FAILURE_CLASSES = {
 #: (the distance a robot moving at full speed covers in the window).
 MOTION_FRACTION = 0.05
 
+#: Accuracy of the ``physical_limit`` column in steps: the 2-D branch and bound stops
+#: when it cannot improve by more than ``LIMIT_STEP_TOL * lambda`` length units (certified;
+#: :func:`newtonform.alignment.minimax_placement`). On the paper triangle's starts 1/100
+#: step takes 597 enclosing circles per start, the function's default ``1e-6`` length
+#: units 5031.
+LIMIT_STEP_TOL = 0.01
+
 #: :func:`failure_classes`: a stalled run whose largest net displacement is below this
 #: fraction of its largest distance travelled goes back and forth (an oscillation).
 OSCILLATION_NET_FRACTION = 0.5
@@ -131,7 +139,8 @@ FAILURE_METRICS = {
     "fine_convergence_step": "first step from which the max pair error stays below FINE_TOLERANCE = 1e-6 "
     "(with the window rule of convergence_step), -1 if never",
     "physical_limit": "min over placements of the template (rotation, reflection, translation) of the "
-    "largest distance a robot must travel from its start, divided by the initial lambda (steps)",
+    "largest distance a robot must travel from its start, divided by the initial lambda (steps; 2-D: "
+    "within LIMIT_STEP_TOL = 0.01 steps)",
     "steps_over_limit": "convergence_step / physical_limit (NaN if not converged or the limit is 0)",
     "procrustes_residual": "RMS distance of the final positions to the template after the best rotation "
     "and translation",
@@ -424,7 +433,8 @@ def _physical_limit(x0: np.ndarray, template: np.ndarray, lam: np.ndarray) -> np
         return _LIMITS[k].copy()
     from .alignment import physical_limit
 
-    out = np.asarray(physical_limit(x0, template, lam))
+    tol = LIMIT_STEP_TOL * float(np.min(lam))
+    out = np.asarray(physical_limit(x0, template, lam, tol=tol))
     _LIMITS[k] = out.copy()
     while len(_LIMITS) > _LIMITS_SIZE:
         _LIMITS.popitem(last=False)

@@ -636,23 +636,15 @@ def _fingerprint(f: Formation) -> tuple:
     return t.shape, t.tobytes(), np.packbits(np.asarray(f.adjacency, dtype=bool)).tobytes()
 
 
-def _spans(points: np.ndarray) -> bool:
-    """Whether ``points (n, d)`` span ``min(n - 1, d)`` affine dimensions (relative to ``RANK_RTOL``)."""
-    n, d = points.shape
-    if n <= 1:
-        return True
-    s = np.linalg.svd(points - points.mean(axis=0), compute_uv=False)
-    return _count_above(s, RANK_RTOL) == min(n - 1, d)
-
-
 def rigidity_warning(formation: Formation) -> str | None:
     """The text of the non-rigid warning for a formation, or None when its graph is rigid at the template.
 
     Infinitesimal rigidity at the template (:func:`analyze_rigidity`). A complete graph
-    whose template spans ``min(n - 1, dim)`` dimensions is rigid without the analysis;
-    a graph too large for the dense analysis (:data:`MAX_MATRIX_ENTRIES`) is not
-    checked (None). Cached per formation (template and graph), so that repeated runs
-    (sweep chunks) do not pay for it.
+    never warns: its distances fix every shape up to rigid motion, even where the template
+    is not infinitesimally rigid (collinear robots, as in ``line-N``). A graph too large
+    for the dense analysis (:data:`MAX_MATRIX_ENTRIES`) is not checked (None). Cached
+    per formation (template and graph), so that repeated runs (sweep chunks) do not
+    pay for it.
 
     Parameters
     ----------
@@ -667,7 +659,7 @@ def rigidity_warning(formation: Formation) -> str | None:
         return _WARNINGS[key]
     text = None
     n, dim = formation.n_robots, formation.dim
-    if not (formation.is_complete and _spans(np.asarray(formation.template, dtype=float))):
+    if not formation.is_complete:
         n_edges = int(np.triu(formation.adjacency, 1).sum())
         if n_edges * n * dim <= MAX_MATRIX_ENTRIES:
             report = analyze_rigidity(formation)
