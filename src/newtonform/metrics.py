@@ -412,9 +412,9 @@ def failure_classes(status, window_positions, span, step_size) -> np.ndarray:
     return out if out.ndim else out.item()
 
 
-_LIMITS: OrderedDict = (
-    OrderedDict()
-)  # recent physical limits, so sweep cells sharing starts compute them once
+#: Recent physical limits by the SHA-256 of their inputs, so that the cells of a sweep that
+#: share their starts compute them once per process.
+_LIMITS: OrderedDict = OrderedDict()
 _LIMITS_SIZE = 64
 
 
