@@ -92,7 +92,7 @@ def test_fine_convergence_step_and_steps_over_limit_against_independent_loops():
     limit = physical_limit(x0, TRI.template, 0.01)  # to 1e-4 steps; the column to LIMIT_STEP_TOL
     assert np.all(m["physical_limit"] >= limit - 1e-4) and np.all(m["physical_limit"] <= limit + 0.01)
     np.testing.assert_allclose(m["steps_over_limit"], m["convergence_step"] / m["physical_limit"])
-    assert (m["steps_over_limit"] >= 1.0).all()  # no law beats the limit
+    assert (m["steps_over_limit"] > 1.0).all()  # gradient-squared: about 1.15 (research/robust_law/REPORT.md)
     np.testing.assert_allclose(m["procrustes_residual_reflected"], m["shape_error"], rtol=1e-12)
 
 
