@@ -654,29 +654,30 @@ def rigidity_warning(formation: Formation) -> str | None:
     -------
     str or None
     """
+    if formation.is_complete:
+        return None
     key = _fingerprint(formation)
     if key in _WARNINGS:
         return _WARNINGS[key]
     text = None
     n, dim = formation.n_robots, formation.dim
-    if not formation.is_complete:
-        n_edges = int(np.triu(formation.adjacency, 1).sum())
-        if n_edges * n * dim <= MAX_MATRIX_ENTRIES:
-            report = analyze_rigidity(formation)
-            if not report.infinitesimally_rigid:
-                why = (
-                    "a special position of a generically rigid graph (e.g. collinear robots): the distances "
-                    "hold the shape only weakly"
-                    if report.generically_rigid
-                    else "the controlled distances do not fix the shape, and the robots can end in another "
-                    "shape with every controlled distance right"
-                )
-                text = (
-                    f"formation {formation.name!r} is not rigid at its template: "
-                    f"{report.degrees_of_freedom} internal degree(s) of freedom (rigidity matrix rank "
-                    f"{report.rank} of {report.expected_rank}); {why}. Add edges (newtonform.rigidity."
-                    "henneberg_graph or knn_graph); 'newtonform formations --check' prints the report"
-                )
+    n_edges = int(np.triu(formation.adjacency, 1).sum())
+    if n_edges * n * dim <= MAX_MATRIX_ENTRIES:
+        report = analyze_rigidity(formation)
+        if not report.infinitesimally_rigid:
+            why = (
+                "a special position of a generically rigid graph (e.g. collinear robots): the distances "
+                "hold the shape only weakly"
+                if report.generically_rigid
+                else "the controlled distances do not fix the shape, and the robots can end in another "
+                "shape with every controlled distance right"
+            )
+            text = (
+                f"formation {formation.name!r} is not rigid at its template: "
+                f"{report.degrees_of_freedom} internal degree(s) of freedom (rigidity matrix rank "
+                f"{report.rank} of {report.expected_rank}); {why}. Add edges (newtonform.rigidity."
+                "henneberg_graph or knn_graph); 'newtonform formations --check' prints the report"
+            )
     _WARNINGS[key] = text
     return text
 
