@@ -131,10 +131,11 @@ class Stepper:
 
         Call it once per step, before :meth:`move`: the sensing state advances.
         """
-        observed = visible = None
+        observed = visible = own = None
         if self._sensed is not None:
             observed, visible = self._sensed.observe(self.k, x)
-        out = self.pipe.law.step(x, self.step_sizes, observed=observed, visible=visible)
+            own = self._sensed.stamp  # each robot's own position at its observations' time stamp
+        out = self.pipe.law.step(x, self.step_sizes, observed=observed, visible=visible, own=own)
         if self._sensed is None:
             return Sensed(out, out.max_error.max(axis=1), out.min_distance)
         err, dmin = true_stats(x, self.formation)
