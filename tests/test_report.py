@@ -580,7 +580,7 @@ def test_sweep_then_report_end_to_end(tmp_path, capsys):
     report = d / "_report" / "report.md"
     assert capsys.readouterr().out.strip() == str(report)
     text = report.read_text(encoding="utf-8")
-    for method in ("newton-pairwise/error", "newton-pairwise/inverse", "gradient-squared"):
+    for method in ("newton-pairwise/error", "newton-pairwise/inverse", "gradient-squared/gershgorin"):
         assert f"| paper-triangle | {method} | 6 | 4 |" in text
     assert "(`box`): uniform in [0, 10]^dim" in text
     # the report directory does not make the results directory foreign to the sweep:
