@@ -16,6 +16,7 @@ __all__ = [
     "error_stats",
     "convergence_steps",
     "edge_errors",
+    "mean_edge_error",
     "steady_state_error",
     "oscillation_amplitude",
     "shape_error",
@@ -112,6 +113,34 @@ def edge_errors(positions: np.ndarray, formation: Formation) -> np.ndarray:
     delta = pair_distances(positions)
     delta -= formation.distances
     return np.abs(delta, out=delta)
+
+
+def mean_edge_error(positions: np.ndarray, formation: Formation) -> np.ndarray:
+    """Mean ``xi_ij`` (eq. 18) over the controlled pairs ``i < j``: positions ``(..., n, dim)`` -> ``(...)``.
+
+    Small formations go through :func:`edge_errors`; large ones are summed pair by pair in
+    compiled code (desired distances from the matrix or the template, see
+    :class:`~newtonform.formation.TemplateDistances`), so no ``(n, n)`` array is built.
+    """
+    x = np.asarray(positions, dtype=float)
+    n = formation.n_robots
+    lead = x.shape[:-2]
+    if n * n * max(int(np.prod(lead)), 1) <= _DENSE_PAIRS:
+        mask = np.triu(formation.adjacency)
+        return np.ascontiguousarray(edge_errors(x, formation)[..., mask]).mean(axis=-1)
+    from ._points import pair_error_sums
+
+    d = formation.distances
+    flat = x.reshape(-1, n, x.shape[-1])
+    total = pair_error_sums(
+        flat, formation.template, d if isinstance(d, np.ndarray) else None, formation.adjacency
+    )
+    count = int(formation.adjacency.sum()) // 2
+    return (total / max(count, 1)).reshape(lead)
+
+
+#: Pairs (times trials) up to which pair arrays are built whole; beyond, in blocks of rows.
+_DENSE_PAIRS = 2**22
 
 
 def convergence_steps(max_error: np.ndarray, tolerance: float, window: int = 1) -> np.ndarray:

@@ -6,7 +6,7 @@ through it. A step is a pipeline of stages (:mod:`newtonform.pipeline`); step ``
 1. sensing: what each robot knows of the others at step ``k`` (exact current
    positions in the paper; delayed, lossy, noisy or range-limited otherwise);
 2. law: every robot's move from its own position and that knowledge, with the
-   step sizes ``lambda_i(k)`` (NOTES.md section 2, eq. 15);
+   step sizes ``lambda_i(k)`` (docs/paper-reading.md section 2, eq. 15);
 3. safety: a filter between the moves and the vehicles (none by default);
 4. vehicle: the robots follow their moves (single integrators:
    ``X_i(k+1) = X_i(k) + move_i``; unicycles steer their look-ahead points,
@@ -98,15 +98,21 @@ def random_initial_positions(
         Default the formation's. With a radius > 0 no two robots overlap (centres at
         least ``2 robot_radius`` apart).
 
-    With neither obstacles nor a radius the draws are the plain uniform ones. Otherwise
-    each configuration is drawn robot by robot by rejection (uniform candidates until one
-    fits, :meth:`newtonform.world.World.sample_free`), the whole configuration again when
-    a robot finds no room; the result still depends only on ``rng``.
+    Returns
+    -------
+    ndarray, shape (n_robots, dim) or (n_trials, n_robots, dim)
 
     Raises
     ------
     InputError
         When no configuration fits after many draws (the box is too small).
+
+    Notes
+    -----
+    With neither obstacles nor a radius the draws are the plain uniform ones. Otherwise
+    each configuration is drawn robot by robot by rejection (uniform candidates until one
+    fits, :meth:`newtonform.world.World.sample_free`), the whole configuration again when
+    a robot finds no room; the result still depends only on ``rng``.
     """
     f = _resolve_formation(formation)
     low, high = _check_box(box, "random_initial_positions")
@@ -297,6 +303,8 @@ def simulate_batch(
     )
     rec_steps = sorted(set(range(0, n_steps + 1, every)) | {0, n_steps})
     compiled = None if scene.active else pipe.compiled()
+    if compiled is None:
+        _check_numpy_memory(pipe.law, n_trials)
     if compiled is not None:
         from .kernels import check_magnitude
 
@@ -713,6 +721,20 @@ def _progress(total: int, enabled, desc: str):
     from tqdm.auto import tqdm
 
     return tqdm(total=total, desc=desc, unit="step", leave=False, file=sys.stderr)
+
+
+def _check_numpy_memory(law, n_trials: int) -> None:
+    """Refuse up front a run of the NumPy loop whose step temporaries would not fit in memory."""
+    from ._memory import check_fits
+
+    n = law.formation.n_robots
+    check_fits(
+        law.numpy_step_bytes(n_trials),
+        f"{law.name} with {n} robots runs in NumPy with {n} x {n} pair arrays per trial "
+        f"({n_trials} trial(s)) and",
+        "use fewer robots, or a law with a compiled kernel (newton-pairwise, gradient-squared, "
+        "gradient-distance, consensus) and no robot radius, world or path",
+    )
 
 
 def _check_memory(
