@@ -405,7 +405,7 @@ def test_module_imports_numpy_only():
             imported.add(node.module.split(".")[0])
         elif isinstance(node, ast.ImportFrom):
             assert node.module in ("exceptions", "formation")
-    assert imported <= {"__future__", "dataclasses", "collections", "numpy"}
+    assert imported <= {"__future__", "bisect", "dataclasses", "collections", "numpy"}
 
 
 # -- summary and CLI ------------------------------------------------------------------------------

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ._tolerances import MAX_COORDINATE
+from .adjacency import DENSE_ADJACENCY_MAX, EdgeAdjacency
 from .exceptions import FormationError
 
 __all__ = [
@@ -145,17 +146,21 @@ class TemplateDistances:
         return f"TemplateDistances(n={self.shape[0]}, dim={self.points.shape[1]})"
 
 
-def check_formation_size(n_robots: int, dim: int, what: str = "a formation") -> None:
+def check_formation_size(
+    n_robots: int, dim: int, what: str = "a formation", *, bytes_per_pair: float = 9.0
+) -> None:
     """Refuse a formation whose arrays would not fit in the memory available now.
 
-    A formation stores its ``(n_robots, dim)`` template and the ``(n_robots, n_robots)``
-    adjacency (and, by default, distance) matrices; building them needs about
-    ``n_robots * (9 n_robots + 32 dim)`` bytes.
+    A formation stores its ``(n_robots, dim)`` template and, by default, the
+    ``(n_robots, n_robots)`` adjacency and distance matrices: ``bytes_per_pair = 9``
+    (1 + 8) bytes for each pair, about ``n_robots * (bytes_per_pair n_robots + 32 dim)``
+    bytes in all. A formation without the distance matrix needs 1 byte per pair, one
+    without either (edges and template only) 0.
     """
     from ._memory import check_fits
 
     check_fits(
-        float(n_robots) * (9.0 * n_robots + 32.0 * dim),
+        float(n_robots) * (float(bytes_per_pair) * n_robots + 32.0 * dim),
         f"{what} with {n_robots} robots in {dim} dimension(s)",
         "use fewer robots or dimensions",
     )
@@ -226,8 +231,9 @@ class Formation:
     robot_radius: float = 0.0
 
     def __post_init__(self):
-        for field in ("template", "adjacency"):
-            object.__setattr__(self, field, _readonly(np.asarray(getattr(self, field))))
+        object.__setattr__(self, "template", _readonly(np.asarray(self.template)))
+        if not isinstance(self.adjacency, EdgeAdjacency):
+            object.__setattr__(self, "adjacency", _readonly(np.asarray(self.adjacency)))
         if not isinstance(self.distances, TemplateDistances):
             object.__setattr__(self, "distances", _readonly(np.asarray(self.distances)))
         elif not np.array_equal(self.distances.points, self.template):
@@ -308,7 +314,12 @@ class Formation:
                 f"formation point of robot {r} has a coordinate of magnitude {float(big[r]):g}, beyond "
                 f"the limit {MAX_COORDINATE:g} (the distances between such points overflow)"
             )
-        check_formation_size(pts.shape[0], pts.shape[1])
+        dense_graph = edges is None or pts.shape[0] <= DENSE_ADJACENCY_MAX
+        check_formation_size(
+            pts.shape[0],
+            pts.shape[1],
+            bytes_per_pair=(8.0 if distance_storage == "matrix" else 0.0) + (1.0 if dense_graph else 0.0),
+        )
         if distance_storage == "template":
             from ._points import first_pair_within
 
@@ -424,12 +435,14 @@ class Formation:
         return _read_formation_file(Path(path))
 
     @staticmethod
-    def _adjacency(n: int, edges) -> np.ndarray:
+    def _adjacency(n: int, edges):
+        """The graph of ``edges`` (None: complete): a dense ``(n, n)`` bool matrix, or an
+        :class:`~newtonform.adjacency.EdgeAdjacency` above ``DENSE_ADJACENCY_MAX`` robots."""
         if edges is None:
             return ~np.eye(n, dtype=bool)
-        adj = np.zeros((n, n), dtype=bool)
         if isinstance(edges, (str, bytes, dict)) or not hasattr(edges, "__iter__"):
             raise FormationError(f"edges must be a list of [i, j] robot index pairs; got {edges!r}")
+        pairs = []
         for e in edges:
             if isinstance(e, (str, bytes, dict)) or not hasattr(e, "__len__") or len(e) != 2:
                 raise FormationError(f"edge {e!r} must be a pair [i, j] of robot indices")
@@ -443,10 +456,17 @@ class Formation:
                 raise FormationError(f"edge {[i, j]}: robot indices must be in 0..{n - 1}")
             if i == j:
                 raise FormationError(f"edge {[i, j]} joins robot {i} to itself: an edge needs two robots")
-            adj[i, j] = adj[j, i] = True
-        lonely = np.flatnonzero(~adj.any(axis=1))
+            pairs.append((i, j))
+        e = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+        e = np.unique(np.sort(e, axis=1), axis=0)
+        degree = np.bincount(e.ravel(), minlength=n)
+        lonely = np.flatnonzero(degree == 0)
         if len(lonely):
             raise FormationError(f"robot {int(lonely[0])} has no edge: every robot needs a neighbour")
+        if n > DENSE_ADJACENCY_MAX:
+            return EdgeAdjacency(n, e)
+        adj = np.zeros((n, n), dtype=bool)
+        adj[e[:, 0], e[:, 1]] = adj[e[:, 1], e[:, 0]] = True
         return adj
 
     # -- properties ---------------------------------------------------------------
@@ -470,12 +490,40 @@ class Formation:
     @property
     def edges(self) -> list[tuple[int, int]]:
         """Controlled pairs ``(i, j)`` with ``i < j``."""
-        return [(int(i), int(j)) for i, j in zip(*np.nonzero(np.triu(self.adjacency)), strict=True)]
+        return [(int(i), int(j)) for i, j in self.edge_array()]
+
+    def edge_array(self) -> np.ndarray:
+        """Controlled pairs, int64 array ``(n_edges, 2)`` of sorted rows ``(i, j)`` with ``i < j``."""
+        if isinstance(self.adjacency, EdgeAdjacency):
+            return self.adjacency.edges
+        i, j = np.nonzero(np.triu(self.adjacency))
+        return np.column_stack([i, j]).astype(np.int64)
+
+    def pair_distances(self, i, j) -> np.ndarray:
+        """Desired distances ``d_ij`` of the pairs ``(i[e], j[e])``, shape of ``i``.
+
+        Reads only those entries (template formations compute them, with exact
+        differences, from the points), so it costs O(pairs) for any storage.
+        """
+        i = np.asarray(i, dtype=np.int64)
+        j = np.asarray(j, dtype=np.int64)
+        if isinstance(self.distances, TemplateDistances):
+            diff = self.template[i] - self.template[j]
+            return np.sqrt(np.einsum("...k,...k->...", diff, diff))
+        return np.asarray(self.distances)[i, j]
+
+    def edge_distances(self) -> np.ndarray:
+        """Desired distances of :meth:`edge_array`'s pairs, shape ``(n_edges,)``."""
+        e = self.edge_array()
+        return self.pair_distances(e[:, 0], e[:, 1])
 
     def distinct_distances(self, decimals: int = 9) -> np.ndarray:
         """Sorted distinct desired distances over the controlled pairs."""
-        vals = self.distances[np.triu(self.adjacency)]
-        return np.unique(np.round(vals, decimals))
+        return np.unique(np.round(self.edge_distances(), decimals))
+
+    def with_edges(self, edges) -> Formation:
+        """The same template and distances with the graph ``edges`` (None: complete), validated."""
+        return dataclasses.replace(self, adjacency=self._adjacency(self.n_robots, edges))
 
     def __repr__(self) -> str:
         graph = "complete" if self.is_complete else f"{len(self.edges)} edges"

@@ -40,6 +40,7 @@ Graph generators: :func:`henneberg_graph` (minimally rigid graphs) and
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 from collections.abc import Sequence
 
@@ -681,17 +682,21 @@ def henneberg_graph(
     rng = np.random.default_rng(rng)
     base = min(n, dim)
     edges = {(i, j) for i in range(base) for j in range(i + 1, base)}
+    ordered = sorted(edges)  # the same set, kept sorted (a split picks an edge by its rank)
     for v in range(base, n):
         if v >= dim + 1 and edges and rng.random() < split_probability:
-            ordered = sorted(edges)
             a, b = ordered[int(rng.integers(len(ordered)))]
-            others = [u for u in range(v) if u != a and u != b]
+            others = np.delete(np.arange(v), [a, b])  # a < b < v
             picks = [a, b, *(int(u) for u in rng.choice(others, size=dim - 1, replace=False))]
             edges.remove((a, b))
+            del ordered[bisect.bisect_left(ordered, (a, b))]
         else:
             picks = [int(u) for u in rng.choice(v, size=dim, replace=False)]
-        edges.update((u, v) for u in picks)
-    return sorted(edges)
+        for u in picks:
+            if (u, v) not in edges:
+                edges.add((u, v))
+                bisect.insort(ordered, (u, v))
+    return ordered
 
 
 def knn_graph(points, k: int) -> list[tuple[int, int]]:
@@ -709,8 +714,9 @@ def knn_graph(points, k: int) -> list[tuple[int, int]]:
         Sorted, deduplicated pairs ``(i, j)`` with ``i < j``: ``(i, j)`` is an edge
         when ``j`` is among the ``k`` nearest of ``i`` or ``i`` among those of
         ``j``. Every robot has at least ``k`` neighbours. The graph need not be
-        rigid; check it with :func:`analyze_rigidity`. Cost ``O(n^2 log n)`` time,
-        ``O(n)`` memory per robot.
+        rigid; check it with :func:`analyze_rigidity`. Cost ``O(n^2)`` time (a
+        partition of each row of distances, about 10 s for 10,000 robots), ``O(n)``
+        memory per robot.
 
     Examples
     --------
@@ -736,8 +742,14 @@ def knn_graph(points, k: int) -> list[tuple[int, int]]:
         diff = p[start:stop, None, :] - p[None, :, :]
         d2 = np.einsum("ijk,ijk->ij", diff, diff)
         d2[np.arange(stop - start), np.arange(start, stop)] = np.inf
-        nearest = np.argsort(d2, axis=1, kind="stable")[:, :k]
-        rows = np.repeat(np.arange(start, stop), k)
-        pairs.append(np.column_stack([rows, nearest.ravel()]))
+        # the k smallest of each row, ties to the lower index: the candidates up to the
+        # k-th smallest value (a partition, not a sort of the row), then sorted
+        kth = np.partition(d2, k - 1, axis=1)[:, k - 1 : k]
+        r, c = np.nonzero(d2 <= kth)
+        order = np.lexsort((c, d2[r, c], r))
+        r, c = r[order], c[order]
+        first = np.searchsorted(r, np.arange(stop - start))
+        keep = np.arange(len(r)) - first[r] < k
+        pairs.append(np.column_stack([r[keep] + start, c[keep]]))
     e = np.unique(np.sort(np.vstack(pairs), axis=1), axis=0)
     return [(int(i), int(j)) for i, j in e]

@@ -54,6 +54,10 @@ __all__ = [
     "gradient_robot",
     "consensus_robot",
     "robots_step",
+    "newton_robot_sparse",
+    "gradient_robot_sparse",
+    "consensus_robot_sparse",
+    "all_pairs_min",
     "run_trials",
     "run_blocks",
     "f32_bits",
@@ -426,6 +430,7 @@ def _robot_block(
     dist,
     cs,
     adj,
+    csr,
     newton,
     gradient,
     consensus,
@@ -457,29 +462,51 @@ def _robot_block(
         a0 = a1 = emax = dmin = 0.0
         ndeg = 0
         scale = 1.0
-        adjrow = adj[i] if vis is None else vis[t, i]
+        # numba prunes a branch on ``x is None`` only when ``x`` is None: a sparse call passes
+        # ``adj=None`` so that the dense calls are pruned, a dense one ``csr=None``.
+        if csr is None:
+            if adj is not None:
+                adjrow = adj[i] if vis is None else vis[t, i]
         if newton is not None:
-            a0, a1, emax, dmin, ndeg = newton_robot(
-                t,
-                i,
-                xs,
-                dist,
-                cs,
-                adjrow,
-                newton[0],
-                newton[1],
-                newton[2],
-                coincide_tol,
-                acc,
-                obs,
-            )
+            if csr is None:
+                if adj is not None:
+                    a0, a1, emax, dmin, ndeg = newton_robot(
+                        t,
+                        i,
+                        xs,
+                        dist,
+                        cs,
+                        adjrow,
+                        newton[0],
+                        newton[1],
+                        newton[2],
+                        coincide_tol,
+                        acc,
+                        obs,
+                    )
+            else:
+                a0, a1, emax, dmin, ndeg = newton_robot_sparse(
+                    t, i, xs, csr, newton[0], newton[1], newton[2], coincide_tol, acc, obs, vis
+                )
         if gradient is not None:
-            a0, a1, emax, dmin, ndeg = gradient_robot(
-                t, i, xs, dist, cs, adjrow, gradient[0], coincide_tol, acc, obs
-            )
+            if csr is None:
+                if adj is not None:
+                    a0, a1, emax, dmin, ndeg = gradient_robot(
+                        t, i, xs, dist, cs, adjrow, gradient[0], coincide_tol, acc, obs
+                    )
+            else:
+                a0, a1, emax, dmin, ndeg = gradient_robot_sparse(
+                    t, i, xs, csr, gradient[0], coincide_tol, acc, obs, vis
+                )
             scale = gradient[1]
         if consensus is not None:
-            a0, a1, emax, dmin, ndeg = consensus_robot(t, i, xs, dist, cs, adjrow, consensus[0], acc, obs)
+            if csr is None:
+                if adj is not None:
+                    a0, a1, emax, dmin, ndeg = consensus_robot(
+                        t, i, xs, dist, cs, adjrow, consensus[0], acc, obs
+                    )
+            else:
+                a0, a1, emax, dmin, ndeg = consensus_robot_sparse(t, i, xs, csr, consensus[0], acc, obs, vis)
             scale = consensus[1]
         v0 = scale * a0
         v1 = scale * a1
@@ -521,6 +548,7 @@ def robots_step(
     dist,
     cs,
     adj,
+    csr,
     newton,
     gradient,
     consensus,
@@ -548,7 +576,13 @@ def robots_step(
         Desired distances; None to compute them from ``cs``.
     cs : tuple of dim arrays (n_robots,) or None
         Template coordinates, used when ``dist`` is None.
-    adj : (n_robots, n_robots) bool
+    adj : (n_robots, n_robots) bool, or None
+        The graph; None exactly when ``csr`` is given.
+    csr : tuple or None
+        The neighbour lists of a sparse formation (see the section "sparse
+        formations" below); then ``dist``, ``cs`` and ``adj`` are not read, ``obs``
+        and ``vis`` are per edge (``(n_trials, n_edges)``), and ``min_distance`` is
+        the minimum over each robot's neighbours.
     newton, gradient, consensus : tuple or None
         The law, exactly one not None (the others' code is not compiled):
         ``newton = (weighting, singular_tol, on_target_tol)``,
@@ -586,6 +620,7 @@ def robots_step(
             dist,
             cs,
             adj,
+            csr,
             newton,
             gradient,
             consensus,
@@ -734,6 +769,405 @@ def _true_rows(t, lo, hi, xs, dist, cs, adj, err_out, dmin_out):
         dmin_out[t, i] = dmin
 
 
+# == sparse formations: the pair loops over neighbour lists =================================
+#
+# ``csr = (indptr, indices, edist, grid_head, grid_next)``: the neighbours of robot ``i``
+# are ``indices[e]`` for ``e`` in ``indptr[i] .. indptr[i + 1] - 1`` (increasing), with the
+# desired distances ``edist[e]``; ``grid_head`` ``(n_trials, M)`` and ``grid_next``
+# ``(n_trials, n_robots)`` int64 are the work space of the exact all-pairs minimum distance
+# (:func:`_grid_min`, ``M`` a power of two). Under sensing conditions ``obs[c][t, e]`` and
+# ``vis[t, e]`` are per edge. Each pair's arithmetic is that of the dense loops; only the
+# order of the sums differs (the dense loops' SIMD partial sums over all robots).
+
+
+@njit(inline="always", **JIT)
+def _nbr(xs, obs, k, t, j, e):
+    """Coordinate ``k`` of neighbour ``j`` (edge ``e``) as the robot knows it."""
+    if obs is None:
+        return xs[k][t, j]
+    return obs[k][t, e]
+
+
+@njit(**JIT)
+def newton_robot_sparse(t, i, xs, csr, weighting, singular_tol, on_target_tol, coincide_tol, hi, obs, vis):
+    """:func:`newton_robot` over robot ``i``'s neighbours only (``min_distance`` over them too)."""
+    indptr, indices, edist = csr[0], csr[1], csr[2]
+    tol2 = on_target_tol * on_target_tol
+    werr = weighting == W_ERROR
+    wsum = weighting == W_SUM
+    dim = len(xs)
+    xi0 = xs[0][t, i]
+    xi1 = xs[1][t, i]
+    for k in range(dim - 2):
+        hi[k] = 0.0
+    acc0 = 0.0
+    acc1 = 0.0
+    err_bits = 0
+    dmin_bits = BITS_INF
+    n_deg = 0
+    for e in range(indptr[i], indptr[i + 1]):
+        j = indices[e]
+        dx0 = xi0 - _nbr(xs, obs, 0, t, j, e)
+        dx1 = xi1 - _nbr(xs, obs, 1, t, j, e)
+        s = dx1 * dx1
+        for k in range(2, dim):
+            dk = xs[k][t, i] - _nbr(xs, obs, k, t, j, e)
+            s += dk * dk
+        r2 = dx0 * dx0 + s
+        delta = np.sqrt(r2)
+        gap = edist[e] - delta
+        nb = True
+        if vis is not None:
+            nb = vis[t, e]
+        c0, ck, singular = _newton_pair(gap, dx0, dx1, s, delta, r2, nb, werr, wsum, singular_tol, tol2)
+        acc0 += c0
+        acc1 += ck * dx1
+        for k in range(2, dim):
+            hi[k - 2] += ck * (xs[k][t, i] - _nbr(xs, obs, k, t, j, e))
+        err_bits = max(err_bits, f64_bits(abs(gap)) if nb else 0)
+        dmin_bits = min(dmin_bits, f64_bits(delta))
+        n_deg += np.int64(nb and singular)
+    if bits_f64(dmin_bits) < coincide_tol:
+        return _newton_robot_coincident_sparse(
+            t, i, xs, csr, werr, wsum, singular_tol, tol2, coincide_tol, hi, obs, vis
+        )
+    return acc0, acc1, bits_f64(err_bits), bits_f64(dmin_bits), n_deg
+
+
+@njit(**JIT)
+def _newton_robot_coincident_sparse(
+    t, i, xs, csr, werr, wsum, singular_tol, tol2, coincide_tol, hi, obs, vis
+):
+    """:func:`newton_robot_sparse` with the coincident-robot rule."""
+    indptr, indices, edist = csr[0], csr[1], csr[2]
+    dim = len(xs)
+    xi0 = xs[0][t, i]
+    xi1 = xs[1][t, i]
+    for k in range(dim - 2):
+        hi[k] = 0.0
+    acc0 = 0.0
+    acc1 = 0.0
+    err_bits = 0
+    dmin_bits = BITS_INF
+    n_deg = 0
+    for e in range(indptr[i], indptr[i + 1]):
+        j = indices[e]
+        dx0 = xi0 - _nbr(xs, obs, 0, t, j, e)
+        dx1 = xi1 - _nbr(xs, obs, 1, t, j, e)
+        s = dx1 * dx1
+        for k in range(2, dim):
+            dk = xs[k][t, i] - _nbr(xs, obs, k, t, j, e)
+            s += dk * dk
+        r2 = dx0 * dx0 + s
+        delta = np.sqrt(r2)
+        gap = edist[e] - delta
+        nb = True
+        if vis is not None:
+            nb = vis[t, e]
+        coinc = delta < coincide_tol
+        u0 = (1.0 if j < i else -1.0) if coinc else dx0
+        u1 = 0.0 if coinc else dx1
+        c0, ck, singular = _newton_pair(
+            gap,
+            u0,
+            u1,
+            0.0 if coinc else s,
+            1.0 if coinc else delta,
+            1.0 if coinc else r2,
+            nb,
+            werr,
+            wsum,
+            singular_tol,
+            tol2,
+        )
+        acc0 += c0
+        acc1 += ck * u1
+        for k in range(2, dim):
+            hi[k - 2] += ck * (0.0 if coinc else xs[k][t, i] - _nbr(xs, obs, k, t, j, e))
+        err_bits = max(err_bits, f64_bits(abs(gap)) if nb else 0)
+        dmin_bits = min(dmin_bits, f64_bits(delta))
+        n_deg += np.int64(nb and (singular or coinc))
+    return acc0, acc1, bits_f64(err_bits), bits_f64(dmin_bits), n_deg
+
+
+@njit(**JIT)
+def gradient_robot_sparse(t, i, xs, csr, squared, coincide_tol, hi, obs, vis):
+    """:func:`gradient_robot` over robot ``i``'s neighbours only."""
+    indptr, indices, edist = csr[0], csr[1], csr[2]
+    dim = len(xs)
+    xi0 = xs[0][t, i]
+    xi1 = xs[1][t, i]
+    for k in range(dim - 2):
+        hi[k] = 0.0
+    acc0 = 0.0
+    acc1 = 0.0
+    err_bits = 0
+    dmin_bits = BITS_INF
+    n_deg = 0
+    for e in range(indptr[i], indptr[i + 1]):
+        j = indices[e]
+        dx0 = xi0 - _nbr(xs, obs, 0, t, j, e)
+        dx1 = xi1 - _nbr(xs, obs, 1, t, j, e)
+        s = dx1 * dx1
+        for k in range(2, dim):
+            dk = xs[k][t, i] - _nbr(xs, obs, k, t, j, e)
+            s += dk * dk
+        delta = np.sqrt(dx0 * dx0 + s)
+        d = edist[e]
+        nb = True
+        if vis is not None:
+            nb = vis[t, e]
+        coinc = delta < coincide_tol
+        u0 = (1.0 if j < i else -1.0) if coinc else dx0
+        u1 = 0.0 if coinc else dx1
+        c_sq = -(delta * delta - d * d) * (delta if coinc else 1.0)
+        c_dist = (d - delta) / (1.0 if coinc else delta)
+        c = (c_sq if squared else c_dist) * np.float64(nb)
+        acc0 += c * u0
+        acc1 += c * u1
+        for k in range(2, dim):
+            hi[k - 2] += c * (0.0 if coinc else xs[k][t, i] - _nbr(xs, obs, k, t, j, e))
+        err_bits = max(err_bits, f64_bits(abs(d - delta)) if nb else 0)
+        dmin_bits = min(dmin_bits, f64_bits(delta))
+        n_deg += np.int64(nb and coinc)
+    return acc0, acc1, bits_f64(err_bits), bits_f64(dmin_bits), n_deg
+
+
+@njit(**JIT)
+def consensus_robot_sparse(t, i, xs, csr, offset, hi, obs, vis):
+    """:func:`consensus_robot` over robot ``i``'s neighbours only."""
+    indptr, indices, edist = csr[0], csr[1], csr[2]
+    dim = len(xs)
+    xi0 = xs[0][t, i]
+    xi1 = xs[1][t, i]
+    for k in range(dim - 2):
+        hi[k] = 0.0
+    acc0 = 0.0
+    acc1 = 0.0
+    err_bits = 0
+    dmin_bits = BITS_INF
+    for e in range(indptr[i], indptr[i + 1]):
+        j = indices[e]
+        dx0 = xi0 - _nbr(xs, obs, 0, t, j, e)
+        dx1 = xi1 - _nbr(xs, obs, 1, t, j, e)
+        s = dx1 * dx1
+        for k in range(2, dim):
+            dk = xs[k][t, i] - _nbr(xs, obs, k, t, j, e)
+            s += dk * dk
+        delta = np.sqrt(dx0 * dx0 + s)
+        nb = True
+        if vis is not None:
+            nb = vis[t, e]
+        m = np.float64(nb)
+        acc0 += dx0 * m
+        acc1 += dx1 * m
+        for k in range(2, dim):
+            hi[k - 2] += (xs[k][t, i] - _nbr(xs, obs, k, t, j, e)) * m
+        err_bits = max(err_bits, f64_bits(abs(edist[e] - delta)) if nb else 0)
+        dmin_bits = min(dmin_bits, f64_bits(delta))
+    for k in range(dim - 2):
+        hi[k] = offset[i, k + 2] - hi[k]
+    return offset[i, 0] - acc0, offset[i, 1] - acc1, bits_f64(err_bits), bits_f64(dmin_bits), 0
+
+
+@njit(**JIT)
+def _sense_rows_sparse(t, k, lo, hi, xs, csr, sens, key, hist, x_init, obs, vis):
+    """:func:`_sense_rows` per edge: fills ``obs[c][t, e]`` and ``vis[t, e]`` of robots ``lo..hi-1``.
+
+    The same counters, hence the same noise, losses and ranges, as the dense pass.
+    """
+    indptr, indices = csr[0], csr[1]
+    noise, rnoise, delay, loss, r2max = sens
+    dim = len(xs)
+    slot = (k - delay) % (delay + 1)
+    buf = np.empty(dim)
+    for i in range(lo, hi):
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            for c in range(dim):
+                if delay == 0:
+                    buf[c] = xs[c][t, j]
+                elif k < delay:
+                    buf[c] = x_init[c, t, j]
+                else:
+                    buf[c] = hist[slot, c, t, j]
+            if noise > 0.0:
+                for q in range((dim + 1) // 2):
+                    n1, n2 = lane_normals(lane_bits(key, k, i, j, STREAM_NOISE + 8 * q))
+                    buf[2 * q] += noise * n1
+                    if 2 * q + 1 < dim:
+                        buf[2 * q + 1] += noise * n2
+            if rnoise > 0.0:
+                r2 = 0.0
+                for c in range(dim):
+                    d = buf[c] - xs[c][t, i]
+                    r2 += d * d
+                r = np.sqrt(r2)
+                eps = rnoise * lane_normals(lane_bits(key, k, i, j, STREAM_RANGE))[0]
+                s = (r + eps) / r if r > 0.0 else 1.0
+                for c in range(dim):
+                    buf[c] = xs[c][t, i] + s * (buf[c] - xs[c][t, i])
+            got = True
+            if loss > 0.0 and k > 0:
+                got = lane_uniform(key, k, i, j, STREAM_LOSS) >= loss
+            if got:
+                for c in range(dim):
+                    obs[c][t, e] = buf[c]
+            if r2max < np.inf:
+                d2 = 0.0
+                for c in range(dim):
+                    d = xs[c][t, i] - xs[c][t, j]
+                    d2 += d * d
+                vis[t, e] = d2 <= r2max
+            else:
+                vis[t, e] = True
+
+
+@njit(**JIT_EXACT)
+def _true_rows_sparse(t, lo, hi, xs, csr, err_out, dmin_out):
+    """:func:`_true_rows` over the neighbours: true ``max_j xi_ij`` and ``min_j delta_ij`` of edges."""
+    indptr, indices, edist = csr[0], csr[1], csr[2]
+    dim = len(xs)
+    for i in range(lo, hi):
+        emax = 0.0
+        dmin = np.inf
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            s = 0.0
+            for c in range(dim):
+                d = xs[c][t, i] - xs[c][t, j]
+                s += d * d
+            delta = np.sqrt(s)
+            emax = max(emax, abs(edist[e] - delta))
+            dmin = min(dmin, delta)
+        err_out[t, i] = emax
+        dmin_out[t, i] = dmin
+
+
+@njit(inline="always", **JIT)
+def _pair_delta(xs, t, i, j, exact):
+    """``||X_i - X_j||`` in the arithmetic of the laws' loops, or of :func:`_true_rows` if ``exact``."""
+    dim = len(xs)
+    if exact:
+        s = 0.0
+        for c in range(dim):
+            d = xs[c][t, i] - xs[c][t, j]
+            s += d * d
+        return np.sqrt(s)
+    dx0 = xs[0][t, i] - xs[0][t, j]
+    dx1 = xs[1][t, i] - xs[1][t, j]
+    s = dx1 * dx1
+    for k in range(2, dim):
+        dk = xs[k][t, i] - xs[k][t, j]
+        s += dk * dk
+    return np.sqrt(dx0 * dx0 + s)
+
+
+@njit(inline="always", **JIT)
+def _grid_min(t, xs, bound, head, nxt, exact):
+    """``min(bound, min_{i != j} ||X_i - X_j||)`` for trial ``t``, exactly, in O(n_robots) expected.
+
+    Only pairs closer than ``bound`` matter, and they lie in the same or adjacent
+    cells of a square grid of cell size ``g >= bound`` on the first two coordinates;
+    the cells are hashed into ``head[t]`` (linked lists through ``nxt[t]``), each
+    robot is compared with the robots already inserted in the 9 cells around it. A
+    hash collision only adds comparisons. ``bound`` is an upper bound of the answer
+    (the shortest edge, or the running minimum of earlier steps).
+    """
+    n = xs[0].shape[1]
+    if not bound > 0.0:
+        return bound
+    x0 = xs[0][t]
+    x1 = xs[1][t]
+    lo0 = x0.min()
+    lo1 = x1.min()
+    ext = max(x0.max() - lo0, x1.max() - lo1)
+    best = bound
+    if not (np.isfinite(ext) and np.isfinite(bound)):  # no grid possible: all pairs
+        for i in range(n):
+            for j in range(i):
+                best = min(best, _pair_delta(xs, t, i, j, exact))
+        return best
+    g = max(bound, ext * 2.0**-20)
+    inv = 1.0 / g
+    hrow = head[t]
+    nrow = nxt[t]
+    mask = hrow.shape[0] - 1
+    for b in range(hrow.shape[0]):
+        hrow[b] = -1
+    for i in range(n):
+        cx = np.int64((x0[i] - lo0) * inv)
+        cy = np.int64((x1[i] - lo1) * inv)
+        for ax in range(cx - 1, cx + 2):
+            for ay in range(cy - 1, cy + 2):
+                j = hrow[((ax * 73856093) ^ (ay * 19349663)) & mask]
+                while j >= 0:
+                    best = min(best, _pair_delta(xs, t, i, j, exact))
+                    j = nrow[j]
+        b = ((cx * 73856093) ^ (cy * 19349663)) & mask
+        nrow[i] = hrow[b]
+        hrow[b] = i
+    return best
+
+
+@njit(**JIT)
+def _all_pairs_min_law(t, xs, csr, dmin_i, running):
+    """Set ``dmin_i[t, 0]`` so that ``min(running, dmin_i[t].min())`` is the trial's exact all-pairs minimum.
+
+    ``dmin_i[t]`` holds each robot's minimum over its neighbours (the laws' arithmetic).
+    """
+    bound = running
+    for i in range(dmin_i.shape[1]):
+        bound = min(bound, dmin_i[t, i])
+    dmin_i[t, 0] = min(dmin_i[t, 0], _grid_min(t, xs, bound, csr[3], csr[4], False))
+
+
+@njit(**JIT_EXACT)
+def _all_pairs_min_true(t, xs, csr, dmin_i, running):
+    """:func:`_all_pairs_min_law` in the arithmetic of :func:`_true_rows` (the true statistics)."""
+    bound = running
+    for i in range(dmin_i.shape[1]):
+        bound = min(bound, dmin_i[t, i])
+    dmin_i[t, 0] = min(dmin_i[t, 0], _grid_min(t, xs, bound, csr[3], csr[4], True))
+
+
+@njit(**PJIT)
+def all_pairs_min(xs, csr, dmin_i, running):
+    """:func:`_all_pairs_min_law` of every trial (in parallel); ``running`` ``(n_trials,)``."""
+    for t in prange(xs[0].shape[0]):
+        _all_pairs_min_law(np.int64(t), xs, csr, dmin_i, running[t])
+
+
+@njit(**JIT)
+def _sense_rows_any(t, k, lo, hi, xs, adj, csr, sens, key, hist, x_init, obs, vis):
+    """:func:`_sense_rows`, or :func:`_sense_rows_sparse` when ``csr`` is given."""
+    if csr is None:
+        if adj is not None:  # None with csr: prunes this branch (see _robot_block)
+            _sense_rows(t, k, lo, hi, xs, adj, sens, key, hist, x_init, obs, vis)
+    else:
+        _sense_rows_sparse(t, k, lo, hi, xs, csr, sens, key, hist, x_init, obs, vis)
+
+
+@njit(**JIT)
+def _true_rows_any(t, lo, hi, xs, dist, cs, adj, csr, err_out, dmin_out):
+    """:func:`_true_rows`, or :func:`_true_rows_sparse` when ``csr`` is given."""
+    if csr is None:
+        if adj is not None:  # None with csr: prunes this branch (see _robot_block)
+            _true_rows(t, lo, hi, xs, dist, cs, adj, err_out, dmin_out)
+    else:
+        _true_rows_sparse(t, lo, hi, xs, csr, err_out, dmin_out)
+
+
+@njit(**JIT)
+def _all_pairs_min_any(t, xs, csr, dmin_i, running, exact):
+    """With ``csr``: :func:`_all_pairs_min_true` (``exact``) or :func:`_all_pairs_min_law`."""
+    if csr is not None:
+        if exact:
+            _all_pairs_min_true(t, xs, csr, dmin_i, running)
+        else:
+            _all_pairs_min_law(t, xs, csr, dmin_i, running)
+
+
 @njit(**PJIT)
 def run_trials(
     xs,
@@ -741,6 +1175,7 @@ def run_trials(
     dist,
     cs,
     adj,
+    csr,
     newton,
     gradient,
     consensus,
@@ -842,6 +1277,7 @@ def run_trials(
                     dist,
                     cs,
                     adj,
+                    csr,
                     newton,
                     gradient,
                     consensus,
@@ -857,10 +1293,11 @@ def run_trials(
                     None,
                     None,
                 )
+                _all_pairs_min_any(t, xs, csr, dmin_i, min_distance[t], False)
                 terr, tdmin = err_i, dmin_i
             else:
                 _sense_history(t, k, xs, hist, sens[2])
-                _sense_rows(t, k, 0, n, xs, adj, sens, keys[t], hist, x_init, obs, vis)
+                _sense_rows_any(t, k, 0, n, xs, adj, csr, sens, keys[t], hist, x_init, obs, vis)
                 _robot_block(
                     t,
                     np.int64(1),
@@ -869,6 +1306,7 @@ def run_trials(
                     dist,
                     cs,
                     adj,
+                    csr,
                     newton,
                     gradient,
                     consensus,
@@ -884,7 +1322,8 @@ def run_trials(
                     obs,
                     vis,
                 )
-                _true_rows(t, 0, n, xs, dist, cs, adj, terr_i, tdmin_i)
+                _true_rows_any(t, 0, n, xs, dist, cs, adj, csr, terr_i, tdmin_i)
+                _all_pairs_min_any(t, xs, csr, tdmin_i, min_distance[t], True)
                 terr, tdmin = terr_i, tdmin_i
             last = k == n_steps
             _advance_trial(
@@ -916,8 +1355,8 @@ def run_trials(
 
 
 @njit(**PJIT)
-def _sense_blocks(k, block, xs, adj, sens, keys, hist, x_init, obs, vis):
-    """The sensing pass of every trial, in parallel over blocks of robots."""
+def _sense_blocks(k, block, xs, adj, sens, keys, hist, x_init, obs, vis, csr):
+    """The sensing pass of every trial, in parallel over blocks of robots (per edge with ``csr``)."""
     n_trials, n = xs[0].shape
     for t in range(n_trials):
         _sense_history(t, k, xs, hist, sens[2])
@@ -925,18 +1364,18 @@ def _sense_blocks(k, block, xs, adj, sens, keys, hist, x_init, obs, vis):
     for item in prange(n_trials * per_trial):
         t = item // per_trial
         lo = (item % per_trial) * block
-        _sense_rows(t, k, lo, min(n, lo + block), xs, adj, sens, keys[t], hist, x_init, obs, vis)
+        _sense_rows_any(t, k, lo, min(n, lo + block), xs, adj, csr, sens, keys[t], hist, x_init, obs, vis)
 
 
 @njit(**PJIT)
-def _true_blocks(block, xs, dist, cs, adj, err_out, dmin_out):
-    """:func:`_true_rows` of every trial, in parallel over blocks of robots."""
+def _true_blocks(block, xs, dist, cs, adj, err_out, dmin_out, csr):
+    """:func:`_true_rows` of every trial, in parallel over blocks of robots (per edge with ``csr``)."""
     n_trials, n = xs[0].shape
     per_trial = (n + block - 1) // block
     for item in prange(n_trials * per_trial):
         t = item // per_trial
         lo = (item % per_trial) * block
-        _true_rows(t, lo, min(n, lo + block), xs, dist, cs, adj, err_out, dmin_out)
+        _true_rows_any(t, lo, min(n, lo + block), xs, dist, cs, adj, csr, err_out, dmin_out)
 
 
 @njit(**JIT)
@@ -946,6 +1385,7 @@ def run_blocks(
     dist,
     cs,
     adj,
+    csr,
     newton,
     gradient,
     consensus,
@@ -997,6 +1437,7 @@ def run_blocks(
                 dist,
                 cs,
                 adj,
+                csr,
                 newton,
                 gradient,
                 consensus,
@@ -1012,15 +1453,18 @@ def run_blocks(
                 None,
                 None,
             )
+            if csr is not None:
+                all_pairs_min(xs, csr, dmin_i, min_distance)
             terr, tdmin = err_i, dmin_i
         else:
-            _sense_blocks(k, block, xs, adj, sens, keys, hist, x_init, obs, vis)
+            _sense_blocks(k, block, xs, adj, sens, keys, hist, x_init, obs, vis, csr)
             robots_step(
                 xs,
                 lam,
                 dist,
                 cs,
                 adj,
+                csr,
                 newton,
                 gradient,
                 consensus,
@@ -1036,7 +1480,9 @@ def run_blocks(
                 obs,
                 vis,
             )
-            _true_blocks(block, xs, dist, cs, adj, terr_i, tdmin_i)
+            _true_blocks(block, xs, dist, cs, adj, terr_i, tdmin_i, csr)
+            for t in range(n_trials):
+                _all_pairs_min_any(np.int64(t), xs, csr, tdmin_i, min_distance[t], True)
             terr, tdmin = terr_i, tdmin_i
         last = k == n_steps
         for t in range(n_trials):
@@ -1913,3 +2359,10 @@ def lanes_step(
                 dmin_i[i, t0 + ln] = d_i[i, ln]
                 ndeg_i[i, t0 + ln] = g_i[i, ln]
                 bad_i[i, t0 + ln] = b_i[i, ln]
+
+
+@njit(**JIT)
+def edge_template_distances(cs, rows, cols, out):
+    """``out[e] = ||c_rows[e] - c_cols[e]||`` for the template tuple ``cs`` (:func:`_template_distance`)."""
+    for e in range(len(rows)):
+        out[e] = _template_distance(cs, rows[e], cols[e])

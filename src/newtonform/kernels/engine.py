@@ -189,7 +189,10 @@ def run_batch(
             tail_positions=tail_positions if tail else None,
         )
     run = run_trials if block >= n else run_blocks
-    sens, sched, state = _conditions(sensing, update_prob, keys, p, n_trials, n)
+    n_pairs = len(farr.indices) if farr.sparse else None
+    sens, sched, state = _conditions(sensing, update_prob, keys, p, n_trials, n, n_pairs)
+    csr = farr.csr(n_trials) if farr.sparse else None
+    adj = None if farr.sparse else farr.adjacency
     for k0 in range(0, n_steps + 1, chunk):
         k1 = min(n_steps + 1, k0 + chunk)
         run(
@@ -197,7 +200,8 @@ def run_batch(
             lam,
             farr.distances,
             cs,
-            farr.adjacency,
+            adj,
+            csr,
             *laws,
             COINCIDE_TOL,
             block,
@@ -345,8 +349,12 @@ def _run_lanes_batch(
             progress(min(k1, n_steps) - min(k0, n_steps))
 
 
-def _conditions(sensing, update_prob, keys, p, n_trials: int, n: int):
-    """The ``sens, sched, state`` arguments of the compiled loops (see :func:`._loops.run_trials`)."""
+def _conditions(sensing, update_prob, keys, p, n_trials: int, n: int, n_pairs: int | None = None):
+    """The ``sens, sched, state`` arguments of the compiled loops (see :func:`._loops.run_trials`).
+
+    ``n_pairs``: the number of listed pairs of a sparse formation, whose knowledge is
+    held per edge (``(n_trials, n_pairs)``); None for the dense ``(n_trials, n, n)``.
+    """
     dimp = p.shape[0]
     keys = np.zeros(n_trials, dtype=np.uint64) if keys is None else np.ascontiguousarray(keys, np.uint64)
     sched = None if update_prob is None or update_prob >= 1.0 else float(update_prob)
@@ -368,8 +376,8 @@ def _conditions(sensing, update_prob, keys, p, n_trials: int, n: int):
         keys,
         np.empty((delay + 1, dimp, n_trials, n)) if delay else np.empty((1, dimp, 1, 1)),
         np.ascontiguousarray(p, dtype=np.float64).copy(),
-        tuple(np.empty((n_trials, n, n)) for _ in range(dimp)),
-        np.empty((n_trials, n, n), dtype=np.bool_),
+        tuple(np.empty((n_trials, n, n) if n_pairs is None else (n_trials, n_pairs)) for _ in range(dimp)),
+        np.empty((n_trials, n, n) if n_pairs is None else (n_trials, n_pairs), dtype=np.bool_),
         np.empty((n_trials, n)),
         np.empty((n_trials, n)),
     )
@@ -407,7 +415,7 @@ def observe(sensing, positions, keys, adjacency, *, steps: int = 1):
     sens, _, state = _conditions(sensing, None, keys, p, n_trials, n)
     adj = np.ascontiguousarray(adjacency, dtype=np.bool_)
     for k in range(steps):
-        _sense_blocks(k, n, xs, adj, sens, *state[:5])
+        _sense_blocks(k, n, xs, adj, sens, *state[:5], None)
     obs = np.stack(state[3], axis=-1)[..., :dim]
     return obs, state[4].copy()
 

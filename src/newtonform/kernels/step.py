@@ -17,7 +17,7 @@ import numpy as np
 from .._tolerances import COINCIDE_TOL, DEFAULT_SINGULAR_TOL, MAX_COORDINATE, ON_TARGET_TOL
 from ..exceptions import InputError
 from ._formation import FormationArrays, formation_arrays, readonly
-from ._loops import W_ERROR, W_INVERSE, W_SUM, robots_step
+from ._loops import W_ERROR, W_INVERSE, W_SUM, all_pairs_min, robots_step
 
 __all__ = [
     "MAX_COORDINATE",
@@ -203,6 +203,7 @@ def kernel_step(
     ndeg = np.empty((n_trials, n), dtype=np.int64)
     bad = np.empty((n_trials, n), dtype=np.bool_)
     scratch = np.empty((n_items, max(len(p) - 2, 1)))
+    sparse = farr.sparse and observed is None and visible is None
     obs = vis = None
     if observed is not None:
         o = np.zeros((len(p), n_trials, n, n))
@@ -213,13 +214,17 @@ def kernel_step(
     if visible is not None:
         vis = np.ascontiguousarray(visible, dtype=np.bool_)
     elif obs is not None:
-        vis = np.ascontiguousarray(np.broadcast_to(farr.adjacency[None], (n_trials, n, n)))
+        vis = np.ascontiguousarray(np.broadcast_to(farr.dense_adjacency()[None], (n_trials, n, n)))
+    csr = farr.csr(n_trials) if sparse else None
+    if farr.sparse and not sparse:  # knowledge given as dense (n, n) rows: the dense loops
+        farr = _dense_arrays(farr)
     robots_step(
         xs,
         lam,
         farr.distances,
         template_tuple(farr),
-        farr.adjacency,
+        None if sparse else farr.adjacency,
+        csr,
         *law_args(spec, farr),
         COINCIDE_TOL,
         block,
@@ -233,12 +238,34 @@ def kernel_step(
         obs,
         vis,
     )
+    if sparse:  # each robot's minimum over its neighbours -> the exact minimum over all pairs
+        all_pairs_min(xs, csr, dmin, np.full(n_trials, np.inf))
     return KernelStep(
         direction=np.ascontiguousarray(np.moveaxis(direction[:dim], 0, 2)),
         displacement=np.ascontiguousarray(np.moveaxis(move[:dim], 0, 2)),
         max_error=err,
         min_distance=dmin.min(axis=1),
         n_degenerate=ndeg.sum(axis=1),
+    )
+
+
+def _dense_arrays(farr: FormationArrays) -> FormationArrays:
+    """``farr`` without its neighbour lists: the dense adjacency and the listed distances in a matrix.
+
+    Only for a step given dense ``(n, n)`` knowledge (whose arrays are that size
+    already); pairs off the graph get distance 0, which the loops never use.
+    """
+    n = farr.n_robots
+    dist = np.zeros((n, n))
+    rows = np.repeat(np.arange(n), np.diff(farr.indptr))
+    dist[rows, farr.indices] = farr.edge_distances
+    return FormationArrays(
+        distances=readonly(dist),
+        template=None,
+        adjacency=farr.dense_adjacency(),
+        n_robots=n,
+        dim=farr.dim,
+        max_distance=farr.max_distance,
     )
 
 

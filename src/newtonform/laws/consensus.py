@@ -43,9 +43,24 @@ class Consensus(CompiledLaw):
         deg = int(formation.adjacency.sum(axis=1).max())
         if self.values["gain"] is None:
             self.values["gain"] = 1.0 / (2.0 * deg)
-        adj = formation.adjacency.astype(float)
-        self._laplacian = np.diag(adj.sum(axis=1)) - adj
-        self.offset = self._laplacian @ formation.template  # sum_j (c_i - c_j), (n_robots, dim)
+        self._dense_laplacian = None
+        if isinstance(formation.adjacency, np.ndarray):
+            self.offset = self._laplacian @ formation.template  # sum_j (c_i - c_j), (n_robots, dim)
+        else:  # an edge list: the same sum over each robot's neighbours, without the (n, n) Laplacian
+            e = formation.edge_array()
+            tdiff = formation.template[e[:, 0]] - formation.template[e[:, 1]]
+            offset = np.zeros_like(formation.template)
+            np.add.at(offset, e[:, 0], tdiff)
+            np.add.at(offset, e[:, 1], -tdiff)
+            self.offset = offset
+
+    @property
+    def _laplacian(self) -> np.ndarray:
+        """The graph Laplacian, ``(n_robots, n_robots)``, built when first read (the NumPy reference)."""
+        if self._dense_laplacian is None:
+            adj = np.asarray(self.formation.adjacency).astype(float)
+            self._dense_laplacian = np.diag(adj.sum(axis=1)) - adj
+        return self._dense_laplacian
 
     @property
     def gain(self) -> float:

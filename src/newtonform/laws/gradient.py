@@ -86,7 +86,10 @@ class GradientSquared(_GradientLaw):
     @staticmethod
     def default_gain(formation: Formation) -> float:
         deg = int(formation.adjacency.sum(axis=1).max())
-        dmax = float(formation.distances[formation.adjacency].max())
+        if isinstance(formation.adjacency, np.ndarray):
+            dmax = float(formation.distances[formation.adjacency].max())
+        else:  # an edge list: read the edges' distances only
+            dmax = float(formation.edge_distances().max())
         return 1.0 / (4.0 * deg * dmax**2)
 
     def _pair_terms(self, g, d):
