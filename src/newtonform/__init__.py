@@ -16,6 +16,7 @@ from .exceptions import (
     TargetFunctionError,
 )
 from .formation import Formation
+from .graphs import with_graph
 from .laws import LAWS, WEIGHTINGS, Law, make_law
 from .navigation import NavigationResult, navigate
 from .pipeline import Pipeline, build_pipeline
@@ -64,4 +65,5 @@ __all__ = [
     "random_initial_positions",
     "simulate",
     "simulate_batch",
+    "with_graph",
 ]

@@ -44,6 +44,14 @@ def add_parser(sub) -> None:
         help="a built-in name (see 'newtonform formations') or a YAML formation file",
     )
     p.add_argument(
+        "--graph",
+        default=None,
+        metavar="GRAPH",
+        help="replace the formation's graph: complete, knn-K (each robot and its K nearest in the "
+        "template) or henneberg (minimally rigid, seeded by --seed); a sparse graph of a large "
+        "formation runs at O(edges) per step (default: the formation's own graph)",
+    )
+    p.add_argument(
         "--method",
         default="newton-pairwise",
         choices=LAWS.names(),
@@ -116,6 +124,10 @@ def run(args) -> int:
     formation = formation_arg(args.formation)
     stages = stage_arguments(args, lists=False)
     seed = 0 if args.seed is None else args.seed
+    if args.graph is not None:
+        from ..graphs import with_graph
+
+        formation = with_graph(formation, args.graph, seed=seed)
     if args.init:
         x0 = read_positions_csv(args.init, n_robots=formation.n_robots, dim=formation.dim)
     else:
