@@ -318,3 +318,22 @@ def test_cli_simulate_graph(tmp_path, capsys):
     assert main(["simulate", "--formation", "grid-6x6", "--graph", "knn-99", "--output-dir", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "K must be in 1..35" in err[0]
+
+
+def test_metrics_of_an_edge_list_equal_the_dense_ones(monkeypatch):
+    monkeypatch.setattr(formation_module, "DENSE_ADJACENCY_MAX", 10)
+    sparse_f = fresh()
+    monkeypatch.setattr(formation_module, "DENSE_ADJACENCY_MAX", 10_000)
+    dense_f = fresh()
+    assert isinstance(sparse_f.adjacency, EdgeAdjacency) and isinstance(dense_f.adjacency, np.ndarray)
+    x = _x0(3, seed=9)[:, None] + np.random.default_rng(1).normal(0, 0.01, (3, 5, N, 2))  # (3, 5, N, 2)
+    from newtonform import metrics
+
+    for fn in (metrics.controlled_pair_distances, metrics.controlled_pair_errors):
+        np.testing.assert_array_equal(fn(x, sparse_f), fn(x, dense_f))
+    a, b = metrics.error_stats(x, sparse_f), metrics.error_stats(x, dense_f)
+    for key in ("max", "mean", "rms"):
+        np.testing.assert_array_equal(a[key], b[key])
+    np.testing.assert_array_equal(
+        metrics.oscillation_amplitude(x, sparse_f), metrics.oscillation_amplitude(x, dense_f)
+    )

@@ -13,6 +13,8 @@ from .formation import Formation
 __all__ = [
     "pair_distances",
     "pair_errors",
+    "controlled_pair_distances",
+    "controlled_pair_errors",
     "error_stats",
     "convergence_steps",
     "edge_errors",
@@ -149,6 +151,36 @@ def pair_errors(positions: np.ndarray, formation: Formation) -> np.ndarray:
     return np.abs(pair_distances(positions) - formation.distances)
 
 
+def controlled_pair_distances(positions: np.ndarray, formation: Formation) -> np.ndarray:
+    """``||X_i - X_j||`` of the controlled pairs ``i < j`` (``formation.edge_array()`` order).
+
+    ``(..., n, dim)`` -> ``(..., n_edges)``; the arithmetic of :func:`pair_distances`, so
+    the values equal its entries, but in O(edges) time and memory for a formation
+    held as an edge list (the dense entries are read otherwise).
+    """
+    from .adjacency import EdgeAdjacency
+
+    if not isinstance(formation.adjacency, EdgeAdjacency):
+        return np.ascontiguousarray(pair_distances(positions)[..., np.triu(formation.adjacency)])
+    positions = np.asarray(positions, dtype=float)
+    e = formation.edge_array()
+    sq = np.zeros(positions.shape[:-2] + (len(e),))
+    for k in range(positions.shape[-1]):
+        c = positions[..., e[:, 0], k] - positions[..., e[:, 1], k]
+        c *= c
+        sq += c
+    return np.sqrt(sq, out=sq)
+
+
+def controlled_pair_errors(positions: np.ndarray, formation: Formation) -> np.ndarray:
+    """``xi_ij`` (eq. 18) of the controlled pairs ``i < j``: ``(..., n, dim)`` -> ``(..., n_edges)``."""
+    from .adjacency import EdgeAdjacency
+
+    if not isinstance(formation.adjacency, EdgeAdjacency):
+        return np.ascontiguousarray(pair_errors(positions, formation)[..., np.triu(formation.adjacency)])
+    return np.abs(controlled_pair_distances(positions, formation) - formation.edge_distances())
+
+
 def error_stats(positions: np.ndarray, formation: Formation) -> dict[str, np.ndarray]:
     """Max, mean and RMS of ``xi_ij`` over the controlled pairs ``i < j``.
 
@@ -156,9 +188,8 @@ def error_stats(positions: np.ndarray, formation: Formation) -> dict[str, np.nda
     -------
     dict with keys ``max``, ``mean``, ``rms``, each of shape ``(...)``.
     """
-    mask = np.triu(formation.adjacency)
     # C order, so that a trial's reductions run in the same order whatever the batch size
-    xi = np.ascontiguousarray(pair_errors(positions, formation)[..., mask])
+    xi = controlled_pair_errors(positions, formation)
     return {"max": xi.max(axis=-1), "mean": xi.mean(axis=-1), "rms": np.sqrt((xi**2).mean(axis=-1))}
 
 
@@ -176,7 +207,7 @@ def oscillation_amplitude(window: np.ndarray, formation: Formation) -> np.ndarra
     -------
     ndarray, shape (...)
     """
-    d = np.ascontiguousarray(pair_distances(window)[..., np.triu(formation.adjacency)])  # (..., W, pairs)
+    d = controlled_pair_distances(window, formation)  # (..., W, pairs)
     return ((d.max(axis=-2) - d.min(axis=-2)) / 2.0).max(axis=-1)
 
 

@@ -137,13 +137,18 @@ class Sensing(Stage):
             float(r * r) if math.isfinite(r) else math.inf,
         )
 
-    def memory_bytes(self, n_trials: int, n_robots: int, dim: int) -> int:
-        """Bytes of sensing state for a batch (delay history and per-observer knowledge)."""
+    def memory_bytes(self, n_trials: int, n_robots: int, dim: int, n_pairs: int | None = None) -> int:
+        """Bytes of sensing state for a batch (delay history and per-observer knowledge).
+
+        ``n_pairs``: the knowledge is held per listed pair (a sparse formation in the
+        compiled engine, ``n_pairs`` ordered pairs) instead of for all ``n_robots^2``.
+        """
         if self.is_ideal:
             return 0
         d = max(dim, 2)
         hist = (self.values["delay_steps"] + 2) * n_trials * n_robots * d * 8
-        know = n_trials * n_robots * n_robots * (d * 8 + 1)
+        pairs = n_robots * n_robots if n_pairs is None else n_pairs
+        know = n_trials * pairs * (d * 8 + 1)
         return hist + know
 
     def start(self, initial_positions: np.ndarray, keys: np.ndarray, adjacency: np.ndarray) -> SensingState:

@@ -286,6 +286,7 @@ def simulate_batch(
 
     every = record_every or max(n_steps, 1)
     n_records = n_steps // every + 1 + (n_steps % every != 0)
+    compiled = None if scene.active else pipe.compiled()
     _check_memory(
         n_trials,
         n_records,
@@ -293,10 +294,9 @@ def simulate_batch(
         tail,
         f.n_robots,
         f.dim,
-        pipe.sensing.memory_bytes(n_trials, f.n_robots, f.dim),
+        pipe.sensing.memory_bytes(n_trials, f.n_robots, f.dim, _listed_pairs(f) if compiled else None),
     )
     rec_steps = sorted(set(range(0, n_steps + 1, every)) | {0, n_steps})
-    compiled = None if scene.active else pipe.compiled()
     if compiled is not None:
         from .kernels import check_magnitude
 
@@ -714,6 +714,14 @@ def _progress(total: int, enabled, desc: str):
     from tqdm.auto import tqdm
 
     return tqdm(total=total, desc=desc, unit="step", leave=False, file=sys.stderr)
+
+
+def _listed_pairs(f: Formation) -> int | None:
+    """Ordered pairs the compiled engine lists for ``f`` (a sparse graph), else None (dense rows)."""
+    from .kernels._formation import formation_arrays
+
+    farr = formation_arrays(f)
+    return len(farr.indices) if farr.sparse else None
 
 
 def _check_memory(

@@ -26,7 +26,13 @@ import numpy as np
 
 from .exceptions import InputError
 from .formation import Formation
-from .metrics import convergence_steps, edge_errors, pair_distances, steady_state_error
+from .metrics import (
+    controlled_pair_errors,
+    convergence_steps,
+    edge_errors,
+    pair_distances,
+    steady_state_error,
+)
 
 __all__ = ["Trajectory", "BatchResult", "STATUS_MESSAGES", "STALL_FRACTION", "classify_status"]
 
@@ -275,8 +281,7 @@ class Trajectory:
     @property
     def final_mean_error(self) -> float:
         """Mean ``xi_ij`` over the controlled pairs ``i < j`` at the final step."""
-        mask = np.triu(self.formation.adjacency)
-        return float(self.final_errors[mask].mean())
+        return float(controlled_pair_errors(self.final_positions, self.formation).mean())
 
     def summary(self) -> dict:
         """JSON-ready summary of the run."""
@@ -530,8 +535,7 @@ class BatchResult:
 
     @property
     def final_mean_error(self) -> np.ndarray:
-        mask = np.triu(self.formation.adjacency)
-        return np.ascontiguousarray(edge_errors(self.final_positions, self.formation)[:, mask]).mean(axis=1)
+        return controlled_pair_errors(self.final_positions, self.formation).mean(axis=1)
 
     def trajectory(self, trial: int) -> Trajectory:
         """Trial ``trial`` as a :class:`Trajectory`."""

@@ -14,7 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SPARSE_MAX_DENSITY", "FormationArrays", "formation_arrays", "readonly", "use_sparse"]
+__all__ = [
+    "LANE_MAX_ROBOTS",
+    "SPARSE_MAX_DENSITY",
+    "FormationArrays",
+    "formation_arrays",
+    "readonly",
+    "use_sparse",
+]
 
 #: A graph with at most this fraction of the ``n (n - 1)`` ordered pairs runs on
 #: neighbour lists (for more than ``LANE_MAX_ROBOTS`` robots); a denser one on the
@@ -22,10 +29,16 @@ __all__ = ["SPARSE_MAX_DENSITY", "FormationArrays", "formation_arrays", "readonl
 SPARSE_MAX_DENSITY = 0.25
 
 
+#: Formations of at most this many robots run with the trials in the SIMD lanes
+#: (:func:`._loops.run_lanes`, dense rows always); larger ones with the other robots in
+#: the lanes. The two give the same numbers (every sum over the other robots runs in
+#: index order in the lanes engine; the other sums in SIMD partial sums, see the module
+#: docstring of :mod:`._loops`), so only the speed depends on this.
+LANE_MAX_ROBOTS = 32
+
+
 def use_sparse(n_robots: int, n_directed: int) -> bool:
     """Whether a graph of ``n_directed`` ordered pairs on ``n_robots`` robots runs on neighbour lists."""
-    from .engine import LANE_MAX_ROBOTS
-
     return n_robots > LANE_MAX_ROBOTS and n_directed <= SPARSE_MAX_DENSITY * n_robots * (n_robots - 1)
 
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._tolerances import COINCIDE_TOL
-from ._formation import formation_arrays
+from ._formation import LANE_MAX_ROBOTS, formation_arrays
 from ._loops import run_blocks, run_trials
 from .step import (
     LawSpec,
@@ -236,14 +236,6 @@ def run_batch(
         failed=failed,
         tail_positions=tail_positions if tail else None,
     )
-
-
-#: Formations of at most this many robots run with the trials in the SIMD lanes
-#: (:func:`._loops.run_lanes`); larger ones with the other robots in the lanes. The
-#: two give the same numbers (every sum over the other robots runs in index order in
-#: the lanes engine; the other sums in SIMD partial sums, see the module docstring of
-#: :mod:`._loops`), so only the speed depends on this.
-LANE_MAX_ROBOTS = 32
 
 
 def lane_width(n_trials: int) -> int:
