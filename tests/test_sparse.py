@@ -337,3 +337,16 @@ def test_metrics_of_an_edge_list_equal_the_dense_ones(monkeypatch):
     np.testing.assert_array_equal(
         metrics.oscillation_amplitude(x, sparse_f), metrics.oscillation_amplitude(x, dense_f)
     )
+
+
+def test_a_saved_edge_list_formation_loads_back(tmp_path, monkeypatch):
+    monkeypatch.setattr(formation_module, "DENSE_ADJACENCY_MAX", 10)
+    f = fresh("template")
+    traj = nf.simulate(f, _x0(1, seed=3)[0], n_steps=3)
+    path = traj.save(tmp_path / "t.npz")
+    with np.load(path) as z:
+        assert "edges" in z and "adjacency" not in z and "distances" not in z
+    back = nf.Trajectory.load(path)
+    assert isinstance(back.formation.adjacency, EdgeAdjacency) and back.formation.edges == f.edges
+    assert back.formation.distance_storage == "template"
+    np.testing.assert_array_equal(back.positions, traj.positions)

@@ -24,8 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .adjacency import EdgeAdjacency
 from .exceptions import InputError
-from .formation import Formation
+from .formation import Formation, TemplateDistances
 from .metrics import (
     controlled_pair_errors,
     convergence_steps,
@@ -87,6 +88,19 @@ def classify_status(max_error, tolerance: float, window: int, converged, failed,
         stuck = (out == "not_converged") & ~(progress >= STALL_FRACTION * tolerance)
         acting = np.asarray(last_filter_step) >= n - w
         out = np.where(stuck & acting, "deadlock", np.where(stuck, "stalled", out)).astype(object)
+    return out
+
+
+def _formation_arrays(formation: Formation) -> dict:
+    """The arrays :meth:`Trajectory.save` stores of ``formation``: an edge list as ``edges``
+    (not the ``(n, n)`` adjacency), template-stored distances not at all (the template holds them)."""
+    out = {"template": formation.template}
+    if not isinstance(formation.distances, TemplateDistances):
+        out["distances"] = formation.distances
+    if isinstance(formation.adjacency, EdgeAdjacency):
+        out["edges"] = formation.adjacency.edges
+    else:
+        out["adjacency"] = formation.adjacency
     return out
 
 
@@ -356,9 +370,7 @@ class Trajectory:
             step_sizes=self.step_sizes,
             max_error=self.max_error,
             path_length=self.path_length,
-            distances=self.formation.distances,
-            template=self.formation.template,
-            adjacency=self.formation.adjacency,
+            **_formation_arrays(self.formation),
             **extra,
         )
         return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
@@ -371,9 +383,11 @@ class Trajectory:
             with np.load(path, allow_pickle=False) as z:
                 h = json.loads(str(z["header"]))
                 formation = Formation(
-                    distances=z["distances"],
+                    distances=z["distances"] if "distances" in z else TemplateDistances(z["template"]),
                     template=z["template"],
-                    adjacency=z["adjacency"],
+                    adjacency=z["adjacency"]
+                    if "adjacency" in z
+                    else EdgeAdjacency(len(z["template"]), z["edges"]),
                     name=h["formation_name"],
                     robot_radius=h.get("robot_radius", 0.0),
                 )
