@@ -1131,10 +1131,14 @@ def _all_pairs_min_true(t, xs, csr, dmin_i, running):
     dmin_i[t, 0] = min(dmin_i[t, 0], _grid_min(t, xs, bound, csr[3], csr[4], True))
 
 
-@njit(**PJIT)
+@njit(**JIT)
 def all_pairs_min(xs, csr, dmin_i, running):
-    """:func:`_all_pairs_min_law` of every trial (in parallel); ``running`` ``(n_trials,)``."""
-    for t in prange(xs[0].shape[0]):
+    """:func:`_all_pairs_min_law` of every trial; ``running`` ``(n_trials,)``.
+
+    Serial: an O(n_robots) pass per trial is cheaper than the start of a parallel region
+    on a loaded machine (the robots' pair loops before it run in parallel).
+    """
+    for t in range(xs[0].shape[0]):
         _all_pairs_min_law(np.int64(t), xs, csr, dmin_i, running[t])
 
 
