@@ -18,6 +18,7 @@ __all__ = [
     "error_stats",
     "convergence_steps",
     "edge_errors",
+    "mean_edge_error",
     "steady_state_error",
     "oscillation_amplitude",
     "shape_error",
@@ -29,6 +30,8 @@ __all__ = [
     "batch_metrics",
     "trajectory_metrics",
     "METRIC_COLUMNS",
+    "SCENE_METRICS",
+    "VEHICLE_METRICS",
 ]
 
 #: The per-trial metric columns of :func:`batch_metrics`, in order.
@@ -59,6 +62,9 @@ METRIC_COLUMNS = (
     "tracking_error_mean",
     "tracking_error_final",
     "motion_shape_error_mean",
+    "n_saturated",
+    "max_waypoint_lag",
+    "final_body_max_error",
 )
 
 #: What the scene columns of :data:`METRIC_COLUMNS` mean (``docs/safety.md``). A contact
@@ -77,6 +83,15 @@ SCENE_METRICS = {
     "tracking_error_mean": "mean over the steps of ||centroid - reference point|| (NaN without a path)",
     "tracking_error_final": "||centroid - reference point|| at the last step (NaN without a path)",
     "motion_shape_error_mean": "mean over the steps of the Procrustes shape error (NaN without a path)",
+}
+
+#: What the vehicle columns of :data:`METRIC_COLUMNS` mean (``docs/vehicles.md``).
+VEHICLE_METRICS = {
+    "n_saturated": "(step, robot) vehicle commands cut by the vehicle's speed, turn, wheel or acceleration "
+    "limits",
+    "max_waypoint_lag": "largest distance between a robot's controlled point and its waypoint after a step "
+    "(0 for single integrators)",
+    "final_body_max_error": "max pair error of the robots' bodies (unicycle centres) at the final step",
 }
 
 
@@ -100,6 +115,38 @@ def edge_errors(positions: np.ndarray, formation: Formation) -> np.ndarray:
     delta = pair_distances(positions)
     delta -= formation.distances
     return np.abs(delta, out=delta)
+
+
+def mean_edge_error(positions: np.ndarray, formation: Formation) -> np.ndarray:
+    """Mean ``xi_ij`` (eq. 18) over the controlled pairs ``i < j``: positions ``(..., n, dim)`` -> ``(...)``.
+
+    Small formations go through :func:`edge_errors`; large ones are summed pair by pair in
+    compiled code (desired distances from the matrix or the template, see
+    :class:`~newtonform.formation.TemplateDistances`), so no ``(n, n)`` array is built.
+    """
+    from .adjacency import EdgeAdjacency
+
+    x = np.asarray(positions, dtype=float)
+    if isinstance(formation.adjacency, EdgeAdjacency):  # an edge list: O(edges)
+        return controlled_pair_errors(x, formation).mean(axis=-1)
+    n = formation.n_robots
+    lead = x.shape[:-2]
+    if n * n * max(int(np.prod(lead)), 1) <= _DENSE_PAIRS:
+        mask = np.triu(formation.adjacency)
+        return np.ascontiguousarray(edge_errors(x, formation)[..., mask]).mean(axis=-1)
+    from ._points import pair_error_sums
+
+    d = formation.distances
+    flat = x.reshape(-1, n, x.shape[-1])
+    total = pair_error_sums(
+        flat, formation.template, d if isinstance(d, np.ndarray) else None, formation.adjacency
+    )
+    count = int(formation.adjacency.sum()) // 2
+    return (total / max(count, 1)).reshape(lead)
+
+
+#: Pairs (times trials) up to which pair arrays are built whole; beyond, in blocks of rows.
+_DENSE_PAIRS = 2**22
 
 
 def convergence_steps(max_error: np.ndarray, tolerance: float, window: int = 1) -> np.ndarray:
@@ -354,6 +401,9 @@ def _scene_columns(res, n_trials) -> dict:
         "tracking_error_mean": nan if path is None else path[0],
         "tracking_error_final": nan if path is None else path[1],
         "motion_shape_error_mean": nan if shape is None else shape,
+        "n_saturated": res.n_saturated,
+        "max_waypoint_lag": res.max_waypoint_lag,
+        "final_body_max_error": error_stats(res.final_positions, res.formation)["max"],
     }
     if n_trials is None:
         out = {

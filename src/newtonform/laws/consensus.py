@@ -20,6 +20,7 @@ import numpy as np
 
 from ..formation import Formation
 from ._geometry import clipped_moves, pair_geometry, pair_summaries
+from ._graph_sums import consensus_offset, max_degree
 from .base import GAIN_OPTION, CompiledLaw, StepOutput
 
 __all__ = ["Consensus"]
@@ -40,27 +41,19 @@ class Consensus(CompiledLaw):
 
     def __init__(self, formation: Formation, **options):
         super().__init__(formation, **options)
-        deg = int(formation.adjacency.sum(axis=1).max())
         if self.values["gain"] is None:
-            self.values["gain"] = 1.0 / (2.0 * deg)
-        self._dense_laplacian = None
-        if isinstance(formation.adjacency, np.ndarray):
-            self.offset = self._laplacian @ formation.template  # sum_j (c_i - c_j), (n_robots, dim)
-        else:  # an edge list: the same sum over each robot's neighbours, without the (n, n) Laplacian
-            e = formation.edge_array()
-            tdiff = formation.template[e[:, 0]] - formation.template[e[:, 1]]
-            offset = np.zeros_like(formation.template)
-            np.add.at(offset, e[:, 0], tdiff)
-            np.add.at(offset, e[:, 1], -tdiff)
-            self.offset = offset
+            self.values["gain"] = 1.0 / (2.0 * max_degree(formation))
+        # sum_j a_ij (c_i - c_j), (n_robots, dim), with no (n_robots, n_robots) float array
+        self.offset = consensus_offset(formation)
+        self._laplacian_matrix = None
 
     @property
     def _laplacian(self) -> np.ndarray:
-        """The graph Laplacian, ``(n_robots, n_robots)``, built when first read (the NumPy reference)."""
-        if self._dense_laplacian is None:
-            adj = np.asarray(self.formation.adjacency).astype(float)
-            self._dense_laplacian = np.diag(adj.sum(axis=1)) - adj
-        return self._dense_laplacian
+        """The graph Laplacian ``(n_robots, n_robots)``, built when the NumPy reference first needs it."""
+        if self._laplacian_matrix is None:
+            adj = self.formation.adjacency.astype(float)
+            self._laplacian_matrix = np.diag(adj.sum(axis=1)) - adj
+        return self._laplacian_matrix
 
     @property
     def gain(self) -> float:
@@ -74,7 +67,7 @@ class Consensus(CompiledLaw):
     def _step_numpy(self, positions, step_sizes, observed=None, visible=None) -> StepOutput:
         """The NumPy-vectorized step, the reference for tests and benchmarks of :meth:`_step`."""
         f = self.formation
-        g = pair_geometry(positions, f.distances, observed)
+        g = pair_geometry(positions, self.distance_matrix, observed)
         if observed is None and visible is None:
             # u_i = sum_j (p_j - p_i) - sum_j (c_j - c_i) = -(L p)_i + (L c)_i
             u = -np.einsum("ij,tjk->tik", self._laplacian, positions) + self.offset[None]

@@ -2,8 +2,8 @@
 
 Robot ``i`` builds Erkmen's target function (eq. 1-8) over its moving targets
 ``Z_ij`` (one per neighbour ``j``), takes the Newton step ``A_i`` of eq. 11 and
-moves ``lambda_i A_i / ||A_i||`` (eq. 15-16). As NOTES.md section 3 expects,
-this drives a robot towards one of its targets rather than into a formation.
+moves ``lambda_i A_i / ||A_i||`` (eq. 15-16). As docs/paper-reading.md section 3
+expects, this drives a robot towards one of its targets rather than into a formation.
 
 Degenerate cases (robot holds still this step, counted as degenerate): two
 targets whose interpolation nodes coincide within ``distinct_tol`` relative to
@@ -157,9 +157,18 @@ class NewtonSingle(Law):
         self.singular_tol = self.values["singular_tol"]
         self.distinct_tol = self.values["distinct_tol"]
 
+    def numpy_step_bytes(self, n_trials: int) -> float:
+        """The pair arrays (:meth:`Law.numpy_step_bytes`) and the interpolation's temporaries.
+
+        Robot ``i``'s Lagrange derivative over its ``m = n_robots - 1`` targets forms
+        ``(n_trials, m, m, m)`` arrays (about three float64 ones and a bool mask).
+        """
+        m = float(self.formation.n_robots - 1)
+        return super().numpy_step_bytes(n_trials) + 25.0 * n_trials * m**3
+
     def _step(self, positions, step_sizes, observed, visible) -> StepOutput:
         f = self.formation
-        g = pair_geometry(positions, f.distances, observed)
+        g = pair_geometry(positions, self.distance_matrix, observed)
         adj = np.broadcast_to(f.adjacency[None], g.xi.shape) if visible is None else visible
         n_trials, n, dim = positions.shape
         a = np.zeros_like(positions)
