@@ -174,7 +174,8 @@ def check_formation_size(
     check_fits(
         float(n_robots) * (per_pair * n_robots + 32.0 * dim),
         f"{what} with {n_robots} robots in {dim} dimension(s)",
-        "use fewer robots or dimensions" + ("" if distance_storage == "template" else ", or template distance storage"),
+        "use fewer robots or dimensions"
+        + ("" if distance_storage == "template" else ", or template distance storage"),
     )
 
 

@@ -420,7 +420,9 @@ class Trajectory:
                         else z["distances"]
                     ),
                     template=template,
-                    adjacency=z["adjacency"] if "adjacency" in z else EdgeAdjacency(len(template), z["edges"]),
+                    adjacency=(
+                        z["adjacency"] if "adjacency" in z else EdgeAdjacency(len(template), z["edges"])
+                    ),
                     name=h["formation_name"],
                     robot_radius=h.get("robot_radius", 0.0),
                 )
