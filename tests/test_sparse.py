@@ -75,6 +75,7 @@ def test_edge_adjacency_reads_like_the_matrix():
     np.testing.assert_array_equal(a[5], dense[5])
     assert a[0, 1] == dense[0, 1] and a[0, 9] == dense[0, 9] and a[-1, -2] == dense[-1, -2]
     np.testing.assert_array_equal(a[:, 3], dense[:, 3])
+    np.testing.assert_array_equal(a.astype(float), dense.astype(float))
     with pytest.raises(ValueError, match="axis"):
         a.sum(axis=2)
 
@@ -345,7 +346,7 @@ def test_a_saved_edge_list_formation_loads_back(tmp_path, monkeypatch):
     traj = nf.simulate(f, _x0(1, seed=3)[0], n_steps=3)
     path = traj.save(tmp_path / "t.npz")
     with np.load(path) as z:
-        assert "edges" in z and "adjacency" not in z and "distances" not in z
+        assert "edges" in z and "adjacency" not in z and z["distances"].size == 0
     back = nf.Trajectory.load(path)
     assert isinstance(back.formation.adjacency, EdgeAdjacency) and back.formation.edges == f.edges
     assert back.formation.distance_storage == "template"

@@ -48,8 +48,8 @@ class EdgeAdjacency:
     """A symmetric ``(n, n)`` bool adjacency matrix held as its edges.
 
     It reads like the read-only matrix: ``a[i]`` (one row), ``a[i, j]``,
-    ``a.sum()``, ``a.sum(axis=1)``, ``a.shape``, ``len(a)``; ``np.asarray(a)`` and
-    any other index build the whole matrix.
+    ``a.sum()``, ``a.sum(axis=1)``, ``a.shape``, ``len(a)``; ``np.asarray(a)``,
+    ``a.astype(float)`` and any other index build the whole matrix.
 
     Parameters
     ----------
@@ -117,6 +117,10 @@ class EdgeAdjacency:
             p = int(np.searchsorted(nb, j))
             return bool(p < len(nb) and nb[p] == j)
         return self.__array__()[key]
+
+    def astype(self, dtype) -> np.ndarray:
+        """The whole ``(n, n)`` matrix as ``dtype`` (like ``ndarray.astype``)."""
+        return self.__array__().astype(dtype)
 
     def __array__(self, dtype=None, copy=None):
         out = np.zeros((self.n, self.n), dtype=bool)
