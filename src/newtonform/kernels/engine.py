@@ -18,7 +18,9 @@ from .._tolerances import COINCIDE_TOL
 from ._formation import LANE_MAX_ROBOTS, formation_arrays
 from ._loops import run_blocks, run_trials
 from .step import (
+    LAW_ROBUST,
     LawSpec,
+    _dense_arrays,
     block_size,
     check_magnitude,
     coordinate_major,
@@ -131,6 +133,8 @@ def run_batch(
     EngineResult
     """
     farr = formation_arrays(formation)
+    if farr.sparse and spec.law == LAW_ROBUST:  # its kernel reads the dense rows only
+        farr = _dense_arrays(farr)
     x0 = np.asarray(initial_positions, dtype=np.float64)
     lam0 = np.asarray(step_sizes, dtype=np.float64)
     n_trials, n, dim = x0.shape
@@ -216,6 +220,8 @@ def run_batch(
     csr = farr.csr(n_trials) if farr.sparse else None
     adj = None if farr.sparse else farr.adjacency
     vargs = veh.args(lanes=False)
+    if spec.law == LAW_ROBUST and spec.snapshot and sens is not None and sens[2] > 0:
+        laws = law_args(spec, farr, np.empty_like(p))
     for k0 in range(0, n_steps + 1, chunk):
         k1 = min(n_steps + 1, k0 + chunk)
         run(
