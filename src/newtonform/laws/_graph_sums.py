@@ -13,6 +13,8 @@ import weakref
 
 import numpy as np
 
+from ..adjacency import EdgeAdjacency
+
 __all__ = ["ROW_BLOCK_BYTES", "row_blocks", "max_degree", "max_neighbour_distance", "consensus_offset"]
 
 #: Bytes of float64 temporaries per block of rows (the block holds ``rows * n_robots`` numbers).
@@ -39,6 +41,8 @@ def max_neighbour_distance(formation) -> float:
     if formation.is_complete:
         return float(d.max())
     adj = formation.adjacency
+    if isinstance(adj, EdgeAdjacency):  # an edge list: read the edges' distances only
+        return float(formation.edge_distances().max())
     rows = getattr(d, "rows", None)
     best = 0.0
     for a, b in row_blocks(formation.n_robots):
@@ -62,7 +66,11 @@ def consensus_offset(formation) -> np.ndarray:
     c = np.asarray(formation.template, dtype=float)
     adj = formation.adjacency
     deg = adj.sum(axis=1)
-    out = deg[:, None] * c - neighbour_sums(adj, c)
+    if isinstance(adj, EdgeAdjacency):  # an edge list: the neighbours' sum in index order, O(edges)
+        indptr, indices = adj.csr()
+        out = deg[:, None] * c - np.add.reduceat(c[indices], indptr[:-1], axis=0)
+    else:
+        out = deg[:, None] * c - neighbour_sums(adj, c)
     _OFFSETS[formation] = out
     return out.copy()
 
