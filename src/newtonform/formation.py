@@ -287,7 +287,7 @@ class Formation:
             low = self.distances.range()[0]
             if low >= 2.0 * r:
                 return r
-            from .kernels._points import first_pair_within
+            from ._points import first_pair_within
 
             i, j = first_pair_within(self.distances.points, 2.0 * r * (1 - 1e-15))
             dij = float(np.linalg.norm(self.template[i] - self.template[j]))
