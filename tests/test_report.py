@@ -450,9 +450,12 @@ def test_write_report_files_and_markdown(results_dir, tmp_path):
     assert set(links) == expected
     for name in links:
         assert _png_ok(tmp_path / "out" / name), name
-    # the table: header, alignment row, one line per summary row
+    # the results table (the first): header, alignment row, one line per summary row
     s = summarize(load_results(results_dir))
-    table = [ln for ln in text.splitlines() if ln.startswith("| ")]
+    lines = text.splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("| "))
+    end = next(i for i in range(start, len(lines)) if not lines[i].startswith("| "))
+    table = lines[start:end]
     assert table[0].startswith("| formation | method | `n_robots` | `step_rule` | trials | success")
     assert len(table) == 2 + len(s)
     first = s.iloc[0]
@@ -577,7 +580,7 @@ def test_sweep_then_report_end_to_end(tmp_path, capsys):
     report = d / "_report" / "report.md"
     assert capsys.readouterr().out.strip() == str(report)
     text = report.read_text(encoding="utf-8")
-    for method in ("newton-pairwise/error", "newton-pairwise/inverse", "gradient-squared"):
+    for method in ("newton-pairwise/error", "newton-pairwise/inverse", "gradient-squared/gershgorin"):
         assert f"| paper-triangle | {method} | 6 | 4 |" in text
     assert "(`box`): uniform in [0, 10]^dim" in text
     # the report directory does not make the results directory foreign to the sweep:

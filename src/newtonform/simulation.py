@@ -61,6 +61,18 @@ DEFAULT_BOX = (0.0, 10.0)
 DEFAULT_WINDOW = 100
 
 
+def _warn_if_not_rigid(f: Formation, stacklevel: int) -> None:
+    """A NonRigidFormationWarning when the graph is not rigid at the template (rigidity.rigidity_warning)."""
+    import warnings
+
+    from .exceptions import NonRigidFormationWarning
+    from .rigidity import rigidity_warning
+
+    text = rigidity_warning(f)
+    if text is not None:
+        warnings.warn(text, NonRigidFormationWarning, stacklevel=stacklevel + 1)
+
+
 def _resolve_formation(formation) -> Formation:
     if isinstance(formation, Formation):
         return formation
@@ -207,6 +219,7 @@ def simulate_batch(
     tail: int = 0,
     progress: bool | str = False,
     meta: list | None = None,
+    check_rigidity: bool = True,
     **options,
 ) -> BatchResult:
     """Simulate ``n_trials`` independent runs at once.
@@ -256,6 +269,12 @@ def simulate_batch(
         ``range_noise_std``, ``delay_steps``, ``loss_prob``, ``sensing_radius``
         (sensing), ``update_prob`` (schedule), ...
 
+    check_rigidity : bool, default True
+        Warn (:class:`~newtonform.exceptions.NonRigidFormationWarning`, once per
+        call) when the formation's graph is not infinitesimally rigid at its template
+        (:func:`newtonform.rigidity.rigidity_warning`, cached per formation). Sweeps
+        check each formation once and pass False to their chunks.
+
     Returns
     -------
     BatchResult
@@ -269,6 +288,8 @@ def simulate_batch(
         record_every = check_int(record_every, "record_every", where, low=1)
     tail = min(check_int(tail, "tail", where, low=0), n_steps)
     x = check_array(initial_positions, "initial_positions", where, shape=(None, f.n_robots, f.dim)).copy()
+    if check_rigidity:
+        _warn_if_not_rigid(f, stacklevel=3)
     n_trials = x.shape[0]
     if n_trials < 1:
         raise InputError(f"The 'initial_positions' parameter of {where} needs at least one trial.")
@@ -292,6 +313,7 @@ def simulate_batch(
 
     every = record_every or max(n_steps, 1)
     n_records = n_steps // every + 1 + (n_steps % every != 0)
+    compiled = None if scene.active else pipe.compiled()
     _check_memory(
         n_trials,
         n_records,
@@ -299,10 +321,9 @@ def simulate_batch(
         tail,
         f.n_robots,
         f.dim,
-        pipe.sensing.memory_bytes(n_trials, f.n_robots, f.dim),
+        pipe.sensing.memory_bytes(n_trials, f.n_robots, f.dim, _listed_pairs(f) if compiled else None),
     )
     rec_steps = sorted(set(range(0, n_steps + 1, every)) | {0, n_steps})
-    compiled = None if scene.active else pipe.compiled()
     if compiled is None:
         _check_numpy_memory(pipe.law, n_trials)
     if compiled is not None:
@@ -721,6 +742,14 @@ def _progress(total: int, enabled, desc: str):
     from tqdm.auto import tqdm
 
     return tqdm(total=total, desc=desc, unit="step", leave=False, file=sys.stderr)
+
+
+def _listed_pairs(f: Formation) -> int | None:
+    """Ordered pairs the compiled engine lists for ``f`` (a sparse graph), else None (dense rows)."""
+    from .kernels._formation import formation_arrays
+
+    farr = formation_arrays(f)
+    return len(farr.indices) if farr.sparse else None
 
 
 def _check_numpy_memory(law, n_trials: int) -> None:

@@ -24,12 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .adjacency import EdgeAdjacency
 from .exceptions import InputError
 from .formation import Formation, TemplateDistances
 from .metrics import (
     convergence_steps,
     edge_errors,
     error_stats,
+    failure_columns,
     mean_edge_error,
     pair_distances,
     steady_state_error,
@@ -89,6 +91,14 @@ def classify_status(max_error, tolerance: float, window: int, converged, failed,
         acting = np.asarray(last_filter_step) >= n - w
         out = np.where(stuck & acting, "deadlock", np.where(stuck, "stalled", out)).astype(object)
     return out
+
+
+def _graph_arrays(formation: Formation) -> dict:
+    """The graph as :meth:`Trajectory.save` stores it: an edge list as ``edges`` (not the
+    ``(n, n)`` adjacency it stands for), a dense adjacency as ``adjacency``."""
+    if isinstance(formation.adjacency, EdgeAdjacency):
+        return {"edges": formation.adjacency.edges}
+    return {"adjacency": formation.adjacency}
 
 
 @dataclass
@@ -351,6 +361,7 @@ class Trajectory:
                     "motion_shape_error_mean": float(self.motion_shape_error.mean()),
                 }
             ),
+            **{k: _json_number(v) for k, v in failure_columns(self).items()},
             "message": self.message,
             **self.meta,
         }
@@ -391,7 +402,7 @@ class Trajectory:
             # template storage: the distances are the template's (not written: O(n) on disk)
             distances=np.zeros((0, 0)) if template_storage else self.formation.distances,
             template=self.formation.template,
-            adjacency=self.formation.adjacency,
+            **_graph_arrays(self.formation),
             **extra,
         )
         return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
@@ -411,7 +422,9 @@ class Trajectory:
                         else z["distances"]
                     ),
                     template=template,
-                    adjacency=z["adjacency"],
+                    adjacency=(
+                        z["adjacency"] if "adjacency" in z else EdgeAdjacency(len(template), z["edges"])
+                    ),
                     name=h["formation_name"],
                     robot_radius=h.get("robot_radius", 0.0),
                 )
@@ -635,6 +648,11 @@ _SCENE_SCALARS = (
     "n_filter_active",
     "last_filter_step",
 )
+
+
+def _json_number(v):
+    """NaN as None (JSON has no NaN)."""
+    return None if isinstance(v, float) and v != v else v
 
 
 #: The per-trial scalars and the recorded arrays of the vehicle stage.

@@ -15,11 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._tolerances import COINCIDE_TOL
-from ._formation import formation_arrays
+from ._formation import LANE_MAX_ROBOTS, formation_arrays
 from ._loops import run_blocks, run_trials
 from .step import (
     LAW_ROBUST,
     LawSpec,
+    _dense_arrays,
     block_size,
     check_magnitude,
     coordinate_major,
@@ -132,6 +133,8 @@ def run_batch(
     EngineResult
     """
     farr = formation_arrays(formation)
+    if farr.sparse and spec.law == LAW_ROBUST:  # its kernel reads the dense rows only
+        farr = _dense_arrays(farr)
     x0 = np.asarray(initial_positions, dtype=np.float64)
     lam0 = np.asarray(step_sizes, dtype=np.float64)
     n_trials, n, dim = x0.shape
@@ -212,7 +215,10 @@ def run_batch(
             veh,
         )
     run = run_trials if block >= n else run_blocks
-    sens, sched, state = _conditions(sensing, update_prob, keys, p, n_trials, n, veh.dbl is not None)
+    n_pairs = len(farr.indices) if farr.sparse else None
+    sens, sched, state = _conditions(sensing, update_prob, keys, p, n_trials, n, veh.dbl is not None, n_pairs)
+    csr = farr.csr(n_trials) if farr.sparse else None
+    adj = None if farr.sparse else farr.adjacency
     vargs = veh.args(lanes=False)
     if spec.law == LAW_ROBUST and spec.snapshot and sens is not None and sens[2] > 0:
         laws = law_args(spec, farr, np.empty_like(p))
@@ -223,7 +229,8 @@ def run_batch(
             lam,
             farr.distances,
             cs,
-            farr.adjacency,
+            adj,
+            csr,
             *laws,
             COINCIDE_TOL,
             block,
@@ -323,14 +330,6 @@ class _Vehicle:
                 ps = tuple(pb[k] for k in range(len(pb)))
                 vs = tuple(pv[k] for k in range(len(pv)))
         return self.uni, self.dbl, head, ps, vs, self.rec_head, self.rec_vel, self.n_sat, self.lag
-
-
-#: Formations of at most this many robots run with the trials in the SIMD lanes
-#: (:func:`._loops.run_lanes`); larger ones with the other robots in the lanes. The
-#: two give the same numbers (every sum over the other robots runs in index order in
-#: the lanes engine; the other sums in SIMD partial sums, see the module docstring of
-#: :mod:`._loops`), so only the speed depends on this.
-LANE_MAX_ROBOTS = 32
 
 
 def lane_width(n_trials: int) -> int:
@@ -439,11 +438,15 @@ def _run_lanes_batch(
             progress(min(k1, n_steps) - min(k0, n_steps))
 
 
-def _conditions(sensing, update_prob, keys, p, n_trials: int, n: int, true_stats: bool = False):
+def _conditions(
+    sensing, update_prob, keys, p, n_trials: int, n: int, true_stats: bool = False, n_pairs: int | None = None
+):
     """The ``sens, sched, state`` arguments of the compiled loops (see :func:`._loops.run_trials`).
 
     ``true_stats``: the loops record statistics of positions other than the law's
     (the double integrator's bodies), so the true per-robot arrays are needed.
+    ``n_pairs``: the number of listed pairs of a sparse formation, whose knowledge is
+    held per edge (``(n_trials, n_pairs)``); None for the dense ``(n_trials, n, n)``.
     """
     dimp = p.shape[0]
     keys = np.zeros(n_trials, dtype=np.uint64) if keys is None else np.ascontiguousarray(keys, np.uint64)
@@ -466,8 +469,8 @@ def _conditions(sensing, update_prob, keys, p, n_trials: int, n: int, true_stats
         keys,
         np.empty((delay + 1, dimp, n_trials, n)) if delay else np.empty((1, dimp, 1, 1)),
         np.ascontiguousarray(p, dtype=np.float64).copy(),
-        tuple(np.empty((n_trials, n, n)) for _ in range(dimp)),
-        np.empty((n_trials, n, n), dtype=np.bool_),
+        tuple(np.empty((n_trials, n, n) if n_pairs is None else (n_trials, n_pairs)) for _ in range(dimp)),
+        np.empty((n_trials, n, n) if n_pairs is None else (n_trials, n_pairs), dtype=np.bool_),
         np.empty((n_trials, n)),
         np.empty((n_trials, n)),
     )
@@ -505,7 +508,7 @@ def observe(sensing, positions, keys, adjacency, *, steps: int = 1):
     sens, _, state = _conditions(sensing, None, keys, p, n_trials, n)
     adj = np.ascontiguousarray(adjacency, dtype=np.bool_)
     for k in range(steps):
-        _sense_blocks(k, n, xs, adj, sens, *state[:5])
+        _sense_blocks(k, n, xs, adj, sens, *state[:5], None)
     obs = np.stack(state[3], axis=-1)[..., :dim]
     return obs, state[4].copy()
 
