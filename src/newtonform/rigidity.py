@@ -634,6 +634,8 @@ _WARNINGS: dict[tuple, str | None] = {}  # (template, graph) bytes -> warning te
 
 def _fingerprint(f: Formation) -> tuple:
     t = np.ascontiguousarray(f.template, dtype=float)
+    if not isinstance(f.adjacency, np.ndarray):  # an edge list: its edges, no (n, n) matrix
+        return t.shape, t.tobytes(), f.edge_array().tobytes()
     return t.shape, t.tobytes(), np.packbits(np.asarray(f.adjacency, dtype=bool)).tobytes()
 
 
@@ -662,7 +664,7 @@ def rigidity_warning(formation: Formation) -> str | None:
         return _WARNINGS[key]
     text = None
     n, dim = formation.n_robots, formation.dim
-    n_edges = int(np.triu(formation.adjacency, 1).sum())
+    n_edges = len(formation.edge_array())
     if n_edges * n * dim <= MAX_MATRIX_ENTRIES:
         report = analyze_rigidity(formation)
         if not report.infinitesimally_rigid:
