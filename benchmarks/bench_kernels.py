@@ -42,6 +42,7 @@ import numba
 import numpy as np
 
 import newtonform as nf
+from _timing import best_time
 from newtonform import kernels
 from newtonform.laws.literal import pairwise_directions_literal
 
@@ -49,20 +50,6 @@ CASES = ("6", "100", "1000", "10000", "batch")
 
 
 # -- timing -------------------------------------------------------------------------
-def best_time(fn, *, repeat: int, min_time: float) -> float:
-    """Best seconds per call of ``fn`` over ``repeat`` runs of at least ``min_time`` each."""
-    fn()
-    best = np.inf
-    for _ in range(repeat):
-        calls, t0 = 0, time.perf_counter()
-        while True:
-            fn()
-            calls += 1
-            elapsed = time.perf_counter() - t0
-            if elapsed >= min_time:
-                break
-        best = min(best, elapsed / calls)
-    return best
 
 
 def with_threads(n: int, fn):

@@ -27,13 +27,13 @@ import subprocess
 import sys
 import tempfile
 import textwrap
-import time
 from pathlib import Path
 
 import numba
-import numpy as np
 
 import newtonform as nf
+from _timing import best
+from _timing import pipeline_case as case
 
 CONDITIONS = {
     "ideal": {},
@@ -51,28 +51,6 @@ CONDITIONS = {
         "sensing_radius": 8.0,
     },
 }
-
-
-def case(name: str):
-    """(formation, initial positions, n_steps) of a benchmark case."""
-    rng = np.random.default_rng(1)
-    if name == "batch":
-        f = nf.get_formation("paper-triangle")
-        return f, nf.random_initial_positions(f, n_trials=2000, rng=rng), 300
-    n = 1000
-    side = 3.0 * np.sqrt(n)
-    f = nf.Formation.from_points(rng.uniform(0.0, side, (n, 2)), name="random-1000")
-    return f, rng.uniform(0.0, side, (1, n, 2)), 10
-
-
-def best(fn, repeat: int) -> float:
-    fn()
-    out = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        out = min(out, time.perf_counter() - t0)
-    return out
 
 
 def run_conditions(name: str, repeat: int) -> dict[str, float]:

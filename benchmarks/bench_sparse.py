@@ -30,12 +30,12 @@ from __future__ import annotations
 
 import argparse
 import math
-import time
 
 import numba
 import numpy as np
 
 import newtonform as nf
+from _timing import best_time
 from newtonform.kernels import LawSpec, kernel_step
 from newtonform.kernels._formation import FormationArrays, _neighbour_lists, formation_arrays
 from newtonform.kernels.step import _dense_arrays
@@ -44,22 +44,6 @@ LAWS = {
     "newton-pairwise": LawSpec.newton("error"),
     "gradient-distance": LawSpec.gradient("gradient-distance", 0.1),
 }
-
-
-def best_time(fn, *, repeat: int, min_time: float) -> float:
-    """Best seconds per call of ``fn`` over ``repeat`` runs of at least ``min_time`` each."""
-    fn()
-    best = np.inf
-    for _ in range(repeat):
-        calls, t0 = 0, time.perf_counter()
-        while True:
-            fn()
-            calls += 1
-            dt = time.perf_counter() - t0
-            if dt >= min_time:
-                break
-        best = min(best, dt / calls)
-    return best
 
 
 def grid_points(n: int) -> np.ndarray:
