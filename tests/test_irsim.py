@@ -193,6 +193,7 @@ def test_the_code_and_world_of_docs_backends_run(tmp_path, monkeypatch):
     from pathlib import Path
 
     text = (Path(__file__).resolve().parents[1] / "docs" / "backends.md").read_text(encoding="utf-8")
+    text = text.split("\n## MuJoCo")[0]  # the streaming API and IR-SIM; tests/test_mujoco.py runs the rest
     monkeypatch.chdir(tmp_path)
     for code in re.findall(r"```python\n(.*?)```", text, re.S):
         code = code.replace("n_steps=1400", "n_steps=100").replace("ctrl.k < 2000", "ctrl.k < 100")

@@ -198,10 +198,11 @@ def test_thinned_figures_say_so():
 @pytest.mark.slow
 def test_cli_large_n_run_fits_a_memory_limit(tmp_path):
     """3000 robots through the CLI with figures: the default template storage, figures thinned."""
-    # the same run here first, without figures: numba compiles (or loads) the kernels in this
-    # process, and the limit is on the run in the child, not on the compiler
-    args = ["simulate", "--formation", "polygon-3000", "--method", "gradient-distance", "--steps", "3"]
-    assert main([*args, "--no-figures", "--output-dir", str(tmp_path / "warm")]) == 0
+    # the same run here first, figures included: numba compiles (or loads) every kernel the run
+    # uses in this process, and the limit is on the run in the child, not on the compiler
+    args = ["simulate", "--method", "gradient-distance", "--steps", "3"]
+    big = [*args, "--formation", "polygon-3000"]
+    assert main([*big, "--output-dir", str(tmp_path / "warm")]) == 0
     out = tmp_path / "out"
     child = (
         "import json, resource, sys\n"
@@ -209,13 +210,19 @@ def test_cli_large_n_run_fits_a_memory_limit(tmp_path):
         "rc = main(sys.argv[1:])\n"
         "print(json.dumps([rc, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss]))\n"
     )
-    proc = subprocess.run(
-        [sys.executable, "-c", child, *args, "--output-dir", str(out)], capture_output=True, text=True
-    )
-    rc, maxrss_kb = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert rc == 0, proc.stderr
-    # measured 0.37 GB; the dense matrix, pair arrays of the summary and figures took more
-    assert maxrss_kb < 700_000
+
+    def peak_kb(argv):
+        proc = subprocess.run([sys.executable, "-c", child, *argv], capture_output=True, text=True)
+        rc, maxrss_kb = json.loads(proc.stdout.strip().splitlines()[-1])
+        assert rc == 0, proc.stderr
+        return maxrss_kb
+
+    # the same command at 40 robots (the same engine) holds the interpreter, the libraries and
+    # whatever the compiler needs; the 3000-robot run may add less than one (3000, 3000) float
+    # array (72 MB): measured 12 MB with template storage, 100 MB with the matrix
+    small = peak_kb([*args, "--formation", "polygon-40", "--output-dir", str(tmp_path / "small")])
+    extra_kb = peak_kb([*big, "--output-dir", str(out)]) - small
+    assert extra_kb < 60_000, (small, extra_kb)
     for name in ("paths.png", "final.png", "distances.png", "distances_zoom.png", "trajectory.csv"):
         assert (out / name).stat().st_size > 0
     traj = nf.Trajectory.load(out / "trajectory.npz")

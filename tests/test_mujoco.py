@@ -328,3 +328,20 @@ def test_the_crossing_example_starts_without_contacts(mj):
     tr = mod.run(60, base="unicycle")
     assert tr.params["safety"] == "cbf" and tr.n_robot_contacts == 0 and tr.n_obstacle_contacts == 0
     assert tr.driven().final_max_error < 0.05  # it starts in shape and keeps it
+
+
+def test_the_code_of_docs_backends_mujoco_section_runs(mj, tmp_path, monkeypatch):
+    # the blocks run in order in one namespace, as a reader would run them (shortened)
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "backends.md").read_text(encoding="utf-8")
+    section = text.split("\n## MuJoCo", 1)[1]
+    blocks = re.findall(r"```python\n(.*?)```", section, re.S)
+    assert blocks
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    for code in blocks:
+        code = code.replace("n_steps=1000", "n_steps=50").replace("max_frames=100", "max_frames=2")
+        exec(compile(code, "docs/backends.md", "exec"), namespace)
+    assert namespace["traj"].positions.shape == (51, 6, 2)
