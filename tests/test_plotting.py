@@ -61,3 +61,12 @@ def test_navigation_plot():
     res3 = nf.navigate([[0.0, 1.0, 2.0], [1.0, 3.0, -1.0]], [0.2, 1.3, 1.5])
     with pytest.raises(nf.InputError, match="2-D"):
         plot_navigation(res3)
+
+
+def test_titles_name_the_vehicle_unless_it_is_the_papers():
+    from newtonform.plotting.trajectory import _run_label
+
+    f = nf.get_formation("paper-triangle")
+    x0 = nf.random_initial_positions(f, rng=2)
+    assert "unicycle" in _run_label(nf.simulate(f, x0, n_steps=5, vehicle="unicycle", seed=2))
+    assert "single-integrator" not in _run_label(nf.simulate(f, x0, n_steps=5))

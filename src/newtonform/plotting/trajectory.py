@@ -219,10 +219,13 @@ def _draw_scene(traj, ax, world, path, which) -> list:
 
 
 def _run_label(traj) -> str:
-    """``formation, method, step rule, seed`` of a run, for titles."""
+    """``formation, method, vehicle (unless the paper's), step rule, seed`` of a run, for titles."""
     params = traj.params or {}
     meta = getattr(traj, "meta", None) or {}
     parts = [traj.formation.name, traj.method]
+    vehicle = params.get("vehicle")
+    if vehicle is not None and vehicle != "single-integrator":
+        parts.append(str(vehicle))
     rule = params.get("step_rule")
     if rule is not None:
         parts.append(f"{rule} step")
