@@ -6,9 +6,39 @@ and they import this module as ``_timing``.
 
 from __future__ import annotations
 
+import textwrap
 import time
 
 import numpy as np
+
+#: A self-contained script (it must run against an older revision of the package, which
+#: has no ``_timing``): ``python -c BASELINE_SCRIPT THREADS REPEAT N_TRIALS`` prints, as
+#: JSON, the best time of the ideal ``simulate_batch`` of the two :func:`pipeline_case`
+#: cases, ``batch`` (``N_TRIALS`` paper-triangle trials) and ``1000``.
+BASELINE_SCRIPT = textwrap.dedent("""
+    import json, sys, time
+    import numba, numpy as np
+    import newtonform as nf
+    numba.set_num_threads(int(sys.argv[1]))
+    out = {}
+    for name in ("batch", "1000"):
+        rng = np.random.default_rng(1)
+        if name == "batch":
+            f = nf.get_formation("paper-triangle")
+            x0 = nf.random_initial_positions(f, n_trials=int(sys.argv[3]), rng=rng)
+            n_steps = 300
+        else:
+            side = 3.0 * np.sqrt(1000)
+            f = nf.Formation.from_points(rng.uniform(0.0, side, (1000, 2)), name="random-1000")
+            x0 = rng.uniform(0.0, side, (1, 1000, 2)); n_steps = 10
+        run = lambda: nf.simulate_batch(f, x0, n_steps=n_steps, record_every=None)
+        run()
+        b = float("inf")
+        for _ in range(int(sys.argv[2])):
+            t0 = time.perf_counter(); run(); b = min(b, time.perf_counter() - t0)
+        out[name] = b
+    print(json.dumps(out))
+""")
 
 
 def best(fn, repeat: int) -> float:

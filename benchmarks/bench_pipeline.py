@@ -26,13 +26,12 @@ import json
 import subprocess
 import sys
 import tempfile
-import textwrap
 from pathlib import Path
 
 import numba
 
 import newtonform as nf
-from _timing import best
+from _timing import BASELINE_SCRIPT, best
 from _timing import pipeline_case as case
 
 CONDITIONS = {
@@ -63,32 +62,6 @@ def run_conditions(name: str, repeat: int) -> dict[str, float]:
     return out
 
 
-BASELINE_SCRIPT = textwrap.dedent("""
-    import json, sys, time
-    import numba, numpy as np
-    import newtonform as nf
-    numba.set_num_threads(int(sys.argv[1]))
-    out = {}
-    for name in ("batch", "1000"):
-        rng = np.random.default_rng(1)
-        if name == "batch":
-            f = nf.get_formation("paper-triangle")
-            x0 = nf.random_initial_positions(f, n_trials=2000, rng=rng)
-            n_steps = 300
-        else:
-            side = 3.0 * np.sqrt(1000)
-            f = nf.Formation.from_points(rng.uniform(0.0, side, (1000, 2)), name="random-1000")
-            x0 = rng.uniform(0.0, side, (1, 1000, 2)); n_steps = 10
-        run = lambda: nf.simulate_batch(f, x0, n_steps=n_steps, record_every=None)
-        run()
-        b = float("inf")
-        for _ in range(int(sys.argv[2])):
-            t0 = time.perf_counter(); run(); b = min(b, time.perf_counter() - t0)
-        out[name] = b
-    print(json.dumps(out))
-""")
-
-
 def run_baseline(rev: str, threads: int, repeat: int) -> dict[str, float]:
     root = subprocess.run(
         ["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True, check=True
@@ -104,7 +77,7 @@ def run_baseline(rev: str, threads: int, repeat: int) -> dict[str, float]:
             "PATH": "/usr/bin:/bin",
         }
         r = subprocess.run(
-            [sys.executable, "-c", BASELINE_SCRIPT, str(threads), str(repeat)],
+            [sys.executable, "-c", BASELINE_SCRIPT, str(threads), str(repeat), "2000"],
             env=env,
             capture_output=True,
             text=True,

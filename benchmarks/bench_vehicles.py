@@ -24,13 +24,12 @@ import os
 import subprocess
 import sys
 import tempfile
-import textwrap
 from pathlib import Path
 
 import numba
 
 import newtonform as nf
-from _timing import best
+from _timing import BASELINE_SCRIPT, best
 from _timing import pipeline_case as case
 
 VEHICLES = {
@@ -52,31 +51,6 @@ def time_vehicle(f, x0, n_steps: int, kw: dict, repeat: int) -> float:
     return best(lambda: nf.simulate_batch(f, x0, n_steps=n_steps, record_every=None, seed=1, **kw), repeat)
 
 
-SIDE_SCRIPT = textwrap.dedent("""
-    import json, sys, time
-    import numba, numpy as np
-    import newtonform as nf
-    numba.set_num_threads(1)
-    out = {}
-    for name in ("batch", "1000"):
-        rng = np.random.default_rng(1)
-        if name == "batch":
-            f = nf.get_formation("paper-triangle")
-            x0 = nf.random_initial_positions(f, n_trials=1000, rng=rng); n_steps = 300
-        else:
-            side = 3.0 * np.sqrt(1000)
-            f = nf.Formation.from_points(rng.uniform(0.0, side, (1000, 2)), name="random-1000")
-            x0 = rng.uniform(0.0, side, (1, 1000, 2)); n_steps = 10
-        run = lambda: nf.simulate_batch(f, x0, n_steps=n_steps, record_every=None)
-        run()
-        b = float("inf")
-        for _ in range(int(sys.argv[1])):
-            t0 = time.perf_counter(); run(); b = min(b, time.perf_counter() - t0)
-        out[name] = b
-    print(json.dumps(out))
-""")
-
-
 def side_by_side(rev: str, repeat: int) -> dict[str, dict[str, float]]:
     """Single-integrator ideal runs of this tree and of git revision ``rev``, in two processes at once.
 
@@ -92,7 +66,10 @@ def side_by_side(rev: str, repeat: int) -> dict[str, dict[str, float]]:
         for label, src in trees.items():
             env = dict(os.environ, PYTHONPATH=str(src), NUMBA_CACHE_DIR=str(Path(tmp) / f"cache-{label}"))
             procs[label] = subprocess.Popen(
-                [sys.executable, "-c", SIDE_SCRIPT, str(repeat)], env=env, stdout=subprocess.PIPE, text=True
+                [sys.executable, "-c", BASELINE_SCRIPT, "1", str(repeat), "1000"],
+                env=env,
+                stdout=subprocess.PIPE,
+                text=True,
             )
         return {label: json.loads(p.communicate()[0].strip().splitlines()[-1]) for label, p in procs.items()}
 
