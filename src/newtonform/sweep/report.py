@@ -145,57 +145,59 @@ def _group_cells(d: dict, varying: list[str]) -> list[str]:
     ]
 
 
+def _grouped_table(summary, varying: list[str], heads: list[str], cells) -> list[str]:
+    """A Markdown table of the summary's rows: formation, method, the varying parameters, then
+    the columns ``heads`` whose entries ``cells(row)`` gives (a row is a dict of the summary)."""
+    head = ["formation", "method", *[f"`{p}`" for p in varying], *heads]
+    align = [":--"] * (2 + len(varying)) + ["--:"] * len(heads)
+    lines = ["| " + " | ".join(head) + " |", "| " + " | ".join(align) + " |"]
+    for d in summary.to_dict("records"):
+        lines.append("| " + " | ".join(_group_cells(d, varying) + cells(d)) + " |")
+    return lines
+
+
 def _failure_table(summary, varying: list[str]) -> list[str]:
     """Failure classes per row of the summary: counts of the trials that did not converge."""
-    head = [
-        "formation",
-        "method",
-        *[f"`{p}`" for p in varying],
+    heads = [
         "trials",
         "not converged",
         *[f"`{c}`" for c in FAILURE_COUNT_COLUMNS.values()],
         "`failed`",
         "mirrored",
     ]
-    align = [":--"] * (2 + len(varying)) + ["--:"] * (len(head) - 2 - len(varying))
-    lines = ["| " + " | ".join(head) + " |", "| " + " | ".join(align) + " |"]
-    for d in summary.to_dict("records"):
-        counts = [str(int(d[k])) for k in FAILURE_COUNT_COLUMNS]
-        cells = _group_cells(d, varying) + [
+
+    def cells(d):
+        return [
             str(d["n"]),
             str(d["n"] - d["successes"]),
-            *counts,
+            *[str(int(d[k])) for k in FAILURE_COUNT_COLUMNS],
             str(int(d["n_failed"])),
             _fmt_pct(d["mirrored_share"]),
         ]
-        lines.append("| " + " | ".join(cells) + " |")
-    return lines
+
+    return _grouped_table(summary, varying, heads, cells)
 
 
 def _limit_table(summary, varying: list[str]) -> list[str]:
     """Speed against the physical limit, and steps to 1e-6, per row of the summary."""
-    head = [
-        "formation",
-        "method",
-        *[f"`{p}`" for p in varying],
+    heads = [
         "physical limit: median",
         "steps: median",
         "steps / limit: median",
         "steps to 1e-6: median",
         "reaching 1e-6",
     ]
-    align = [":--"] * (2 + len(varying)) + ["--:"] * (len(head) - 2 - len(varying))
-    lines = ["| " + " | ".join(head) + " |", "| " + " | ".join(align) + " |"]
-    for d in summary.to_dict("records"):
-        cells = _group_cells(d, varying) + [
+
+    def cells(d):
+        return [
             _fmt_num(d["physical_limit_median"], ".4g"),
             _fmt_steps(d["steps_median"]),
             _fmt_num(d["steps_over_limit_median"], ".4g"),
             _fmt_steps(d["fine_steps_median"]),
             _fmt_pct(d["fine_share"]),
         ]
-        lines.append("| " + " | ".join(cells) + " |")
-    return lines
+
+    return _grouped_table(summary, varying, heads, cells)
 
 
 def _failure_definitions() -> list[str]:
