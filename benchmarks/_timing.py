@@ -6,8 +6,12 @@ and they import this module as ``_timing``.
 
 from __future__ import annotations
 
+import subprocess
+import sys
+import tempfile
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -84,3 +88,29 @@ def pipeline_case(name: str):
     side = 3.0 * np.sqrt(n)
     f = nf.Formation.from_points(rng.uniform(0.0, side, (n, 2)), name="random-1000")
     return f, rng.uniform(0.0, side, (1, n, 2)), 10
+
+
+def run_at_revision(rev: str | None, script: str, *args: str) -> str:
+    """Stdout of ``python -c script *args`` with the package of git revision ``rev``.
+
+    ``rev`` None: this working tree's ``src``. Otherwise the revision's ``src`` is extracted
+    with ``git archive`` into a temporary folder, with its own numba cache.
+    """
+    root = subprocess.run(
+        ["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True, check=True
+    ).stdout.strip()
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(root) / "src"
+        cache = {}
+        if rev is not None:
+            archive = subprocess.run(
+                ["git", "archive", rev, "src"], cwd=root, capture_output=True, check=True
+            )
+            subprocess.run(["tar", "-x", "-C", tmp], input=archive.stdout, check=True)
+            src = Path(tmp) / "src"
+            cache = {"NUMBA_CACHE_DIR": str(Path(tmp) / "cache")}
+        env = {"PYTHONPATH": str(src), "PATH": "/usr/bin:/bin", **cache}
+        r = subprocess.run(
+            [sys.executable, "-c", script, *args], env=env, capture_output=True, text=True, check=True
+        )
+        return r.stdout

@@ -23,15 +23,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
-import tempfile
-from pathlib import Path
 
 import numba
 
 import newtonform as nf
-from _timing import BASELINE_SCRIPT, best
+from _timing import BASELINE_SCRIPT, best, run_at_revision
 from _timing import pipeline_case as case
 
 CONDITIONS = {
@@ -63,27 +60,8 @@ def run_conditions(name: str, repeat: int) -> dict[str, float]:
 
 
 def run_baseline(rev: str, threads: int, repeat: int) -> dict[str, float]:
-    root = subprocess.run(
-        ["git", "rev-parse", "--show-toplevel"], capture_output=True, text=True, check=True
-    ).stdout.strip()
-    with tempfile.TemporaryDirectory() as tmp:
-        archive = subprocess.run(
-            ["git", "archive", rev, "src"], cwd=root, capture_output=True, check=True
-        ).stdout
-        subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
-        env = {
-            "PYTHONPATH": str(Path(tmp) / "src"),
-            "NUMBA_CACHE_DIR": str(Path(tmp) / "cache"),
-            "PATH": "/usr/bin:/bin",
-        }
-        r = subprocess.run(
-            [sys.executable, "-c", BASELINE_SCRIPT, str(threads), str(repeat), "2000"],
-            env=env,
-            capture_output=True,
-            text=True,
-            check=True,
-        )
-        return json.loads(r.stdout.strip().splitlines()[-1])
+    out = run_at_revision(rev, BASELINE_SCRIPT, str(threads), str(repeat), "2000")
+    return json.loads(out.strip().splitlines()[-1])
 
 
 def main(argv=None) -> int:

@@ -151,9 +151,32 @@ def test_compiled_sensing_pass_draws_the_numpy_reference_numbers(triangle):
         for k in range(3):
             want = ref.observe(k, x0)
         got = observe(s.kernel(), x0, keys, f.adjacency, steps=3)
-        # the same numbers; float32 Box-Muller may differ in its last bit (fused multiply-adds)
+        # the same deviates; x + noise * deviate may round differently (a fused multiply-add)
         np.testing.assert_allclose(got[0], want[0], rtol=0, atol=1e-6)
         np.testing.assert_array_equal(got[1], want[1])
+
+
+def test_compiled_gaussian_deviates_equal_the_numpy_reference_bit_for_bit():
+    from newtonform.kernels import _loops
+
+    keys = _rng.trial_keys(3, 4096)
+    z = np.empty((2, len(keys)), np.float32)
+    _loops._trial_normals(keys, 0, 7, 2, 5, _rng.STREAM_NOISE, z)  # the lanes: one key per trial
+    n1, n2 = _rng.normal_pair(_rng.bits(keys, 7, 2, 5, _rng.STREAM_NOISE))
+    np.testing.assert_array_equal(z[0], n1)
+    np.testing.assert_array_equal(z[1], n2)
+    zr = np.empty((2, 3000), np.float32)
+    _loops._row_normals(keys[0], 7, 2, _rng.STREAM_NOISE + 8, zr)  # the robots in the lanes
+    n1, n2 = _rng.normal_pair(_rng.bits(keys[0], 7, 2, np.arange(3000), _rng.STREAM_NOISE + 8))
+    np.testing.assert_array_equal(zr[0], n1)
+    np.testing.assert_array_equal(zr[1], n2)
+    # the extremes of both uniforms: u1 = 2^-24 (the largest radius) and 1, u2 = 0 and 1 - 2^-24,
+    # and the quadrant boundaries of the angle
+    u24 = np.array([0, 1, 2**22, 2**23, 3 * 2**22, 2**22 - 1, 2**24 - 1], dtype=np.uint64)
+    words = (u24[:, None] << np.uint64(40)) | (u24[None, :] << np.uint64(8))
+    for b in words.ravel():
+        want = _rng.normal_pair(np.array([b], dtype=np.uint64))
+        assert _loops.lane_normals(np.uint64(b)) == (want[0][0], want[1][0])
 
 
 # -- statistics ------------------------------------------------------------------------------

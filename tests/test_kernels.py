@@ -24,6 +24,7 @@ from newtonform import kernels
 from newtonform._tolerances import COINCIDE_TOL
 from newtonform.exceptions import FormationError, InputError
 from newtonform.formation import TemplateDistances, pairwise_distances
+from newtonform.kernels.engine import LANE_MAX_ROBOTS
 from newtonform.laws import GradientSquared, NewtonPairwise
 from newtonform.laws.literal import pairwise_directions_literal
 from newtonform.laws.newton_pairwise import pairwise_directions_numpy
@@ -241,6 +242,32 @@ class _PythonLoop(NewtonPairwise):
 
 class _PythonLoopGradient(GradientSquared):
     pass
+
+
+@pytest.mark.parametrize("weighting", WEIGHTINGS)
+@pytest.mark.parametrize("n", [8, 13, 32])
+def test_both_layouts_match_literal_from_8_to_32_robots(n, weighting):
+    """From 8 to 32 robots the fused engine (trials in the lanes, each robot's sums in
+    index order) and ``Law.step`` (robots in the lanes, SIMD partial sums) may differ in
+    the last bits (docs/performance.md): both are within 1e-12 of the literal oracle."""
+    rng = np.random.default_rng(n)
+    ring = [(i, (i + 1) % n) for i in range(n)] + [(i, (i + 2) % n) for i in range(n)]
+    f = random_formation(rng, n, 2, edges=ring)
+    x = rng.uniform(0.0, 6.0, (4000, n, 2))
+    x = x[well_conditioned(x, f)][:12]
+    assert len(x) >= 6
+    lam = 0.01
+    b = nf.simulate_batch(
+        f, x, n_steps=1, weighting=weighting, step_size=lam, record_every=1, check_rigidity=False
+    )
+    assert n <= LANE_MAX_ROBOTS  # the fused engine runs the trials in the lanes
+    fused = (b.positions[:, 1] - b.positions[:, 0]) / lam
+    a_lit, _ = literal_batch(x, f, weighting)
+    unit_lit = a_lit / np.linalg.norm(a_lit, axis=-1, keepdims=True)
+    assert rel_err(fused, unit_lit) <= RTOL
+    a, *_ = kernels.pairwise_directions(x, f.distances, f.adjacency, weighting)
+    assert rel_err(a, a_lit) <= RTOL
+    assert rel_err(a / np.linalg.norm(a, axis=-1, keepdims=True), fused) <= RTOL
 
 
 @pytest.mark.parametrize("adaptive", [False, True])

@@ -58,6 +58,23 @@ def test_the_fit_is_the_least_squares_placement_2d(rng):
             np.testing.assert_allclose(a[t, i] + x[t, i], z, atol=1e-5)
 
 
+def test_polar_factor_2d_matches_the_svd(rng):
+    # the closed form (sqrt(x^2 + y^2), not hypot, since it vectorizes), compiled and NumPy,
+    # against U V^T of the SVD, over scales from 1e-100 to 1e100
+    from newtonform.kernels._loops import _polar2
+    from newtonform.laws.newton_robust import _best_orthogonal
+
+    m = rng.standard_normal((400, 2, 2)) * 10.0 ** rng.uniform(-100, 100, (400, 1, 1))
+    u, _, vt = np.linalg.svd(m)
+    want = u @ vt
+    got = _best_orthogonal(m)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    for t in range(len(m)):
+        q = np.array(_polar2(m[t, 0, 0], m[t, 0, 1], m[t, 1, 0], m[t, 1, 1])).reshape(2, 2)
+        np.testing.assert_array_equal(q, got[t])  # the kernel rounds as the NumPy reference
+    np.testing.assert_array_equal(_best_orthogonal(np.zeros((1, 2, 2)))[0], np.eye(2))
+
+
 def test_the_fit_is_the_least_squares_placement_3d(rng):
     # compiled (Jacobi SVD) vs NumPy (LAPACK SVD), and no random orthogonal placement fits better
     f = octahedron(side=6.0)

@@ -15,8 +15,8 @@ Of the 64 bits, bits 8-31 give a uniform number in ``[0, 1)`` (24 bits) and bits
 evaluated in float32 with polynomials for the logarithm and the sine and cosine
 (so that the compiled lanes stay vectorized): Gaussian numbers truncated at
 ``sqrt(-2 ln 2^-24) = 5.77`` standard deviations, accurate to float32 rounding
-(about 1e-7 relative; the compiled and NumPy values may differ in that last bit,
-as the compiled code may fuse multiply-adds).
+(about 1e-7 relative). The compiled transform runs without fast-math flags, so the
+compiled and NumPy deviates are equal bit for bit, whichever loop draws them.
 """
 
 from __future__ import annotations

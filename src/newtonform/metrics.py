@@ -274,13 +274,9 @@ def controlled_pair_distances(positions: np.ndarray, formation: Formation) -> np
     """``||X_i - X_j||`` of the controlled pairs ``i < j`` (``formation.edge_array()`` order).
 
     ``(..., n, dim)`` -> ``(..., n_edges)``; the arithmetic of :func:`pair_distances`, so
-    the values equal its entries, but in O(edges) time and memory for a formation
-    held as an edge list (the dense entries are read otherwise).
+    the values equal its entries, but in O(edges) time and memory (and for a complete
+    graph about half the work of :func:`pair_distances`, which also computes ``j < i``).
     """
-    from .adjacency import EdgeAdjacency
-
-    if not isinstance(formation.adjacency, EdgeAdjacency):
-        return np.ascontiguousarray(pair_distances(positions)[..., np.triu(formation.adjacency)])
     positions = np.asarray(positions, dtype=float)
     e = formation.edge_array()
     sq = np.zeros(positions.shape[:-2] + (len(e),))
@@ -326,8 +322,27 @@ def oscillation_amplitude(window: np.ndarray, formation: Formation) -> np.ndarra
     -------
     ndarray, shape (...)
     """
-    d = controlled_pair_distances(window, formation)  # (..., W, pairs)
-    return ((d.max(axis=-2) - d.min(axis=-2)) / 2.0).max(axis=-1)
+    e = formation.edge_array()
+    if len(e) > _EDGE_LOOP_MAX:
+        d = controlled_pair_distances(window, formation)  # (..., W, pairs)
+        return ((d.max(axis=-2) - d.min(axis=-2)) / 2.0).max(axis=-1)
+    # few pairs: one pair at a time on views, with controlled_pair_distances' arithmetic
+    # (no gather of the window, no (..., W, pairs) array): the same numbers, 10x faster
+    window = np.asarray(window, dtype=float)
+    out = np.zeros(window.shape[:-3])
+    for i, j in e:
+        sq = np.zeros(window.shape[:-2])
+        for k in range(window.shape[-1]):
+            c = window[..., i, k] - window[..., j, k]
+            c *= c
+            sq += c
+        d = np.sqrt(sq, out=sq)
+        np.maximum(out, (d.max(axis=-1) - d.min(axis=-1)) / 2.0, out=out)
+    return out
+
+
+#: Above this many controlled pairs :func:`oscillation_amplitude` works on all pairs at once.
+_EDGE_LOOP_MAX = 64
 
 
 def shape_error(positions: np.ndarray, template: np.ndarray) -> np.ndarray:

@@ -67,7 +67,6 @@ __all__ = [
     "lane_uniform",
     "lane_normals",
     "run_lanes",
-    "lanes_step",
 ]
 
 #: Options of every serial kernel.
@@ -76,6 +75,9 @@ JIT = dict(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "co
 #: multiply-add, sums in index order): the true statistics recorded under sensing
 #: conditions equal ``newtonform.metrics`` on the same positions, bit for bit.
 JIT_EXACT = dict(JIT, fastmath={"reassoc"})
+#: Options of the functions whose every float operation rounds as IEEE says, in any caller:
+#: the Gaussian deviates of the conditions (equal to newtonform._rng's, bit for bit).
+JIT_IEEE = dict(JIT, fastmath=False)
 #: Options of the kernels that run in parallel over trials or robots.
 PJIT = dict(JIT, parallel=True)
 
@@ -111,7 +113,7 @@ def bits_f64(typingctx, x):
 W_ERROR, W_INVERSE, W_SUM = 0, 1, 2
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def _other(xs, obs, k, t, i, j):
     """Coordinate ``k`` of robot ``j`` as robot ``i`` knows it (its true one when ``obs`` is None)."""
     if obs is None:
@@ -438,6 +440,13 @@ def consensus_robot(t, i, xs, dist, cs, adjrow, offset, hi, obs):
 # matrix for ``M``. A robot that fits no neighbour (``W = 1``) does not move.
 
 
+@njit(**JIT_IEEE)
+def _hypot(x, y):
+    """``sqrt(x^2 + y^2)`` rounded as NumPy rounds it (no fused multiply-add): unlike ``hypot``
+    (a library call), it vectorizes. No overflow below 1e154, which ``MAX_COORDINATE`` keeps."""
+    return np.sqrt(x * x + y * y)
+
+
 @njit(inline="always", **JIT)
 def _polar2(m00, m01, m10, m11):
     """The best orthogonal ``Q`` (row placement ``c Q``) for the 2 x 2 ``M``: ``argmax tr(Q M^T)``.
@@ -450,8 +459,8 @@ def _polar2(m00, m01, m10, m11):
     rs = m10 - m01
     fc = m00 - m11
     fs = m01 + m10
-    p = np.hypot(rc, rs)
-    q = np.hypot(fc, fs)
+    p = _hypot(rc, rs)
+    q = _hypot(fc, fs)
     rot = p >= q
     r = p if rot else q
     if not r > 0.0:
@@ -954,6 +963,8 @@ def _sense_rows(t, k, lo, hi, xs, adj, sens, key, hist, x_init, obs, vis):
     n = xs[0].shape[1]
     slot = (k - delay) % (delay + 1)
     buf = np.empty((dim, n))
+    z = np.empty((2, n), dtype=np.float32)
+    got = np.empty(n)
     for i in range(lo, hi):
         for c in range(dim):
             if delay == 0:
@@ -966,32 +977,35 @@ def _sense_rows(t, k, lo, hi, xs, adj, sens, key, hist, x_init, obs, vis):
                 buf[c, j] = src[j]
         if noise > 0.0:
             for q in range((dim + 1) // 2):
-                stream = STREAM_NOISE + 8 * q
+                _row_normals(key, k, i, STREAM_NOISE + 8 * q, z)
                 if 2 * q + 1 < dim:
                     for j in range(n):
-                        n1, n2 = lane_normals(lane_bits(key, k, i, j, stream))
-                        buf[2 * q, j] += noise * n1
-                        buf[2 * q + 1, j] += noise * n2
+                        buf[2 * q, j] += noise * np.float64(z[0, j])
+                        buf[2 * q + 1, j] += noise * np.float64(z[1, j])
                 else:
                     for j in range(n):
-                        n1, n2 = lane_normals(lane_bits(key, k, i, j, stream))
-                        buf[2 * q, j] += noise * n1
+                        buf[2 * q, j] += noise * np.float64(z[0, j])
         if rnoise > 0.0:
+            _row_normals(key, k, i, STREAM_RANGE, z)
             for j in range(n):
                 r2 = 0.0
                 for c in range(dim):
                     e = buf[c, j] - xs[c][t, i]
                     r2 += e * e
                 r = np.sqrt(r2)
-                eps = rnoise * lane_normals(lane_bits(key, k, i, j, STREAM_RANGE))[0]
+                eps = rnoise * np.float64(z[0, j])
                 s = (r + eps) / r if r > 0.0 else 1.0
                 for c in range(dim):
                     buf[c, j] = xs[c][t, i] + s * (buf[c, j] - xs[c][t, i])
         if loss > 0.0 and k > 0:
-            for j in range(n):
-                got = lane_uniform(key, k, i, j, STREAM_LOSS) >= loss
-                for c in range(dim):
-                    obs[c][t, i, j] = buf[c, j] if got else obs[c][t, i, j]
+            thr = u24_threshold(loss)
+            for j in range(n):  # the draws and the selects in loops of their own (as the lanes)
+                got[j] = np.float64(lane_u24(key, k, i, j, STREAM_LOSS) >= thr)
+            for c in range(dim):
+                row = obs[c][t, i]
+                for j in range(n):
+                    h = row[j]
+                    row[j] = buf[c, j] if got[j] != 0.0 else h
         else:
             for c in range(dim):
                 row = obs[c][t, i]
@@ -1065,7 +1079,7 @@ def _true_rows(t, lo, hi, xs, dist, cs, adj, err_out, dmin_out):
 # order of the sums differs (the dense loops' SIMD partial sums over all robots).
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def _nbr(xs, obs, k, t, j, e):
     """Coordinate ``k`` of neighbour ``j`` (edge ``e``) as the robot knows it."""
     if obs is None:
@@ -2004,7 +2018,7 @@ def _advance_trial(
                 tail_positions[t, tail_slot, i, c] = _trial_body(xs, ps, head, uni, dbl, c, t, i)
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def _trial_body(xs, ps, head, uni, dbl, c, t, i):
     """:func:`_lanes_body` in the layout of :func:`run_trials`."""
     if uni is not None:
@@ -2060,6 +2074,7 @@ _S40 = np.uint64(40)
 _I23 = np.int32(23)
 _IFF = np.int32(0xFF)
 _I127 = np.int32(127)
+_I1 = np.int32(1)
 _IMANT = np.int32(0x7FFFFF)
 _IONE = np.int32(0x3F800000)
 
@@ -2089,6 +2104,13 @@ def bits_f32(typingctx, x):
 
 
 @njit(inline="always", **JIT)
+def _lane(t0, ln):
+    """Trial ``t0 + ln`` as an unsigned index. A signed one may be negative for numba, which then
+    wraps it around per element: the loads and stores of the lanes become gathers and scatters."""
+    return np.uint64(t0 + ln)
+
+
+@njit(inline="always", **JIT)
 def lane_bits(key, k, i, j, stream):
     """64 random bits for the counter ``(k, i, j, stream)`` of ``key`` (one finalizer round)."""
     return _mix(
@@ -2101,6 +2123,19 @@ def lane_uniform(key, k, i, j, stream):
     """A uniform number in ``[0, 1)`` (24 bits, as float64) for the counter ``(k, i, j, stream)``."""
     # through int32: AVX2 converts int32, not uint64, to floating point in one instruction
     return np.float64(np.int32((lane_bits(key, k, i, j, stream) >> _S8) & _U24)) * 2.0**-24
+
+
+@njit(inline="always", **JIT)
+def lane_u24(key, k, i, j, stream):
+    """The 24 bits of :func:`lane_uniform` as an int32: ``lane_uniform == lane_u24 * 2**-24``."""
+    return np.int32((lane_bits(key, k, i, j, stream) >> _S8) & _U24)
+
+
+@njit(**JIT)
+def u24_threshold(p):
+    """``ceil(p 2^24)``: for the integer ``m = lane_u24(...)``, ``m >= it`` exactly when
+    ``lane_uniform(...) >= p`` and ``m < it`` exactly when ``lane_uniform(...) < p`` (``p`` in [0, 1])."""
+    return np.int32(np.ceil(p * 16777216.0))
 
 
 @njit(inline="always", **JIT)
@@ -2118,11 +2153,14 @@ def _log32(u):
     return np.float32(e) * _FLN2 + _F2 * s * p
 
 
-@njit(inline="always", **JIT)
-def lane_normals(bits):
-    """Two standard normal numbers (float32 Box-Muller) from 64 random bits."""
-    u1 = (np.float32(np.int32((bits >> _S40) & _U24)) + _F1) * _F24  # (0, 1]
-    u2 = np.float32(np.int32((bits >> _S8) & _U24)) * _F24  # [0, 1)
+@njit(**JIT_IEEE)
+def _box_muller32(u1, u2):
+    """Two standard normal numbers (float32) from float32 uniforms ``u1`` in (0, 1] and ``u2`` in [0, 1).
+
+    Compiled without fast-math flags and not inlined by numba, so that LLVM, which inlines
+    it, keeps every operation as written (no fused multiply-add, no reassociation): the
+    numbers do not depend on the loop that draws them, and equal newtonform._rng's.
+    """
     r = np.sqrt(_FM2 * _log32(u1))
     q = np.floor(u2 * _F4 + _FH)  # quadrant 0..4
     th = (u2 - q * _FQ) * _F2PI  # in [-pi/4, pi/4]
@@ -2130,13 +2168,63 @@ def lane_normals(bits):
     sn = th * (_F1 + t2 * (_FS3 + t2 * (_FS5 + t2 * (_FS7 + t2 * _FS9))))
     cs = _F1 + t2 * (_FC2 + t2 * (_FC4 + t2 * (_FC6 + t2 * _FC8)))
     # rotate (cos, sin) of th by q quarter turns, arithmetically (selects would not vectorize)
-    qi = np.int64(q)
-    swap = np.float32(qi & 1)
+    qi = np.int32(q)
+    swap = np.float32(qi & _I1)
     x = cs + swap * (sn - cs)
     y = sn + swap * (cs - sn)
-    sign_c = _F1 - _F2 * np.float32(((qi + 1) >> 1) & 1)
-    sign_s = _F1 - _F2 * np.float32((qi >> 1) & 1)
-    return np.float64(r * (sign_c * x)), np.float64(r * (sign_s * y))
+    sign_c = _F1 - _F2 * np.float32(((qi + _I1) >> _I1) & _I1)
+    sign_s = _F1 - _F2 * np.float32((qi >> _I1) & _I1)
+    return r * (sign_c * x), r * (sign_s * y)
+
+
+@njit(inline="always", **JIT)
+def _bits_u1(bits):
+    """The uniform in (0, 1] (float32) of bits 40..63 of ``bits``."""
+    return (np.float32(np.int32((bits >> _S40) & _U24)) + _F1) * _F24
+
+
+@njit(inline="always", **JIT)
+def _bits_u2(bits):
+    """The uniform in [0, 1) (float32) of bits 8..31 of ``bits``."""
+    return np.float32(np.int32((bits >> _S8) & _U24)) * _F24
+
+
+@njit(inline="always", **JIT)
+def lane_normals(bits):
+    """Two standard normal numbers (float32 Box-Muller) from 64 random bits."""
+    n1, n2 = _box_muller32(_bits_u1(bits), _bits_u2(bits))
+    return np.float64(n1), np.float64(n2)
+
+
+# The noise passes draw their normals in two loops: the 64-bit hashes and uniforms (4
+# lanes per 256-bit vector), then the float32 Box-Muller transform alone, which then
+# runs on 8 lanes per vector. The numbers are those of lane_normals, at about half the cost.
+@njit(**JIT)
+def _trial_normals(keys, t0, k, i, j, s, z):
+    """``z[:, l]`` (float32, ``(2, B)``): :func:`lane_normals` of ``lane_bits(keys[t0 + l], k, i, j, s)``."""
+    B = z.shape[1]
+    for ln in range(B):
+        b = lane_bits(keys[_lane(t0, ln)], k, i, j, s)
+        z[0, ln] = _bits_u1(b)
+        z[1, ln] = _bits_u2(b)
+    for ln in range(B):
+        n1, n2 = _box_muller32(z[0, ln], z[1, ln])
+        z[0, ln] = n1
+        z[1, ln] = n2
+
+
+@njit(**JIT)
+def _row_normals(key, k, i, stream, z):
+    """``z[:, j]`` (float32, ``(2, n)``): :func:`lane_normals` of ``lane_bits(key, k, i, j, stream)``."""
+    n = z.shape[1]
+    for j in range(n):
+        b = lane_bits(key, k, i, j, stream)
+        z[0, j] = _bits_u1(b)
+        z[1, j] = _bits_u2(b)
+    for j in range(n):
+        n1, n2 = _box_muller32(z[0, j], z[1, j])
+        z[0, j] = n1
+        z[1, j] = n2
 
 
 @njit(inline="always", **JIT)
@@ -2163,89 +2251,127 @@ def _lanes_knowledge(k, i, j, t0, t1, X, sens, keys, hist, x_init, held, nbuf):
         for c in range(dim):
             src = X[c][j]
             for ln in range(B):
-                nbuf[c, ln] = src[t0 + ln]
+                nbuf[c, ln] = src[_lane(t0, ln)]
     elif k < delay:
         for c in range(dim):
             for ln in range(B):
-                nbuf[c, ln] = x_init[c, j, t0 + ln]
+                nbuf[c, ln] = x_init[c, j, _lane(t0, ln)]
     else:
         slot = (k - delay) % (delay + 1)
         for c in range(dim):
             for ln in range(B):
-                nbuf[c, ln] = hist[slot, c, j, t0 + ln]
+                nbuf[c, ln] = hist[slot, c, j, _lane(t0, ln)]
     if noise > 0.0:
+        z = nbuf[dim].view(np.float32).reshape((2, B))  # the spare row as float32 scratch
         for q in range((dim + 1) // 2):
-            stream = STREAM_NOISE + 8 * q
+            _trial_normals(keys, t0, k, i, j, STREAM_NOISE + 8 * q, z)
             if 2 * q + 1 < dim:
                 for ln in range(B):
-                    n1, n2 = lane_normals(lane_bits(keys[t0 + ln], k, i, j, stream))
-                    nbuf[2 * q, ln] += noise * n1
-                    nbuf[2 * q + 1, ln] += noise * n2
+                    nbuf[2 * q, ln] += noise * np.float64(z[0, ln])
+                    nbuf[2 * q + 1, ln] += noise * np.float64(z[1, ln])
             else:
                 for ln in range(B):
-                    n1, n2 = lane_normals(lane_bits(keys[t0 + ln], k, i, j, stream))
-                    nbuf[2 * q, ln] += noise * n1
+                    nbuf[2 * q, ln] += noise * np.float64(z[0, ln])
     if rnoise > 0.0:
+        z = nbuf[dim].view(np.float32).reshape((2, B))
+        _trial_normals(keys, t0, k, i, j, STREAM_RANGE, z)
         for ln in range(B):
             r2 = 0.0
             for c in range(dim):
-                e = nbuf[c, ln] - X[c][i, t0 + ln]
+                e = nbuf[c, ln] - X[c][i, _lane(t0, ln)]
                 r2 += e * e
             r = np.sqrt(r2)
-            eps = rnoise * lane_normals(lane_bits(keys[t0 + ln], k, i, j, STREAM_RANGE))[0]
+            eps = rnoise * np.float64(z[0, ln])
             s = (r + eps) / r if r > 0.0 else 1.0
             for c in range(dim):
-                nbuf[c, ln] = X[c][i, t0 + ln] + s * (nbuf[c, ln] - X[c][i, t0 + ln])
+                nbuf[c, ln] = X[c][i, _lane(t0, ln)] + s * (nbuf[c, ln] - X[c][i, _lane(t0, ln)])
     if loss > 0.0:
         if k == 0:
             for c in range(dim):
                 for ln in range(B):
-                    held[c, i, j, t0 + ln] = nbuf[c, ln]
+                    held[c, i, j, _lane(t0, ln)] = nbuf[c, ln]
         else:
+            # the draws in one loop and the selects in another: together in one loop, the
+            # two did not vectorize (2.6x slower)
+            thr = u24_threshold(loss)
+            got = nbuf[dim]  # the spare row: 1.0 where the update arrives
             for ln in range(B):
-                got = lane_uniform(keys[t0 + ln], k, i, j, STREAM_LOSS) >= loss
-                for c in range(dim):
-                    v = nbuf[c, ln] if got else held[c, i, j, t0 + ln]
-                    held[c, i, j, t0 + ln] = v
+                got[ln] = np.float64(lane_u24(keys[_lane(t0, ln)], k, i, j, STREAM_LOSS) >= thr)
+            for c in range(dim):
+                hrow = held[c, i, j]
+                for ln in range(B):
+                    h = hrow[_lane(t0, ln)]
+                    v = nbuf[c, ln] if got[ln] != 0.0 else h
+                    hrow[_lane(t0, ln)] = v
                     nbuf[c, ln] = v
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def _known(know, nbuf, X, c, j, ln, t):
-    """Coordinate ``c`` of robot ``j`` as the lane's observer knows it (exact when ``know`` is None)."""
+    """Coordinate ``c`` of robot ``j`` as the lane's observer knows it (exact when ``know`` is None).
+
+    Like every helper here that branches on an argument being None, this is a separate
+    function, not ``inline="always"``: numba prunes the branch when it compiles the helper
+    for ``know`` None, and LLVM inlines what is left. Inlined by numba, the branch stays in
+    the caller's loop, which then does not vectorize (the lanes ran scalar, 2.5x slower).
+    """
     if know is None:
         return X[c][j, t]
     return nbuf[c, ln]
+
+
+#: Row stride of newton-robust's sums in the lanes (at least every lane width): rows a
+#: constant distance apart need no run-time overlap checks, so the loop that adds to
+#: its nine rows vectorizes (with a row stride known only at run time it did not).
+_RS = 256
 
 
 @njit(**JIT)
 def _lanes_robust_start(k, i, t0, t1, X, robust, know, hist, x_init):
     """``newton-robust``'s sums of robot ``i`` in trials ``t0..t1-1`` before the other robots.
 
-    Rows: ``W``, ``sc`` (dim), ``sr`` (dim), ``S`` (dim x dim, row-major), as in
+    Returns the flat sums, row ``r`` of lane ``ln`` at ``r * _RS + ln`` (``B <= _RS``, the
+    widest lane block of kernels.engine.lane_width). Rows: ``W``, ``sc`` (dim), ``sr``
+    (dim), ``S`` (dim x dim, row-major), as in
     :func:`robust_robot`; the robot's own term is ``W = 1`` and, with the snapshot under
     a delay, ``sr = X_i(k - D) - X_i(k)``.
     """
     dim = len(X)
     B = t1 - t0
-    racc = np.zeros((1 + 2 * dim + dim * dim, B))
+    racc = np.zeros((1 + 2 * dim + dim * dim) * _RS)
     for ln in range(B):
-        racc[0, ln] = 1.0
+        racc[ln] = 1.0
     if know is not None:
         if robust[2] and know[2] > 0:
             for c in range(dim):
                 for ln in range(B):
-                    t = t0 + ln
-                    racc[1 + dim + c, ln] = _base(X, hist, x_init, know[2], k, c, i, t) - X[c][i, t]
+                    t = _lane(t0, ln)
+                    racc[(1 + dim + c) * _RS + ln] = _base(X, hist, x_init, know[2], k, c, i, t) - X[c][i, t]
     return racc
 
 
 @njit(**JIT)
 def _lanes_robust_finish(B, dim, racc, acc, ndeg):
     """``A_i`` of ``newton-robust`` per lane from the sums of :func:`_lanes_robust_start`, into ``acc``."""
+    if dim == 2:  # in scalars, so that the loop over the lanes vectorizes
+        for ln in range(B):
+            w_s = racc[ln]
+            ok = w_s > 1.0
+            m00 = racc[5 * _RS + ln] - racc[1 * _RS + ln] * racc[3 * _RS + ln] / w_s
+            m01 = racc[6 * _RS + ln] - racc[1 * _RS + ln] * racc[4 * _RS + ln] / w_s
+            m10 = racc[7 * _RS + ln] - racc[2 * _RS + ln] * racc[3 * _RS + ln] / w_s
+            m11 = racc[8 * _RS + ln] - racc[2 * _RS + ln] * racc[4 * _RS + ln] / w_s
+            zero = (m00 == 0.0) & (m01 == 0.0) & (m10 == 0.0) & (m11 == 0.0)
+            ndeg[ln] += np.int64(ok & zero)
+            q00, q01, q10, q11 = _polar2(m00, m01, m10, m11)
+            a0 = (racc[3 * _RS + ln] - (racc[1 * _RS + ln] * q00 + racc[2 * _RS + ln] * q10)) / w_s
+            a1 = (racc[4 * _RS + ln] - (racc[1 * _RS + ln] * q01 + racc[2 * _RS + ln] * q11)) / w_s
+            acc[0, ln] = a0 if ok else 0.0
+            acc[1, ln] = a1 if ok else 0.0
+        return
     m = np.empty((dim, dim))
     for ln in range(B):
-        w_s = racc[0, ln]
+        w_s = racc[ln]
         if w_s <= 1.0:
             for c in range(dim):
                 acc[c, ln] = 0.0
@@ -2253,21 +2379,17 @@ def _lanes_robust_finish(B, dim, racc, acc, ndeg):
         zero = True
         for a in range(dim):
             for b in range(dim):
-                v = racc[1 + 2 * dim + a * dim + b, ln] - racc[1 + a, ln] * racc[1 + dim + b, ln] / w_s
+                s_ab = racc[(1 + 2 * dim + a * dim + b) * _RS + ln]
+                v = s_ab - racc[(1 + a) * _RS + ln] * racc[(1 + dim + b) * _RS + ln] / w_s
                 m[a, b] = v
                 zero = zero and v == 0.0
         ndeg[ln] += np.int64(zero)
-        if dim == 2:
-            q00, q01, q10, q11 = _polar2(m[0, 0], m[0, 1], m[1, 0], m[1, 1])
-            acc[0, ln] = (racc[3, ln] - (racc[1, ln] * q00 + racc[2, ln] * q10)) / w_s
-            acc[1, ln] = (racc[4, ln] - (racc[1, ln] * q01 + racc[2, ln] * q11)) / w_s
-        else:
-            q = _polar_nd(m)
-            for b in range(dim):
-                sq = 0.0
-                for a in range(dim):
-                    sq += racc[1 + a, ln] * q[a, b]
-                acc[b, ln] = (racc[1 + dim + b, ln] - sq) / w_s
+        q = _polar_nd(m)
+        for b in range(dim):
+            sq = 0.0
+            for a in range(dim):
+                sq += racc[(1 + a) * _RS + ln] * q[a, b]
+            acc[b, ln] = (racc[(1 + dim + b) * _RS + ln] - sq) / w_s
 
 
 @njit(**JIT)
@@ -2340,7 +2462,7 @@ def _lanes_robot(
             d = _template_distance(cs, i, j)
         nbij = adj[i, j]
         for ln in range(B):
-            t = t0 + ln
+            t = _lane(t0, ln)
             dx0 = X[0][i, t] - _known(know, nbuf, X, 0, j, ln, t)
             dx1 = X[1][i, t] - _known(know, nbuf, X, 1, j, ln, t)
             s = dx1 * dx1
@@ -2409,15 +2531,15 @@ def _lanes_robot(
                 ndeg[ln] += np.int64(nb & coinc & (fv > 0.0))
             if robust is not None:
                 w = np.float64(nb) * fv
-                racc[0, ln] += w
+                racc[ln] += w
                 for a in range(dim):
                     ea = (robust[1][a, j] - robust[1][a, i]) * w
                     ra = _known(know, nbuf, X, a, j, ln, t) - X[a][i, t]
-                    racc[1 + a, ln] += ea
-                    racc[1 + dim + a, ln] += ra * w
+                    racc[(1 + a) * _RS + ln] += ea
+                    racc[(1 + dim + a) * _RS + ln] += ra * w
                     for b in range(dim):
                         rb = _known(know, nbuf, X, b, j, ln, t) - X[b][i, t]
-                        racc[1 + 2 * dim + a * dim + b, ln] += ea * rb
+                        racc[(1 + 2 * dim + a * dim + b) * _RS + ln] += ea * rb
             if consensus is not None:
                 m = np.float64(nb) * fv
                 acc[0, ln] += dx0 * m
@@ -2430,7 +2552,7 @@ def _lanes_robot(
         _lanes_robust_finish(B, dim, racc, acc, ndeg)
     # finish: the move of each lane (as _robot_block)
     for ln in range(B):
-        t = t0 + ln
+        t = _lane(t0, ln)
         if consensus is not None:
             for c in range(dim):
                 acc[c, ln] = consensus[0][i, c] - acc[c, ln]
@@ -2540,7 +2662,7 @@ def _lanes_law(
         if newton is not None:
             again = False
             for ln in range(t1 - t0):
-                again = again or dmin_i[i, ln] < coincide_tol
+                again |= dmin_i[i, ln] < coincide_tol  # no short circuit: vectorizes
             if again:
                 _lanes_robot(
                     k,
@@ -2598,7 +2720,7 @@ def _lanes_true(t0, t1, X, dist, cs, adj, terr, tdmin):
                 d = _template_distance(cs, i, j)
             a = adj[i, j]
             for ln in range(t1 - t0):
-                t = t0 + ln
+                t = _lane(t0, ln)
                 s = 0.0
                 for c in range(dim):
                     e = X[c][i, t] - X[c][j, t]
@@ -2647,7 +2769,7 @@ def _unicycle_robot(px, py, th, mx, my, uni):
     return qx, qy, th2, abs(v) * dt, sat, np.sqrt(ex * ex + ey * ey)
 
 
-@njit(inline="always", **JIT)
+@njit(**JIT)
 def _lanes_body(X, P, head, uni, dbl, c, i, t):
     """Coordinate ``c`` of robot ``i``'s body in trial ``t`` (lane layout): the point, the
     unicycle's centre behind it, or the double integrator's tracked position."""
@@ -2753,19 +2875,19 @@ def run_lanes(
         lagm = np.zeros(B)
         ubuf = np.empty(dim)
         for ln in range(B):
-            mind[ln] = min_distance[t0 + ln]
+            mind[ln] = min_distance[_lane(t0, ln)]
             if uni is not None or dbl is not None:
-                nsat[ln] = n_sat[t0 + ln]
-                lagm[ln] = lag[t0 + ln]
+                nsat[ln] = n_sat[_lane(t0, ln)]
+                lagm[ln] = lag[_lane(t0, ln)]
             for i in range(n):
-                path[i, ln] = path_length[t0 + ln, i]
+                path[i, ln] = path_length[_lane(t0, ln), i]
         for k in range(k_start, k_stop):
             if know is not None and know[2] > 0:
                 slot = k % (know[2] + 1)
                 for c in range(dim):
                     for j in range(n):
                         for ln in range(B):
-                            hist[slot, c, j, t0 + ln] = X[c][j, t0 + ln]
+                            hist[slot, c, j, _lane(t0, ln)] = X[c][j, _lane(t0, ln)]
             _lanes_law(
                 k,
                 t0,
@@ -2811,7 +2933,7 @@ def run_lanes(
                         terr[ln] = max(terr[ln], err_i[i, ln])
                         tdmin[ln] = min(tdmin[ln], dmin_i[i, ln])
             for ln in range(B):
-                max_error[t0 + ln, k] = terr[ln]
+                max_error[_lane(t0, ln), k] = terr[ln]
                 mind[ln] = min(mind[ln], tdmin[ln])
             if k == n_steps:
                 continue
@@ -2825,13 +2947,15 @@ def run_lanes(
             for ln in range(B):
                 fail[ln] = fail[ln] | frozen[ln]
             halve = rule == 1
+            if async_p is not None:
+                athr = u24_threshold(async_p)
             for i in range(n):
                 for ln in range(B):
                     active = True
                     if async_p is not None:  # robots that do not update hold still and keep lambda
-                        active = lane_uniform(keys[t0 + ln], k, i, 0, STREAM_SCHEDULE) < async_p
+                        active = lane_u24(keys[_lane(t0, ln)], k, i, 0, STREAM_SCHEDULE) < athr
                     go = active & (not frozen[ln])
-                    t = t0 + ln
+                    t = _lane(t0, ln)
                     if uni is not None:
                         mx = move[0, i, ln] if go else 0.0
                         my = move[1, i, ln] if go else 0.0
@@ -2870,19 +2994,27 @@ def run_lanes(
                         path[i, ln] += np.sqrt(step2)
                         lagm[ln] = max(lagm[ln], np.sqrt(lag2))
                     else:
+                        # coordinates 0 and 1 spelled out, as in _lanes_robot: a loop over
+                        # the tuple X here kept this loop from vectorizing
+                        m0 = move[0, i, ln] if go else 0.0
+                        m1 = move[1, i, ln] if go else 0.0
+                        X[0][i, t] += m0
+                        X[1][i, t] += m1
                         step2 = 0.0
-                        for c in range(dim):
+                        step2 += m0 * m0
+                        step2 += m1 * m1
+                        for c in range(2, dim):
                             mv = move[c, i, ln] if go else 0.0
                             step2 += mv * mv
                             X[c][i, t] += mv
                         path[i, ln] += np.sqrt(step2)
-                    lm = lam[i, t0 + ln]
-                    lam[i, t0 + ln] = 0.5 * lm if (halve & active & (err_i[i, ln] < 2.0 * lm)) else lm
+                    lm = lam[i, _lane(t0, ln)]
+                    lam[i, _lane(t0, ln)] = 0.5 * lm if (halve & active & (err_i[i, ln] < 2.0 * lm)) else lm
             rec = rec_index[k + 1]
             tail_slot = k + 1 - tail_start if has_tail else -1
             if rec >= 0 or tail_slot >= 0:
                 for ln in range(B):
-                    t = t0 + ln
+                    t = _lane(t0, ln)
                     for i in range(n):
                         if rec >= 0:
                             sizes[t, rec, i] = lam[i, t]
@@ -2899,7 +3031,7 @@ def run_lanes(
                                     X, P, head, uni, dbl, c, i, t
                                 )
         for ln in range(B):
-            t = t0 + ln
+            t = _lane(t0, ln)
             if uni is not None or dbl is not None:
                 n_sat[t] = nsat[ln]
                 lag[t] = lagm[ln]
@@ -2908,92 +3040,6 @@ def run_lanes(
             failed[t] = failed[t] or fail[ln]
             for i in range(n):
                 path_length[t, i] = path[i, ln]
-
-
-@njit(**PJIT)
-def lanes_step(
-    X,
-    lam,
-    dist,
-    cs,
-    adj,
-    newton,
-    gradient,
-    consensus,
-    robust,
-    coincide_tol,
-    lanes,
-    direction,
-    move,
-    err_i,
-    dmin_i,
-    ndeg_i,
-    bad_i,
-):
-    """One step of every robot (no state changes), trials in the lanes: what ``Law.step`` runs.
-
-    ``direction``, ``move``: ``(dim, n, n_trials)``; ``err_i``, ``dmin_i``, ``ndeg_i``, ``bad_i``:
-    ``(n, n_trials)``; the same numbers as a step of :func:`run_lanes`.
-    """
-    dim = len(X)
-    n, n_trials = X[0].shape
-    n_blocks = (n_trials + lanes - 1) // lanes
-    for blk in prange(n_blocks):
-        t0 = blk * lanes
-        t1 = min(n_trials, t0 + lanes)
-        B = t1 - t0
-        acc = np.empty((dim, B))
-        nbuf = np.empty((dim + 1, B))
-        err = np.empty(B)
-        dmin = np.empty(B)
-        ndeg = np.empty(B, dtype=np.int64)
-        mv = np.empty((dim, n, B))
-        dr = np.empty((dim, n, B))
-        e_i = np.empty((n, B))
-        d_i = np.empty((n, B))
-        g_i = np.empty((n, B), dtype=np.int64)
-        b_i = np.empty((n, B), dtype=np.bool_)
-        _lanes_law(
-            0,
-            t0,
-            t1,
-            X,
-            lam,
-            dist,
-            cs,
-            adj,
-            newton,
-            gradient,
-            consensus,
-            robust,
-            coincide_tol,
-            None,
-            None,
-            None,
-            None,
-            None,
-            None,
-            acc,
-            nbuf,
-            err,
-            dmin,
-            ndeg,
-            mv,
-            dr,
-            e_i,
-            d_i,
-            g_i,
-            b_i,
-        )
-        for i in range(n):
-            for ln in range(B):
-                for c in range(dim):
-                    direction[c, i, t0 + ln] = dr[c, i, ln]
-                    move[c, i, t0 + ln] = mv[c, i, ln]
-                err_i[i, t0 + ln] = e_i[i, ln]
-                dmin_i[i, t0 + ln] = d_i[i, ln]
-                ndeg_i[i, t0 + ln] = g_i[i, ln]
-                bad_i[i, t0 + ln] = b_i[i, ln]
 
 
 @njit(**JIT)

@@ -333,11 +333,16 @@ class _Vehicle:
 
 
 def lane_width(n_trials: int) -> int:
-    """Trials per SIMD block of the lanes engine: wide, with a few blocks per thread (speed only)."""
+    """Trials per SIMD block of the lanes engine: wide, with a few blocks per thread (speed only).
+
+    At most ``_loops._RS`` (256), the row stride of ``newton-robust``'s sums in a block.
+    """
     import numba
 
+    from ._loops import _RS
+
     per = -(-n_trials // (4 * numba.get_num_threads()))
-    return int(min(256, max(8, per)))
+    return int(min(_RS, max(8, per)))
 
 
 def lane_layout(x: np.ndarray) -> tuple:

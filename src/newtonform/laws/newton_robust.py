@@ -66,8 +66,8 @@ def _best_orthogonal(m: np.ndarray) -> np.ndarray:
         a, b, c, e = m[..., 0, 0], m[..., 0, 1], m[..., 1, 0], m[..., 1, 1]
         rc, rs = a + e, c - b
         fc, fs = a - e, b + c
-        p = np.hypot(rc, rs)
-        q = np.hypot(fc, fs)
+        p = np.sqrt(rc * rc + rs * rs)  # not np.hypot: the compiled kernels' form (it vectorizes)
+        q = np.sqrt(fc * fc + fs * fs)
         rot = p >= q
         r = np.where(rot, p, q)
         zero = r <= 0.0
