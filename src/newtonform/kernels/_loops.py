@@ -2200,31 +2200,32 @@ def lane_normals(bits):
 # lanes per 256-bit vector), then the float32 Box-Muller transform alone, which then
 # runs on 8 lanes per vector. The numbers are those of lane_normals, at about half the cost.
 @njit(**JIT)
-def _trial_normals(keys, t0, k, i, j, s, z):
-    """``z[:, l]`` (float32, ``(2, B)``): :func:`lane_normals` of ``lane_bits(keys[t0 + l], k, i, j, s)``."""
-    B = z.shape[1]
-    for ln in range(B):
-        b = lane_bits(keys[_lane(t0, ln)], k, i, j, s)
-        z[0, ln] = _bits_u1(b)
-        z[1, ln] = _bits_u2(b)
-    for ln in range(B):
+def _uniforms_to_normals(z):
+    """Replace the uniforms ``z[0, l]`` in (0, 1] and ``z[1, l]`` in [0, 1) by their Box-Muller pair."""
+    for ln in range(z.shape[1]):
         n1, n2 = _box_muller32(z[0, ln], z[1, ln])
         z[0, ln] = n1
         z[1, ln] = n2
 
 
 @njit(**JIT)
+def _trial_normals(keys, t0, k, i, j, s, z):
+    """``z[:, l]`` (float32, ``(2, B)``): :func:`lane_normals` of ``lane_bits(keys[t0 + l], k, i, j, s)``."""
+    for ln in range(z.shape[1]):
+        b = lane_bits(keys[_lane(t0, ln)], k, i, j, s)
+        z[0, ln] = _bits_u1(b)
+        z[1, ln] = _bits_u2(b)
+    _uniforms_to_normals(z)
+
+
+@njit(**JIT)
 def _row_normals(key, k, i, stream, z):
     """``z[:, j]`` (float32, ``(2, n)``): :func:`lane_normals` of ``lane_bits(key, k, i, j, stream)``."""
-    n = z.shape[1]
-    for j in range(n):
+    for j in range(z.shape[1]):
         b = lane_bits(key, k, i, j, stream)
         z[0, j] = _bits_u1(b)
         z[1, j] = _bits_u2(b)
-    for j in range(n):
-        n1, n2 = _box_muller32(z[0, j], z[1, j])
-        z[0, j] = n1
-        z[1, j] = n2
+    _uniforms_to_normals(z)
 
 
 @njit(inline="always", **JIT)
