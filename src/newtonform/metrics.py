@@ -327,7 +327,7 @@ def oscillation_amplitude(window: np.ndarray, formation: Formation) -> np.ndarra
         d = controlled_pair_distances(window, formation)  # (..., W, pairs)
         return ((d.max(axis=-2) - d.min(axis=-2)) / 2.0).max(axis=-1)
     # few pairs: one pair at a time on views, with controlled_pair_distances' arithmetic
-    # (no gather of the window, no (..., W, pairs) array): the same numbers, 10x faster
+    # (no gather of the window, no (..., W, pairs) array): the same numbers, several times faster
     window = np.asarray(window, dtype=float)
     out = np.zeros(window.shape[:-3])
     for i, j in e:
