@@ -80,3 +80,15 @@ def test_batch_metrics_do_not_depend_on_the_batch_size(rng):
     m1 = metrics.batch_metrics(nf.simulate_batch(TRI, x[2:3], n_steps=60, record_every=None, tail=20))
     for k in metrics.METRIC_COLUMNS:
         assert m1[k][0] == m4[k][2] or (np.isnan(m1[k][0]) and np.isnan(m4[k][2])), k
+
+
+@pytest.mark.parametrize("n", [6, 14])  # 15 controlled pairs (one at a time), 91 (all at once)
+def test_oscillation_amplitude_of_a_batch_equals_the_all_pairs_formula(n):
+    rng = np.random.default_rng(n)
+    f = nf.Formation.from_points(rng.uniform(0.0, 5.0, (n, 2)))
+    window = rng.uniform(0.0, 5.0, (7, 3, 20, n, 2))  # (..., W, n, dim)
+    d = metrics.pair_distances(window)[..., np.triu(f.adjacency)]  # (..., W, pairs)
+    want = ((d.max(axis=-2) - d.min(axis=-2)) / 2.0).max(axis=-1)
+    got = metrics.oscillation_amplitude(window, f)
+    assert got.shape == (7, 3)
+    np.testing.assert_array_equal(got, want)
