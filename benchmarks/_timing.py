@@ -45,9 +45,11 @@ BASELINE_SCRIPT = textwrap.dedent("""
 """)
 
 
-def best(fn, repeat: int) -> float:
-    """Best seconds of one call of ``fn`` over ``repeat`` calls, after one untimed call (compile/load)."""
-    fn()
+def best(fn, repeat: int, warmup: bool = True) -> float:
+    """Best seconds of one call of ``fn`` over ``repeat`` calls, after one untimed call (compile/load)
+    unless ``warmup`` is False."""
+    if warmup:
+        fn()
     out = np.inf
     for _ in range(repeat):
         t0 = time.perf_counter()

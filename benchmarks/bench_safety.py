@@ -39,10 +39,10 @@ per problem. The machine may be shared: compare ratios within one run.
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 
+from _timing import best
 from newtonform.safety import INFO_SIZE, OK, cbf_filter_trial, reference_qp, speed_polytope, workspace
 
 R, MARGIN, GAMMA, LAM = 0.07, 0.01, 0.5, 0.05
@@ -67,12 +67,7 @@ def pairs_kept(p, ratio):
 
 
 def best_time(fn, repeat):
-    best = np.inf
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+    return best(fn, repeat, warmup=False)
 
 
 def lattice(n, rng, squeeze=False):
