@@ -18,6 +18,7 @@ from newtonform.exceptions import InputError
 
 TRI = nf.get_formation("paper-triangle")
 OCT = shapes.octahedron(side=6.0)
+PAR = nf.get_formation("paper-parallelogram")
 
 
 def _rot2(theta, reflect=False):
@@ -189,3 +190,68 @@ def test_bad_input_is_named():
         physical_limit(np.zeros((5, 4)), np.eye(5, 4))
     with pytest.raises(InputError, match="finite"):
         procrustes_residual(np.full((6, 2), np.nan), TRI.template)
+
+
+def test_the_plane_enclosing_circle_is_the_ball_code_bit_for_bit():
+    """``_enclosing_2d`` (the branch and bound's) against the general 3-D code with z = 0."""
+    from newtonform._enclosing import _enclosing, _enclosing_2d
+
+    rng = np.random.default_rng(11)
+    for k in range(4000):
+        n = int(rng.integers(1, 9))
+        p = np.zeros((n, 3))
+        if k % 4 == 0:
+            p[:, :2] = rng.normal(size=(n, 2))
+        elif k % 4 == 1:  # repeated and collinear points on a small lattice
+            p[:, :2] = rng.integers(-2, 3, size=(n, 2))
+        elif k % 4 == 2:  # exactly collinear
+            t = rng.normal(size=n)
+            p[:, 0], p[:, 1] = t, 2.0 * t + 1.0
+        else:  # a tiny cluster far away
+            p[:, :2] = rng.normal(size=(n, 2)) * 1e-9 + 1e6
+        cx, cy, _, r = _enclosing(p)
+        assert _enclosing_2d(p) == (cx, cy, r)
+
+
+def _level_by_level_angles(x, c, order, rho, tol, n0):
+    """The 2-D branch and bound with every trial's cells in one array per level (NumPy)."""
+    from newtonform._enclosing import _placed_radius_2d
+
+    n_trials = len(x)
+    trial = np.repeat(np.arange(n_trials), 2 * n0)
+    sign = np.tile(np.repeat([1.0, -1.0], n0), n_trials)
+    hw = np.pi / n0
+    theta = np.tile(np.tile((np.arange(n0) + 0.5) * 2.0 * hw, 2), n_trials)
+    best = np.full(n_trials, np.inf)
+    arg_t, arg_s = np.zeros(n_trials), np.ones(n_trials)
+    p = np.zeros((len(c), 3))
+    while trial.size:
+        f = np.array(
+            [_placed_radius_2d(x, t, c, order, th, s, p) for t, th, s in zip(trial, theta, sign, strict=True)]
+        )
+        for k in range(trial.size):
+            if f[k] < best[trial[k]]:
+                best[trial[k]], arg_t[trial[k]], arg_s[trial[k]] = f[k], theta[k], sign[k]
+        alive = f - rho * hw < best[trial] - tol
+        trial, theta, sign = trial[alive], theta[alive], sign[alive]
+        hw /= 3.0
+        trial, sign = np.repeat(trial, 3), np.repeat(sign, 3)
+        theta = (theta[:, None] + np.array([-2.0 * hw, 0.0, 2.0 * hw])[None]).ravel()
+    return arg_t, arg_s
+
+
+def test_the_compiled_branch_and_bound_visits_the_cells_of_the_level_by_level_search():
+    from newtonform._enclosing import minimax_angles_2d
+
+    rng = np.random.default_rng(5)
+    for shape in (TRI, PAR):
+        c = shape.template - _enclosing_centre(shape.template)[0]
+        rho = float(np.linalg.norm(c, axis=1).max())
+        x = rng.uniform(0.0, 10.0, size=(6, shape.n_robots, 2))
+        x[0] = shape.template  # already the shape: the minimum is 0
+        order = np.random.default_rng(0).permutation(shape.n_robots)
+        got_t, got_s = np.zeros(len(x)), np.ones(len(x))
+        minimax_angles_2d(x, c, order, rho, 1e-3, 12, got_t, got_s)
+        want_t, want_s = _level_by_level_angles(x, c, order, rho, 1e-3, 12)
+        np.testing.assert_array_equal(got_t, want_t)
+        np.testing.assert_array_equal(got_s, want_s)

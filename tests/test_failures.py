@@ -163,3 +163,49 @@ def test_the_summary_counts_failure_classes_and_the_report_tables_them(tmp_path)
     np_row = s.loc[paper]
     assert cells[3] == str(12 - np_row["successes"])
     assert cells[4:9] == [str(np_row[c]) for c in FAILURE_COUNT_COLUMNS]
+
+
+def _classes_from_whole_arrays(status, wp, span, lam):
+    """failure_classes written with whole-window NumPy arrays (its definition, term by term)."""
+    moves = np.sqrt((np.diff(wp, axis=-3) ** 2).sum(axis=-1))
+    path = moves.sum(axis=-2).max(axis=-1)
+    away = np.sqrt(((wp - wp[..., :1, :, :]) ** 2).sum(axis=-1))
+    reach, net = away.max(axis=(-2, -1)), away[..., -1, :].max(axis=-1)
+    thr = metrics.MOTION_FRACTION * span * np.asarray(lam)
+    stalled = np.where(
+        reach < thr,
+        "local-minimum",
+        np.where(net < metrics.OSCILLATION_NET_FRACTION * path, "oscillation", "drift"),
+    )
+    named = {"converged": "none", "not_converged": "still-moving", "deadlock": "deadlock", "failed": "failed"}
+    return [str(stalled[i]) if s == "stalled" else named[s] for i, s in enumerate(status)]
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_the_classes_equal_the_whole_array_formula_at_its_thresholds(dim):
+    rng = np.random.default_rng(dim)
+    n_trials, span, n = 400, 30, 5
+    lam = rng.uniform(0.001, 0.02, n_trials)
+    # motions scaled around the thresholds, so that many trials sit near a boundary
+    scale = lam * span * metrics.MOTION_FRACTION * rng.choice([0.3, 0.9, 1.0, 1.1, 3.0], n_trials)
+    steps = rng.normal(size=(n_trials, span, n, dim)) * scale[:, None, None, None] / np.sqrt(span)
+    drift = rng.choice([0.0, 1.0], n_trials)[:, None, None, None] * scale[:, None, None, None] / span
+    wp = rng.uniform(0, 10, (n_trials, 1, n, dim)) + np.concatenate(
+        [np.zeros((n_trials, 1, n, dim)), np.cumsum(steps + drift, axis=1)], axis=1
+    )
+    status = rng.choice(["stalled"] * 4 + ["converged", "not_converged", "deadlock", "failed"], n_trials)
+    got = metrics.failure_classes(status, wp, span, lam)
+    assert got.tolist() == _classes_from_whole_arrays(status.tolist(), wp, span, lam)
+    assert {"local-minimum", "oscillation", "drift"} <= set(got.tolist())
+
+
+def test_norms_over_the_last_axis_are_numpys_bit_for_bit():
+    rng = np.random.default_rng(3)
+    for dim in range(0, 11):
+        d = rng.normal(size=(50, 7, dim)) * 10.0 ** rng.integers(-8, 8, size=(50, 7, 1))
+        np.testing.assert_array_equal(metrics._norms(d), np.sqrt((d**2).sum(axis=-1)))
+
+
+def test_an_unknown_status_is_named():
+    with pytest.raises(nf.InputError, match="'lost'"):
+        metrics.failure_classes(["converged", "lost"], np.zeros((2, 3, 2, 2)), 2, 0.01)

@@ -188,3 +188,25 @@ def test_batch_with_tolerance_redefines_convergence(rng):
     loose = b.with_tolerance(100.0)
     assert loose.converged.all() and (loose.convergence_step == 0).all()
     assert not b.converged.any()
+
+
+def test_a_batchs_convergence_steps_follow_its_tolerance_and_arrays():
+    f = nf.get_formation("paper-triangle")
+    x0 = nf.random_initial_positions(f, n_trials=6, rng=3)
+    b = nf.simulate_batch(f, x0, n_steps=1500, step_rule="adaptive", record_every=None)
+
+    def want(batch):
+        return np.where(batch.failed, -1, convergence_steps(batch.max_error, batch.tolerance))
+
+    first = b.convergence_step
+    np.testing.assert_array_equal(first, want(b))
+    before = first.copy()
+    first[:] = 12345  # a copy: changing it changes nothing
+    np.testing.assert_array_equal(b.convergence_step, want(b))
+    b.tolerance = 0.5
+    np.testing.assert_array_equal(b.convergence_step, want(b))
+    assert not np.array_equal(b.convergence_step, before)  # a looser tolerance: other steps
+    b.max_error = b.max_error * 100.0
+    np.testing.assert_array_equal(b.convergence_step, want(b))
+    b.failed = np.ones_like(b.failed)
+    assert (b.convergence_step == -1).all() and not b.converged.any()

@@ -16,12 +16,16 @@ minimum up to rounding). Imported only by :mod:`newtonform.alignment`, when need
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-__all__ = ["placed_radii", "placed_radii_2d", "segment_best"]
+from ._threads import run_ranges
+
+__all__ = ["placed_radii", "minimax_angles_2d"]
+
+#: Blocks of placements that the threads share out (:func:`newtonform._threads.run_ranges`).
+_BLOCKS = 256
 
 JIT = dict(cache=True, nogil=True, error_model="numpy")
-PJIT = dict(JIT, parallel=True)
 
 _EPS = 1e-12
 
@@ -115,7 +119,6 @@ def _enclosing(p):
     return cx, cy, cz, r
 
 
-@njit(**PJIT)
 def placed_radii(x, c, order, trial, rot, radius, centre):
     """Enclosing radius and centre of the offsets ``x[trial[k]] - rot[k] @ c`` for every ``k``.
 
@@ -130,11 +133,21 @@ def placed_radii(x, c, order, trial, rot, radius, centre):
     rot : (K, d, d) float
     radius : (K,) float, out
     centre : (K, d) float, out
+
+    The arrays must be writable (numba compiles a read-only one as another type).
     """
+    total = trial.shape[0]
+    n_blocks = min(total, _BLOCKS)
+    kernel = _placed_radii_plane if c.shape[1] == 2 else _placed_radii
+    run_ranges(kernel, n_blocks, n_blocks, x, c, order, trial, rot, radius, centre)
+
+
+@njit(**JIT)
+def _placed_radii(b0, b1, n_blocks, x, c, order, trial, rot, radius, centre):
+    """:func:`placed_radii` of the blocks ``b0 .. b1 - 1`` of ``n_blocks``."""
     n, d = c.shape
     total = trial.shape[0]
-    n_blocks = min(total, 256)
-    for b in prange(n_blocks):
+    for b in range(b0, b1):
         p = np.zeros((n, 3))
         for k in range(b * total // n_blocks, (b + 1) * total // n_blocks):
             t = trial[k]
@@ -153,30 +166,157 @@ def placed_radii(x, c, order, trial, rot, radius, centre):
                 centre[k, 2] = cz
 
 
-@njit(**PJIT)
-def placed_radii_2d(x, c, order, trial, theta, sign, radius):
-    """:func:`placed_radii` in 2-D with ``rot[k] = rot(theta[k]) @ diag(1, sign[k])``."""
-    n = c.shape[0]
-    total = trial.shape[0]
-    n_blocks = min(total, 256)
-    for b in prange(n_blocks):
-        p = np.zeros((n, 3))
-        for k in range(b * total // n_blocks, (b + 1) * total // n_blocks):
-            t = trial[k]
-            co, si, sg = np.cos(theta[k]), np.sin(theta[k]), sign[k]
-            for a in range(n):
-                q = order[a]
-                cx, cy = c[q, 0], sg * c[q, 1]
-                p[a, 0] = x[t, q, 0] - (co * cx - si * cy)
-                p[a, 1] = x[t, q, 1] - (si * cx + co * cy)
-            radius[k] = _enclosing(p)[3]
+@njit(**JIT)
+def _outside2(px, py, cx, cy, r):
+    d = np.sqrt((px - cx) ** 2 + (py - cy) ** 2)
+    return d > r * (1.0 + _EPS) + _EPS
 
 
 @njit(**JIT)
-def segment_best(trial, f, best, arg):
-    """For ``trial`` sorted: ``best[t] = min(best[t], f over trial == t)``; ``arg[t]`` its index, else -1."""
-    for k in range(trial.shape[0]):
-        t = trial[k]
-        if f[k] < best[t]:
-            best[t] = f[k]
-            arg[t] = k
+def _circle3(ax, ay, bx, by, qx, qy):
+    """:func:`_ball3` of three points with z = 0, with its arithmetic (the same bits, and z = 0)."""
+    ux, uy = bx - ax, by - ay
+    vx, vy = qx - ax, qy - ay
+    wz = ux * vy - uy * vx
+    ww = wz * wz
+    uu = ux * ux + uy * uy
+    vv = vx * vx + vy * vy
+    if ww <= 1e-28 * (uu * vv + 1e-300):  # collinear: the widest pair
+        best = _ball2(ax, ay, 0.0, bx, by, 0.0)
+        other = _ball2(ax, ay, 0.0, qx, qy, 0.0)
+        if other[3] > best[3]:
+            best = other
+        other = _ball2(bx, by, 0.0, qx, qy, 0.0)
+        if other[3] > best[3]:
+            best = other
+        return best[0], best[1], best[3]
+    ox = ((-(wz * uy)) * vv + (vy * wz) * uu) / (2.0 * ww)
+    oy = ((wz * ux) * vv + (-(vx * wz)) * uu) / (2.0 * ww)
+    return ax + ox, ay + oy, np.sqrt(ox * ox + oy * oy)
+
+
+@njit(**JIT)
+def _enclosing_2d(p):
+    """:func:`_enclosing` of points in the plane (``p[:, 2] == 0``): centre ``(cx, cy)`` and radius.
+
+    The same bits as :func:`_enclosing`: with every z zero its z terms add exact zeros, and
+    four points in a plane never make a sphere (:func:`_ball4` keeps the circle through three).
+    """
+    n = p.shape[0]
+    cx, cy, r = p[0, 0], p[0, 1], 0.0
+    for i in range(1, n):
+        if not _outside2(p[i, 0], p[i, 1], cx, cy, r):
+            continue
+        cx, cy, r = p[i, 0], p[i, 1], 0.0
+        for j in range(i):
+            if not _outside2(p[j, 0], p[j, 1], cx, cy, r):
+                continue
+            b = _ball2(p[i, 0], p[i, 1], 0.0, p[j, 0], p[j, 1], 0.0)
+            cx, cy, r = b[0], b[1], b[3]
+            for k in range(j):
+                if not _outside2(p[k, 0], p[k, 1], cx, cy, r):
+                    continue
+                cx, cy, r = _circle3(p[i, 0], p[i, 1], p[j, 0], p[j, 1], p[k, 0], p[k, 1])
+    r = 0.0
+    for i in range(n):
+        d = np.sqrt((p[i, 0] - cx) ** 2 + (p[i, 1] - cy) ** 2)
+        if d > r:
+            r = d
+    return cx, cy, r
+
+
+@njit(**JIT)
+def _placed_radii_plane(b0, b1, n_blocks, x, c, order, trial, rot, radius, centre):
+    """:func:`_placed_radii` in 2-D, through :func:`_enclosing_2d` (the same bits, less to compile)."""
+    n = c.shape[0]
+    total = trial.shape[0]
+    for b in range(b0, b1):
+        p = np.zeros((n, 3))
+        for k in range(b * total // n_blocks, (b + 1) * total // n_blocks):
+            t = trial[k]
+            for a in range(n):
+                q = order[a]
+                for u in range(2):
+                    s = x[t, q, u]
+                    for v in range(2):
+                        s -= rot[k, u, v] * c[q, v]
+                    p[a, u] = s
+            cx, cy, r = _enclosing_2d(p)
+            radius[k] = r
+            centre[k, 0] = cx
+            centre[k, 1] = cy
+
+
+def minimax_angles_2d(x, c, order, rho, tol, n0, arg_theta, arg_sign):
+    """The certified branch and bound of :mod:`newtonform.alignment` over the angle, every trial.
+
+    For trial ``t`` the cells start as ``n0`` angles ``(k + 0.5) 2 pi / n0`` per reflection
+    (``sign`` +1, then -1), half-width ``h = pi / n0``. Each round evaluates every cell's
+    enclosing radius ``f`` (:func:`_placed_radius_2d`) and lowers ``best``; the cells with
+    ``f - rho h < best - tol`` survive, ``h`` becomes ``h / 3`` and each survivor ``theta``
+    splits into ``theta - 2h, theta, theta + 2h``. The first cell (in that order) with
+    the smallest ``f`` gives ``arg_theta[t]`` and ``arg_sign[t]``.
+
+    Parameters
+    ----------
+    x : (n_trials, n, 2) float
+    c : (n, 2) float, centred on its enclosing centre (radius ``rho``)
+    order : (n,) int
+    rho, tol : float
+    n0 : int
+    arg_theta, arg_sign : (n_trials,) float, out
+    """
+    n_trials = x.shape[0]
+    run_ranges(_minimax_angles_2d, n_trials, x, c, order, rho, tol, n0, arg_theta, arg_sign)
+
+
+@njit(**JIT)
+def _placed_radius_2d(x, t, c, order, theta, sign, p):
+    """Enclosing radius of ``x[t] - rot(theta) diag(1, sign) c`` (``p``: ``(n, 3)`` scratch, z = 0)."""
+    co, si = np.cos(theta), np.sin(theta)
+    for a in range(c.shape[0]):
+        q = order[a]
+        cx, cy = c[q, 0], sign * c[q, 1]
+        p[a, 0] = x[t, q, 0] - (co * cx - si * cy)
+        p[a, 1] = x[t, q, 1] - (si * cx + co * cy)
+    return _enclosing_2d(p)[2]
+
+
+@njit(**JIT)
+def _minimax_angles_2d(t0, t1, x, c, order, rho, tol, n0, arg_theta, arg_sign):
+    """:func:`minimax_angles_2d` of trials ``t0 .. t1 - 1``."""
+    p = np.zeros((c.shape[0], 3))
+    for t in range(t0, t1):
+        hw = np.pi / n0
+        m = 2 * n0
+        theta = np.empty(m)
+        sign = np.empty(m)
+        for k in range(m):
+            theta[k] = ((k % n0) + 0.5) * 2.0 * hw
+            sign[k] = 1.0 if k < n0 else -1.0
+        best = np.inf
+        bt, bs = 0.0, 1.0
+        while m > 0:
+            f = np.empty(m)
+            for k in range(m):
+                f[k] = _placed_radius_2d(x, t, c, order, theta[k], sign[k], p)
+                if f[k] < best:
+                    best, bt, bs = f[k], theta[k], sign[k]
+            cut = best - tol
+            margin = rho * hw
+            hw /= 3.0
+            lo, hi = -2.0 * hw, 2.0 * hw
+            alive = 0
+            for k in range(m):
+                alive += f[k] - margin < cut
+            nt = np.empty(3 * alive)
+            ns = np.empty(3 * alive)
+            j = 0
+            for k in range(m):
+                if f[k] - margin < cut:
+                    nt[j], nt[j + 1], nt[j + 2] = theta[k] + lo, theta[k] + 0.0, theta[k] + hi
+                    ns[j] = ns[j + 1] = ns[j + 2] = sign[k]
+                    j += 3
+            theta, sign, m = nt, ns, 3 * alive
+        arg_theta[t] = bt
+        arg_sign[t] = bs

@@ -138,6 +138,12 @@ def mirrored(positions, template, *, tol: float = MIRROR_TOL) -> np.ndarray:
 
 
 # -- minimax ---------------------------------------------------------------------------
+def _writable(a, dtype=np.float64) -> np.ndarray:
+    """``a`` as a writable C array (a copy if it is read-only: one compiled signature)."""
+    a = np.ascontiguousarray(a, dtype=dtype)
+    return a if a.flags.writeable else a.copy()
+
+
 def _radii(x, c, trial, rot):
     """Enclosing radius and centre of ``x[trial] - rot @ c``: ``(K,)``, ``(K, dim)``."""
     from ._enclosing import placed_radii
@@ -147,13 +153,7 @@ def _radii(x, c, trial, rot):
     centre = np.zeros((k, c.shape[1]))
     order = np.random.default_rng(0).permutation(c.shape[0])
     placed_radii(
-        np.ascontiguousarray(x),
-        np.ascontiguousarray(c),
-        order,
-        np.ascontiguousarray(trial, dtype=np.int64),
-        np.ascontiguousarray(rot),
-        radius,
-        centre,
+        _writable(x), _writable(c), order, _writable(trial, np.int64), _writable(rot), radius, centre
     )
     return radius, centre
 
@@ -166,32 +166,14 @@ def _rotations_2d(theta: np.ndarray, refl: np.ndarray) -> np.ndarray:
 
 
 def _bnb_2d(x: np.ndarray, c: np.ndarray, rho: float, tol: float) -> np.ndarray:
-    """Certified minimax rotation of every trial: ``(n_trials, 2, 2)``."""
-    from ._enclosing import placed_radii_2d, segment_best
+    """Certified minimax rotation of every trial: ``(n_trials, 2, 2)`` (compiled, trial by trial)."""
+    from ._enclosing import minimax_angles_2d
 
     n_trials = x.shape[0]
-    xc, cc = np.ascontiguousarray(x), np.ascontiguousarray(c)
     order = np.random.default_rng(0).permutation(c.shape[0])
-    trial = np.repeat(np.arange(n_trials, dtype=np.int64), 2 * _N0)
-    sign = np.tile(np.repeat([1.0, -1.0], _N0), n_trials)
-    hw = np.pi / _N0
-    theta = np.tile(np.tile((np.arange(_N0) + 0.5) * 2.0 * hw, 2), n_trials)
-    best = np.full(n_trials, np.inf)
     arg_t = np.zeros(n_trials)
     arg_s = np.ones(n_trials)
-    while trial.size:  # trial stays sorted: masks and repeats keep the order
-        f = np.empty(trial.size)
-        placed_radii_2d(xc, cc, order, trial, theta, sign, f)
-        arg = np.full(n_trials, -1, dtype=np.int64)
-        segment_best(trial, f, best, arg)
-        hit = arg >= 0
-        arg_t[hit], arg_s[hit] = theta[arg[hit]], sign[arg[hit]]
-        alive = f - rho * hw < best[trial] - tol
-        trial, theta, sign = trial[alive], theta[alive], sign[alive]
-        hw /= 3.0
-        trial = np.repeat(trial, 3)
-        sign = np.repeat(sign, 3)
-        theta = (theta[:, None] + np.array([-2.0 * hw, 0.0, 2.0 * hw])[None]).ravel()
+    minimax_angles_2d(_writable(x), _writable(c), order, float(rho), float(tol), _N0, arg_t, arg_s)
     return _rotations_2d(arg_t, arg_s < 0)
 
 

@@ -12,6 +12,7 @@ from collections import OrderedDict
 import numpy as np
 
 from ._tolerances import FINE_TOLERANCE
+from .exceptions import InputError
 from .formation import Formation
 
 __all__ = [
@@ -488,21 +489,55 @@ def failure_classes(status, window_positions, span, step_size) -> np.ndarray:
     """
     status = np.asarray(status, dtype=object)
     wp = np.asarray(window_positions, dtype=float)
-    moves = np.sqrt((np.diff(wp, axis=-3) ** 2).sum(axis=-1))  # (..., m - 1, n)
-    path = moves.sum(axis=-2).max(axis=-1)
-    away = np.sqrt(((wp - wp[..., :1, :, :]) ** 2).sum(axis=-1))  # (..., m, n)
-    reach = away.max(axis=(-2, -1))
-    net = away[..., -1, :].max(axis=-1)
+    # one record at a time (no (..., m, n, dim) temporaries); the sums run in the order of
+    # NumPy's sum over the window axis, so the numbers are the same
+    first = wp[..., 0, :, :]
+    along = np.zeros(first.shape[:-1])  # (..., n): the distance each robot travelled
+    away = np.zeros(first.shape[:-1])  # (..., n): its distance from where it started
+    reach = np.zeros(first.shape[:-2])
+    for k in range(1, wp.shape[-3]):
+        along += _norms(wp[..., k, :, :] - wp[..., k - 1, :, :])
+        away = _norms(wp[..., k, :, :] - first)
+        np.maximum(reach, away.max(axis=-1), out=reach)
+    path = along.max(axis=-1)
+    net = away.max(axis=-1)
     thr = MOTION_FRACTION * float(span) * np.asarray(step_size, dtype=float)
-    stalled = np.where(
-        reach < thr, "local-minimum", np.where(net < OSCILLATION_NET_FRACTION * path, "oscillation", "drift")
-    )
-    named = {"converged": "none", "not_converged": "still-moving", "deadlock": "deadlock", "failed": "failed"}
-    out = np.empty(status.shape, dtype=object)
-    flat, res, st = status.reshape(-1), out.reshape(-1), np.broadcast_to(stalled, status.shape).reshape(-1)
-    for i, v in enumerate(flat):
-        res[i] = str(st[i]) if v == "stalled" else named[str(v)]
+    kind = np.where(reach < thr, 0, np.where(net < OSCILLATION_NET_FRACTION * path, 1, 2))
+    stalled = np.array(["local-minimum", "oscillation", "drift"], dtype=object)[kind]
+    out = np.full(status.shape, None, dtype=object)
+    for name, cls in (*_STATUS_CLASSES.items(), ("stalled", None)):
+        at = status == name
+        out[at] = np.broadcast_to(stalled, status.shape)[at] if cls is None else cls
+    unknown = np.equal(out, None)
+    if unknown.any():
+        raise InputError(
+            f"failure_classes got the status {status[unknown].flat[0]!r}; expected one of "
+            f"{', '.join([*_STATUS_CLASSES, 'stalled'])}"
+        )
     return out if out.ndim else out.item()
+
+
+#: The failure class of each status but ``stalled`` (which :func:`failure_classes` splits).
+_STATUS_CLASSES = {
+    "converged": "none",
+    "not_converged": "still-moving",
+    "deadlock": "deadlock",
+    "failed": "failed",
+}
+
+
+def _norms(d: np.ndarray) -> np.ndarray:
+    """``sqrt((d**2).sum(axis=-1))``, bit for bit, without NumPy's slow reduction over a short axis.
+
+    The squares are summed in index order, as NumPy sums fewer than 8 terms; longer
+    axes go through NumPy.
+    """
+    if d.shape[-1] >= 8 or d.shape[-1] == 0:
+        return np.sqrt((d**2).sum(axis=-1))
+    s = d[..., 0] ** 2
+    for k in range(1, d.shape[-1]):
+        s += d[..., k] ** 2
+    return np.sqrt(s, out=s)
 
 
 #: Recent physical limits by the SHA-256 of their inputs, so that the cells of a sweep that

@@ -589,9 +589,21 @@ class BatchResult:
 
     @property
     def convergence_step(self) -> np.ndarray:
-        """Shape ``(n_trials,)``; -1 where the trial did not converge."""
-        k = convergence_steps(self.max_error, self.tolerance, self.window if self.stochastic else 1)
-        return np.where(self.failed, -1, k)
+        """Shape ``(n_trials,)``; -1 where the trial did not converge.
+
+        Computed once for the arrays and settings it depends on (``max_error``, ``failed``,
+        ``tolerance``, ``window``, ``stochastic``: a new value of any of them computes it
+        again), and returned as a copy: the metrics ask for it several times.
+        """
+        arrays, settings = (self.max_error, self.failed), (self.tolerance, self.window, self.stochastic)
+        memo = self.__dict__.get("_convergence_memo")
+        if memo is None or not (
+            all(a is b for a, b in zip(memo[0], arrays, strict=True)) and memo[1] == settings
+        ):
+            k = convergence_steps(self.max_error, self.tolerance, self.window if self.stochastic else 1)
+            memo = (arrays, settings, np.where(self.failed, -1, k))
+            self.__dict__["_convergence_memo"] = memo
+        return memo[2].copy()
 
     @property
     def converged(self) -> np.ndarray:

@@ -2783,8 +2783,10 @@ def _lanes_body(X, P, head, uni, dbl, c, i, t):
     return X[c][i, t]
 
 
-@njit(**PJIT)
+@njit(**JIT)
 def run_lanes(
+    blk0,
+    blk1,
     X,
     lam,
     dist,
@@ -2829,6 +2831,9 @@ def run_lanes(
 ):
     """:func:`run_trials` with the trials in the SIMD lanes (steps ``k_start .. k_stop - 1``).
 
+    Serial over the blocks ``blk0 .. blk1 - 1`` of ``lanes`` trials each (the last may be
+    shorter); :func:`newtonform._threads.run_ranges` runs ranges of them on threads.
+
     Same semantics as :func:`run_trials` (see there); ``X`` and ``lam`` are in the lane
     layout ``(n_robots, n_trials)`` per coordinate, and ``hist``, ``x_init`` and ``held``
     (``(dim, n, n, n_trials)``, the knowledge kept when updates are lost) too. The
@@ -2849,8 +2854,7 @@ def run_lanes(
     n, n_trials = X[0].shape
     fdim = positions.shape[3]
     has_tail = tail_positions.shape[1] > 0
-    n_blocks = (n_trials + lanes - 1) // lanes
-    for blk in prange(n_blocks):
+    for blk in range(blk0, blk1):
         t0 = blk * lanes
         t1 = min(n_trials, t0 + lanes)
         B = t1 - t0

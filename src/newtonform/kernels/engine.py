@@ -378,6 +378,7 @@ def _run_lanes_batch(
     veh,
 ):
     """:func:`run_batch` through the lanes engine (formations of up to LANE_MAX_ROBOTS robots)."""
+    from .._threads import run_ranges
     from ._loops import run_lanes
 
     n_trials, n, dim = x0.shape
@@ -405,9 +406,12 @@ def _run_lanes_batch(
     laws = law_args(spec, farr)
     lanes = lane_width(n_trials)
     vargs = veh.args(lanes=True)
+    n_blocks = -(-n_trials // lanes)
     for k0 in range(0, n_steps + 1, chunk):
         k1 = min(n_steps + 1, k0 + chunk)
-        run_lanes(
+        run_ranges(
+            run_lanes,
+            n_blocks,
             X,
             lam,
             farr.distances,

@@ -1,0 +1,86 @@
+"""Serial compiled kernels over ranges of blocks on several threads (newtonform._threads)."""
+
+import threading
+
+import numpy as np
+import pytest
+from numba import njit
+
+from newtonform._threads import run_ranges, thread_count
+
+
+@njit(nogil=True)
+def _fill(b0, b1, out, owner, tag):
+    for b in range(b0, b1):
+        out[b] += b * 2.0
+        owner[b] = tag[b0]
+
+
+def test_the_ranges_cover_every_block_once_and_split_like_a_static_schedule():
+    for n, threads in [(1, 4), (7, 2), (8, 3), (256, 4), (5, 5)]:
+        calls = []
+        lock = threading.Lock()
+
+        def record(b0, b1, calls=calls, lock=lock):
+            with lock:
+                calls.append((b0, b1))
+
+        run_ranges(record, n, threads=threads)
+        spans = sorted(calls)
+        t = min(threads, n)
+        assert spans == [(n * i // t, n * (i + 1) // t) for i in range(t)]
+
+
+def test_a_compiled_kernel_writes_every_block_from_every_thread():
+    n = 1000
+    out = np.zeros(n)
+    owner = np.zeros(n, dtype=np.int64)
+    tag = np.arange(n, dtype=np.int64)
+    run_ranges(_fill, n, out, owner, tag, threads=4)
+    np.testing.assert_array_equal(out, 2.0 * np.arange(n))
+    # four ranges, each block written by the call that owned its range
+    assert len(np.unique(owner)) == 4
+    assert owner[0] == 0 and owner[-1] == 750
+
+
+def test_one_thread_runs_in_the_calling_thread():
+    seen = []
+    run_ranges(lambda b0, b1: seen.append((b0, b1, threading.current_thread())), 10, threads=1)
+    assert seen == [(0, 10, threading.current_thread())]
+
+
+def test_the_default_is_the_callers_numba_threads():
+    import numba
+
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        assert thread_count() == 1
+        seen = []
+        run_ranges(lambda b0, b1: seen.append((b0, b1)), 10)
+        assert seen == [(0, 10)]
+    finally:
+        numba.set_num_threads(before)
+
+
+def test_an_error_in_one_range_is_raised_after_the_others_finish():
+    done = []
+
+    def kernel(b0, b1):
+        if b0 == 0:
+            raise ValueError("range 0 failed")
+        done.append(b0)
+
+    with pytest.raises(ValueError, match="range 0 failed"):
+        run_ranges(kernel, 4, threads=4)
+    assert sorted(done) == [1, 2, 3]
+    done.clear()
+
+    def later(b0, b1):
+        if b0 == 2:
+            raise KeyError("range 2")
+        done.append(b0)
+
+    with pytest.raises(KeyError, match="range 2"):
+        run_ranges(later, 4, threads=4)
+    assert sorted(done) == [0, 1, 3]
