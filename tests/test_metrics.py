@@ -92,3 +92,24 @@ def test_oscillation_amplitude_of_a_batch_equals_the_all_pairs_formula(n):
     got = metrics.oscillation_amplitude(window, f)
     assert got.shape == (7, 3)
     np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("dim", [1, 2, 3])
+def test_the_compiled_window_statistics_are_the_numpy_ones_bit_for_bit(dim, monkeypatch):
+    """Large windows run compiled (newtonform._window_stats), small ones in NumPy: the same bits."""
+    rng = np.random.default_rng(dim)
+    f = nf.Formation.from_points(rng.uniform(0.0, 5.0, (5, dim)))
+    window = rng.normal(size=(4, 150, 41, 5, dim)) * 0.01 + rng.uniform(0.0, 5.0, (4, 150, 1, 5, dim))
+    window[1, 7, 3, 2, 0] = np.nan  # propagates like numpy.maximum
+    assert window.size // dim >= metrics._COMPILED_WINDOW
+    status = rng.choice(["stalled", "converged", "failed"], (4, 150))
+    lam = rng.uniform(1e-4, 1e-2, (4, 150))
+    osc = metrics.oscillation_amplitude(window, f)
+    classes = metrics.failure_classes(status, window, 40, lam)
+    monkeypatch.setattr(metrics, "_COMPILED_WINDOW", 10**15)
+    np.testing.assert_array_equal(osc, metrics.oscillation_amplitude(window, f))
+    assert np.isnan(osc[1, 7]) and np.isfinite(np.delete(osc.ravel(), 157)).all()
+    assert (classes == metrics.failure_classes(status, window, 40, lam)).all()
+    d = metrics.pair_distances(window)[..., np.triu(f.adjacency)]
+    want = ((d.max(axis=-2) - d.min(axis=-2)) / 2.0).max(axis=-1)
+    np.testing.assert_array_equal(osc, want)

@@ -327,9 +327,15 @@ def oscillation_amplitude(window: np.ndarray, formation: Formation) -> np.ndarra
     if len(e) > _EDGE_LOOP_MAX:
         d = controlled_pair_distances(window, formation)  # (..., W, pairs)
         return ((d.max(axis=-2) - d.min(axis=-2)) / 2.0).max(axis=-1)
+    window = np.asarray(window, dtype=float)
+    flat = _compiled_window(window)
+    if flat is not None:  # one compiled pass per trial, the arithmetic below: the same numbers
+        from ._window_stats import pair_swings
+
+        rows, cols = (np.ascontiguousarray(e[:, k], dtype=np.int64) for k in (0, 1))
+        return pair_swings(flat, rows, cols).reshape(window.shape[:-3])
     # few pairs: one pair at a time on views, with controlled_pair_distances' arithmetic
     # (no gather of the window, no (..., W, pairs) array): the same numbers, several times faster
-    window = np.asarray(window, dtype=float)
     out = np.zeros(window.shape[:-3])
     for i, j in e:
         sq = np.zeros(window.shape[:-2])
@@ -489,18 +495,24 @@ def failure_classes(status, window_positions, span, step_size) -> np.ndarray:
     """
     status = np.asarray(status, dtype=object)
     wp = np.asarray(window_positions, dtype=float)
-    # one record at a time (no (..., m, n, dim) temporaries); the sums run in the order of
-    # NumPy's sum over the window axis, so the numbers are the same
-    first = wp[..., 0, :, :]
-    along = np.zeros(first.shape[:-1])  # (..., n): the distance each robot travelled
-    away = np.zeros(first.shape[:-1])  # (..., n): its distance from where it started
-    reach = np.zeros(first.shape[:-2])
-    for k in range(1, wp.shape[-3]):
-        along += _norms(wp[..., k, :, :] - wp[..., k - 1, :, :])
-        away = _norms(wp[..., k, :, :] - first)
-        np.maximum(reach, away.max(axis=-1), out=reach)
-    path = along.max(axis=-1)
-    net = away.max(axis=-1)
+    flat = _compiled_window(wp)
+    if flat is not None:  # one compiled pass per trial, the arithmetic below: the same numbers
+        from ._window_stats import travel
+
+        path, reach, net = (a.reshape(wp.shape[:-3]) for a in travel(flat))
+    else:
+        # one record at a time (no (..., m, n, dim) temporaries); the sums run in the order of
+        # NumPy's sum over the window axis
+        first = wp[..., 0, :, :]
+        along = np.zeros(first.shape[:-1])  # (..., n): the distance each robot travelled
+        away = np.zeros(first.shape[:-1])  # (..., n): its distance from where it started
+        reach = np.zeros(first.shape[:-2])
+        for k in range(1, wp.shape[-3]):
+            along += _norms(wp[..., k, :, :] - wp[..., k - 1, :, :])
+            away = _norms(wp[..., k, :, :] - first)
+            np.maximum(reach, away.max(axis=-1), out=reach)
+        path = along.max(axis=-1)
+        net = away.max(axis=-1)
     thr = MOTION_FRACTION * float(span) * np.asarray(step_size, dtype=float)
     kind = np.where(reach < thr, 0, np.where(net < OSCILLATION_NET_FRACTION * path, 1, 2))
     stalled = np.array(["local-minimum", "oscillation", "drift"], dtype=object)[kind]
@@ -524,6 +536,25 @@ _STATUS_CLASSES = {
     "deadlock": "deadlock",
     "failed": "failed",
 }
+
+
+#: Windows (trials x records x robots) from which the window statistics run compiled.
+_COMPILED_WINDOW = 10_000
+
+
+def _compiled_window(window: np.ndarray) -> np.ndarray | None:
+    """``window`` as a C array ``(n_trials, m, n, dim)`` for :mod:`newtonform._window_stats`, or None.
+
+    None (NumPy computes it) for small windows, where compiling would cost more than it
+    saves, for an empty window and for 8 or more coordinates.
+    """
+    if window.ndim < 3 or window.shape[-3] == 0 or window.size < _COMPILED_WINDOW * window.shape[-1]:
+        return None
+    from ._window_stats import MAX_DIM
+
+    if not 1 <= window.shape[-1] <= MAX_DIM:
+        return None
+    return np.ascontiguousarray(window.reshape((-1,) + window.shape[-3:]))
 
 
 def _norms(d: np.ndarray) -> np.ndarray:

@@ -90,6 +90,16 @@ class Pipeline:
         )
 
     @property
+    def draws_random_numbers(self) -> bool:
+        """Whether some stage draws from the trials' random keys (noise, delay, loss, asynchrony...).
+
+        Without, the keys (``simulate_batch``'s ``seed``) change nothing.
+        """
+        return bool(
+            self.sensing.needs_knowledge or not self.schedule.is_synchronous or self.vehicle.uses_keys
+        )
+
+    @property
     def is_stochastic(self) -> bool:
         """Whether the observations are noisy (the error then never settles at zero)."""
         return bool(getattr(self.sensing, "is_stochastic", False))

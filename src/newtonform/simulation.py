@@ -308,8 +308,7 @@ def simulate_batch(
     pipe.vehicle.check_dim(f.dim)
     scene = _scene(pipe, f, x, n_steps)
     f = scene.formation
-    random = pipe.sensing.needs_knowledge or not pipe.schedule.is_synchronous or pipe.vehicle.uses_keys
-    keys = trial_keys(seed, n_trials) if random else np.zeros(n_trials, dtype=np.uint64)
+    keys = trial_keys(seed, n_trials) if pipe.draws_random_numbers else np.zeros(n_trials, dtype=np.uint64)
 
     every = record_every or max(n_steps, 1)
     n_records = n_steps // every + 1 + (n_steps % every != 0)

@@ -132,9 +132,15 @@ def initial_positions(
     f = spec.formation_objects()[formation_index]
     box = check_float(box, "box", "initial_positions", low=0.0, low_open=True)
     out = np.empty((len(trials), f.n_robots, f.dim))
+    plain = world is None and (f.robot_radius if robot_radius is None else robot_radius) == 0.0
     for i, t in enumerate(trials):
         ss = np.random.SeedSequence(spec.seed, spawn_key=(int(formation_index), int(t)))
-        out[i] = random_initial_positions(f, box=(0.0, box), rng=ss, world=world, robot_radius=robot_radius)
+        if plain:  # random_initial_positions' own draw, without its checks for every trial
+            out[i] = np.random.default_rng(ss).uniform(0.0, box, size=(f.n_robots, f.dim))
+        else:
+            out[i] = random_initial_positions(
+                f, box=(0.0, box), rng=ss, world=world, robot_radius=robot_radius
+            )
     return out
 
 
@@ -178,8 +184,10 @@ def run_trials(spec: SweepSpec, cell: int | SweepCell, trials):
     trials = [check_int(t, "trials", "run_trials", low=0, high=spec.trials - 1) for t in trials]
     if not trials:
         raise InputError("The 'trials' parameter of run_trials must list at least one trial.")
+    formation = spec.formation_objects()[cell.formation_index]
+    random = build_pipeline(formation, method=cell.method, **cell.options).draws_random_numbers
     batch = simulate_batch(
-        spec.formation_objects()[cell.formation_index],
+        formation,
         initial_positions(
             spec,
             cell.formation_index,
@@ -191,7 +199,7 @@ def run_trials(spec: SweepSpec, cell: int | SweepCell, trials):
         n_steps=spec.n_steps,
         step_size=cell.step_size,
         method=cell.method,
-        seed=condition_keys(spec, cell.formation_index, trials),
+        seed=condition_keys(spec, cell.formation_index, trials) if random else None,
         tolerance=spec.tolerance,
         window=spec.oscillation_window,
         record_every=None,
