@@ -11,7 +11,9 @@ Prints, in one run:
   filled ("warm"), and its ratio to the bare kernel on the same batch
   (``simulate_batch`` of all trials in one call, timed in a process whose
   kernels are already compiled), so that the overhead of Dask, Parquet and
-  imports is visible.
+  imports is visible;
+* the compile time of each kernel the cold sweep compiles (numba's compile events, the
+  sweep run once more in one process with an empty cache).
 
 Usage::
 
@@ -50,6 +52,36 @@ for _ in range({repeat}):
     b = nf.simulate_batch(f, x0, n_steps={steps}, step_rule="adaptive", record_every=None, tail=100)
     best = min(best, time.perf_counter() - t0)
 print(json.dumps({{"kernel": best, "converged": float(b.converged.mean())}}))
+"""
+
+
+COMPILE_SNIPPET = """
+import json, sys, time
+from numba.core import event
+
+stack, top = [], {{}}
+
+
+class Timer(event.Listener):
+    def on_start(self, ev):
+        stack.append(time.perf_counter())
+
+    def on_end(self, ev):
+        t = time.perf_counter() - stack.pop()
+        if not stack:  # a kernel the sweep called, with everything it compiled for it
+            name = ev.data["dispatcher"].py_func.__qualname__
+            top[name] = top.get(name, 0.0) + t
+
+
+event.register("numba:compile", Timer())
+from newtonform.cli import main
+
+t0 = time.perf_counter()
+try:
+    main({argv!r})
+except SystemExit:
+    pass
+print(json.dumps({{"total": time.perf_counter() - t0, "compile": top}}))
 """
 
 
@@ -112,6 +144,18 @@ def sweep(args) -> None:
                     env=env,
                     repeat=runs,
                 )
+            # the same cold sweep in one process, numba's compile events timed per kernel
+            cold_cache = tempfile.mkdtemp(prefix="nf-numba-cache-")
+            argv = [*cmd[1:], "--results", str(Path(out) / "events")]
+            out_events = subprocess.run(
+                [sys.executable, "-c", COMPILE_SNIPPET.format(argv=argv)],
+                env=dict(os.environ, NUMBA_CACHE_DIR=cold_cache),
+                check=True,
+                capture_output=True,
+                text=True,
+            ).stdout
+            shutil.rmtree(cold_cache, ignore_errors=True)
+            events = json.loads(out_events.strip().splitlines()[-1])
         code = textwrap.dedent(KERNEL_SNIPPET.format(trials=trials, steps=steps, repeat=args.repeat))
         out = subprocess.run(
             [sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True
@@ -123,6 +167,13 @@ def sweep(args) -> None:
     for label in ("cold", "warm"):
         t = times[label]
         print(f"  newtonform sweep, {label:4s} compile cache     {t:6.2f} s  ({t / kernel:.2f}x)")
+    compiled = events["compile"]
+    print(
+        f"  the cold sweep in one process: {events['total']:.2f} s, of which compiling "
+        f"{sum(compiled.values()):.2f} s:"
+    )
+    for name, t in sorted(compiled.items(), key=lambda kv: -kv[1]):
+        print(f"    {name:40s} {t:6.2f} s")
 
 
 def main(argv=None) -> int:

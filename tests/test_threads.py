@@ -63,24 +63,15 @@ def test_the_default_is_the_callers_numba_threads():
         numba.set_num_threads(before)
 
 
-def test_an_error_in_one_range_is_raised_after_the_others_finish():
+@pytest.mark.parametrize("failing", [0, 2])  # the caller's own range, or a pool thread's
+def test_an_error_in_one_range_is_raised_after_the_others_finish(failing):
     done = []
 
     def kernel(b0, b1):
-        if b0 == 0:
-            raise ValueError("range 0 failed")
+        if b0 == failing:
+            raise ValueError(f"range {b0} failed")
         done.append(b0)
 
-    with pytest.raises(ValueError, match="range 0 failed"):
+    with pytest.raises(ValueError, match=f"range {failing} failed"):
         run_ranges(kernel, 4, threads=4)
-    assert sorted(done) == [1, 2, 3]
-    done.clear()
-
-    def later(b0, b1):
-        if b0 == 2:
-            raise KeyError("range 2")
-        done.append(b0)
-
-    with pytest.raises(KeyError, match="range 2"):
-        run_ranges(later, 4, threads=4)
-    assert sorted(done) == [0, 1, 3]
+    assert sorted(done) == [b for b in range(4) if b != failing]

@@ -64,7 +64,7 @@ def travel(window: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return path, reach, net
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _max(a, b):
     """``numpy.maximum(a, b)``: NaN if either is NaN."""
     if a != a:
@@ -72,7 +72,7 @@ def _max(a, b):
     return a if a >= b else b
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _min(a, b):
     """``numpy.minimum(a, b)``: NaN if either is NaN."""
     if a != a:
@@ -107,7 +107,7 @@ def _pair_swings(t0, t1, w, rows, cols, out):
         out[t] = o
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _norm(w, t, k, k0, i):
     """``||w[t, k, i] - w[t, k0, i]||``, the squares summed in coordinate order."""
     s = 0.0
