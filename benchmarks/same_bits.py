@@ -9,7 +9,8 @@ velocities) is bit-identical, or the largest difference.
 The cases: every compiled law (each weighting of ``newton-pairwise``) on the paper
 triangle (6 robots, trials in the SIMD lanes), on 13 robots (lanes, with SIMD remainders)
 and on 40 robots (robots in the lanes); every sensing condition alone and all together;
-the unicycle and the double integrator; 3-D.
+the unicycle and the double integrator; 3-D; and every column of the results rows of
+two sweep cells (``run_trials``: the metrics, the physical limit, the failure classes).
 
 Usage::
 
@@ -65,6 +66,17 @@ CASES_SCRIPT = textwrap.dedent("""
             v = getattr(b, name, None)
             if v is not None:
                 out[label + " | " + name] = np.asarray(v)
+    # the results rows of a sweep (every metric column; windows large enough to run compiled)
+    from newtonform.sweep import SweepSpec, run_trials
+    spec = SweepSpec(methods=["newton-pairwise", "gradient-distance"], formations=["paper-triangle"],
+                     grid={"step_rule": ["adaptive"], "noise_std": [0.0, 0.05]}, trials=300, n_steps=400,
+                     chunk_size=300)
+    for i in range(len(spec.cells())):
+        df = run_trials(spec, i, range(300))
+        for col in df.columns:
+            v = df[col].to_numpy()
+            v = np.stack(v) if col == "final_positions" else v.astype(str) if v.dtype == object else v
+            out[f"sweep rows of cell {i} | {col}"] = np.asarray(v)
     np.savez(sys.argv[1], **out)
 """)
 
@@ -83,6 +95,11 @@ def main(argv=None) -> int:
             label, name = key.split(" | ")
             if key not in a.files or key not in b.files:
                 cases.setdefault(label, []).append(f"{name} only in one")
+            elif a[key].dtype.kind not in "biufc":  # text (the status and class columns)
+                if not np.array_equal(a[key], b[key]):
+                    cases.setdefault(label, []).append(f"{name} differs")
+                else:
+                    cases.setdefault(label, [])
             elif not np.array_equal(a[key], b[key], equal_nan=True):
                 diff = np.nanmax(np.abs(a[key].astype(float) - b[key].astype(float)))
                 cases.setdefault(label, []).append(f"{name} differs by {diff:.3g}")
