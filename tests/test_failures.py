@@ -209,3 +209,16 @@ def test_norms_over_the_last_axis_are_numpys_bit_for_bit():
 def test_an_unknown_status_is_named():
     with pytest.raises(nf.InputError, match="'lost'"):
         metrics.failure_classes(["converged", "lost"], np.zeros((2, 3, 2, 2)), 2, 0.01)
+
+
+@pytest.mark.parametrize("n_trials", [3, 4000])  # NumPy, and compiled for the large batch
+@pytest.mark.parametrize("m, n", [(1, 2), (2, 1), (5, 1), (5, 4)])
+def test_short_windows_one_robot_and_nan_positions_follow_the_formula(n_trials, m, n):
+    rng = np.random.default_rng(m * 10 + n)
+    wp = rng.normal(size=(n_trials, m, n, 2))
+    wp[0, 0, 0, 0] = np.nan
+    wp[1, m - 1, 0, 1] = np.nan
+    status = np.array(["stalled"] * n_trials, dtype=object)
+    lam = rng.uniform(1e-4, 1e-1, n_trials)
+    got = metrics.failure_classes(status, wp, max(m - 1, 1), lam)
+    assert got.tolist() == _classes_from_whole_arrays(status.tolist(), wp, max(m - 1, 1), lam)

@@ -201,12 +201,14 @@ def test_a_batchs_convergence_steps_follow_its_tolerance_and_arrays():
     first = b.convergence_step
     np.testing.assert_array_equal(first, want(b))
     before = first.copy()
-    first[:] = 12345  # a copy: changing it changes nothing
-    np.testing.assert_array_equal(b.convergence_step, want(b))
     b.tolerance = 0.5
     np.testing.assert_array_equal(b.convergence_step, want(b))
     assert not np.array_equal(b.convergence_step, before)  # a looser tolerance: other steps
-    b.max_error = b.max_error * 100.0
-    np.testing.assert_array_equal(b.convergence_step, want(b))
-    b.failed = np.ones_like(b.failed)
+    b.failed[0] = True  # changed in place: seen
+    assert b.convergence_step[0] == -1
+    with b._steps_computed_once():  # computed once within, a copy each time
+        inside = b.convergence_step
+        inside[:] = 12345
+        np.testing.assert_array_equal(b.convergence_step, want(b))
+    b.failed |= True
     assert (b.convergence_step == -1).all() and not b.converged.any()

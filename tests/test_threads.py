@@ -75,3 +75,48 @@ def test_an_error_in_one_range_is_raised_after_the_others_finish(failing):
     with pytest.raises(ValueError, match=f"range {failing} failed"):
         run_ranges(kernel, 4, threads=4)
     assert sorted(done) == [b for b in range(4) if b != failing]
+
+
+def test_ctrl_c_while_waiting_returns_only_after_every_range():
+    import signal
+    import time
+
+    written = []
+
+    def kernel(b0, b1):
+        if b0 > 0:  # the pool's ranges: still writing when the interrupt comes
+            time.sleep(0.4)
+            written.append(b0)
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    timer = threading.Timer(0.1, signal.raise_signal, (signal.SIGINT,))
+    try:
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            run_ranges(kernel, 3, threads=3)
+        assert sorted(written) == [1, 2]  # nothing writes after run_ranges returned
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, old)
+
+
+def test_a_forked_child_runs_ranges_on_a_pool_of_its_own():
+    import multiprocessing
+
+    run_ranges(lambda b0, b1: None, 4, threads=4)  # the parent's pool exists and has threads
+    ctx = multiprocessing.get_context("fork")
+    with ctx.Pool(1) as pool:
+        got = pool.apply_async(_ranges_in_child).get(timeout=60)
+    assert got == [(0, 2), (2, 4), (4, 6), (6, 8)]
+
+
+def _ranges_in_child():
+    seen = []
+    lock = threading.Lock()
+
+    def record(b0, b1):
+        with lock:
+            seen.append((b0, b1))
+
+    run_ranges(record, 8, threads=4)
+    return sorted(seen)

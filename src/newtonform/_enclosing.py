@@ -134,7 +134,7 @@ def placed_radii(x, c, order, trial, rot, radius, centre):
     radius : (K,) float, out
     centre : (K, d) float, out
 
-    The arrays must be writable (numba compiles a read-only one as another type).
+    Pass writable arrays: numba compiles a read-only one as another signature.
     """
     total = trial.shape[0]
     n_blocks = min(total, _BLOCKS)

@@ -16,6 +16,7 @@ threads as the ``parallel=True`` ones.
 
 from __future__ import annotations
 
+import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 
@@ -23,6 +24,16 @@ __all__ = ["run_ranges", "thread_count"]
 
 _POOL: ThreadPoolExecutor | None = None
 _POOL_LOCK = threading.Lock()
+
+
+def _forget_pool() -> None:
+    """In a child made by ``fork``: the pool's threads did not come along, so start a new one."""
+    global _POOL, _POOL_LOCK
+    _POOL, _POOL_LOCK = None, threading.Lock()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool)
 
 
 def thread_count() -> int:
@@ -61,8 +72,10 @@ def run_ranges(kernel, n_blocks: int, *args, threads: int | None = None) -> None
         How many threads (default :func:`thread_count`); never more than ``n_blocks``.
         With one, the kernel runs once, in the calling thread.
 
-    The calling thread runs the first range itself. If a range raises, the others
-    still finish (they may write their blocks) and the first error is raised.
+    The calling thread runs the first range itself. It returns only when every range
+    has finished, even on Ctrl-C (as a compiled parallel loop does): no thread writes
+    into the arrays after it. If a range raises, the others still finish and the first
+    error (or the interrupt) is raised.
     """
     n_blocks = int(n_blocks)
     t = max(1, min(thread_count() if threads is None else int(threads), n_blocks))
@@ -78,7 +91,12 @@ def run_ranges(kernel, n_blocks: int, *args, threads: int | None = None) -> None
     except BaseException as exc:  # noqa: BLE001 - re-raised once every range has finished
         first = exc
     for fut in futures:
-        exc = fut.exception()
+        while True:
+            try:
+                exc = fut.exception()
+                break
+            except BaseException as interrupt:  # noqa: BLE001 - Ctrl-C: wait for the range anyway
+                first = interrupt if first is None else first
         if exc is not None and first is None:
             first = exc
     if first is not None:

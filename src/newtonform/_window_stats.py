@@ -52,7 +52,8 @@ def travel(window: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
     Parameters
     ----------
-    window : ndarray, shape (n_trials, m, n, dim), C-contiguous float64, m >= 1, dim <= MAX_DIM
+    window : ndarray, shape (n_trials, m, n, dim), C-contiguous float64, m >= 1, n >= 2, dim <= MAX_DIM
+        (one robot's steps NumPy sums pairwise, not in order)
 
     Returns
     -------
@@ -122,10 +123,11 @@ def _travel(t0, t1, w, path, reach, net):
     m, n = w.shape[1], w.shape[2]
     along = np.empty(n)
     for t in range(t0, t1):
+        r = -np.inf  # the distance from the start at record 0: 0, or NaN where a position is
         for i in range(n):
             along[i] = 0.0
-        r = 0.0
-        last = 0.0
+            r = _max(r, _norm(w, t, 0, 0, i))
+        last = r
         for k in range(1, m):
             far = -np.inf
             for i in range(n):
@@ -138,4 +140,4 @@ def _travel(t0, t1, w, path, reach, net):
             p = _max(p, along[i])
         path[t] = p
         reach[t] = r
-        net[t] = last if m > 1 else 0.0
+        net[t] = last

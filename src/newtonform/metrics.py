@@ -505,12 +505,14 @@ def failure_classes(status, window_positions, span, step_size) -> np.ndarray:
         # NumPy's sum over the window axis
         first = wp[..., 0, :, :]
         along = np.zeros(first.shape[:-1])  # (..., n): the distance each robot travelled
-        away = np.zeros(first.shape[:-1])  # (..., n): its distance from where it started
-        reach = np.zeros(first.shape[:-2])
+        away = _norms(first - first)  # (..., n): its distance from where it started (0 or NaN)
+        reach = np.array(away.max(axis=-1))  # an array even for one window (out= below)
         for k in range(1, wp.shape[-3]):
             along += _norms(wp[..., k, :, :] - wp[..., k - 1, :, :])
             away = _norms(wp[..., k, :, :] - first)
             np.maximum(reach, away.max(axis=-1), out=reach)
+        if wp.shape[-2] == 1:  # one robot: NumPy sums the window's steps pairwise
+            along = _norms(np.diff(wp, axis=-3)).sum(axis=-2)
         path = along.max(axis=-1)
         net = away.max(axis=-1)
     thr = MOTION_FRACTION * float(span) * np.asarray(step_size, dtype=float)
@@ -546,9 +548,12 @@ def _compiled_window(window: np.ndarray) -> np.ndarray | None:
     """``window`` as a C array ``(n_trials, m, n, dim)`` for :mod:`newtonform._window_stats`, or None.
 
     None (NumPy computes it) for small windows, where compiling would cost more than it
-    saves, for an empty window and for 8 or more coordinates.
+    saves, for an empty window, for one robot (whose steps NumPy sums pairwise) and for 8
+    or more coordinates.
     """
-    if window.ndim < 3 or window.shape[-3] == 0 or window.size < _COMPILED_WINDOW * window.shape[-1]:
+    if window.ndim < 3 or window.shape[-3] == 0 or window.shape[-2] < 2:
+        return None
+    if window.size < _COMPILED_WINDOW * window.shape[-1]:
         return None
     from ._window_stats import MAX_DIM
 
@@ -682,6 +687,11 @@ def batch_metrics(batch) -> dict[str, np.ndarray]:
     ``batch.tail_positions`` when the batch has them, else over the recorded
     positions' last half (NaN with fewer than two records).
     """
+    with batch._steps_computed_once():  # the status and several columns read them
+        return _batch_metrics(batch)
+
+
+def _batch_metrics(batch) -> dict[str, np.ndarray]:
     final = batch.final_positions
     stats = error_stats(final, batch.formation)
     if batch.tail_positions is not None:

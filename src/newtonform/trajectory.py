@@ -17,6 +17,7 @@ the last ``window`` steps (:func:`newtonform.metrics.steady_state_error`).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 from dataclasses import dataclass, field
@@ -589,21 +590,33 @@ class BatchResult:
 
     @property
     def convergence_step(self) -> np.ndarray:
-        """Shape ``(n_trials,)``; -1 where the trial did not converge.
+        """Shape ``(n_trials,)``; -1 where the trial did not converge."""
+        if "_convergence_memo" not in self.__dict__:
+            return self._convergence_steps()
+        if self.__dict__["_convergence_memo"] is None:
+            self.__dict__["_convergence_memo"] = self._convergence_steps()
+        return self.__dict__["_convergence_memo"].copy()
 
-        Computed once for the arrays and settings it depends on (``max_error``, ``failed``,
-        ``tolerance``, ``window``, ``stochastic``: a new value of any of them computes it
-        again), and returned as a copy: the metrics ask for it several times.
+    def _convergence_steps(self) -> np.ndarray:
+        k = convergence_steps(self.max_error, self.tolerance, self.window if self.stochastic else 1)
+        return np.where(self.failed, -1, k)
+
+    @contextlib.contextmanager
+    def _steps_computed_once(self):
+        """Within, ``convergence_step`` (and so ``converged`` and ``status``) is computed once.
+
+        For code that reads them several times and changes none of the batch's arrays or
+        settings (:func:`newtonform.metrics.batch_metrics`); outside, every read computes
+        them from the arrays as they are.
         """
-        arrays, settings = (self.max_error, self.failed), (self.tolerance, self.window, self.stochastic)
-        memo = self.__dict__.get("_convergence_memo")
-        if memo is None or not (
-            all(a is b for a, b in zip(memo[0], arrays, strict=True)) and memo[1] == settings
-        ):
-            k = convergence_steps(self.max_error, self.tolerance, self.window if self.stochastic else 1)
-            memo = (arrays, settings, np.where(self.failed, -1, k))
-            self.__dict__["_convergence_memo"] = memo
-        return memo[2].copy()
+        if "_convergence_memo" in self.__dict__:  # already inside
+            yield self
+            return
+        self.__dict__["_convergence_memo"] = None
+        try:
+            yield self
+        finally:
+            self.__dict__.pop("_convergence_memo", None)
 
     @property
     def converged(self) -> np.ndarray:
