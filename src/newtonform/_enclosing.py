@@ -166,13 +166,13 @@ def _placed_radii(b0, b1, n_blocks, x, c, order, trial, rot, radius, centre):
                 centre[k, 2] = cz
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _outside2(px, py, cx, cy, r):
     d = np.sqrt((px - cx) ** 2 + (py - cy) ** 2)
     return d > r * (1.0 + _EPS) + _EPS
 
 
-@njit(**JIT)
+@njit(inline="always", **JIT)
 def _circle3(ax, ay, bx, by, qx, qy):
     """:func:`_ball3` of three points with z = 0, with its arithmetic (the same bits, and z = 0)."""
     ux, uy = bx - ax, by - ay
