@@ -2775,6 +2775,12 @@ def run_lanes(
                 lagm[ln] = lag[_lane(t0, ln)]
             for i in range(n):
                 path[i, ln] = path_length[_lane(t0, ln), i]
+        # the arguments of _lanes_robot after (k, i, t0, t1), one tuple for both passes
+        robot_args = (
+            (X, lam, dist, cs, adj, newton, gradient, consensus, robust, coincide_tol, know, radius2)
+            + (keys, hist, x_init, held, acc, nbuf, err, dmin, ndeg, move, direction)
+            + (err_i, dmin_i, ndeg_i, bad_i)
+        )
         for k in range(k_start, k_stop):
             if know is not None and know[2] > 0:
                 slot = k % (know[2] + 1)
@@ -2785,79 +2791,13 @@ def run_lanes(
             # every robot's move (with the coincident-robot rule), written out here: a function
             # of its own between run_lanes and _lanes_robot cost its own LLVM pass over both
             for i in range(n):
-                _lanes_robot(
-                    k,
-                    i,
-                    t0,
-                    t1,
-                    X,
-                    lam,
-                    dist,
-                    cs,
-                    adj,
-                    newton,
-                    gradient,
-                    consensus,
-                    robust,
-                    coincide_tol,
-                    know,
-                    radius2,
-                    keys,
-                    hist,
-                    x_init,
-                    held,
-                    acc,
-                    nbuf,
-                    err,
-                    dmin,
-                    ndeg,
-                    move,
-                    direction,
-                    err_i,
-                    dmin_i,
-                    ndeg_i,
-                    bad_i,
-                    None,
-                )
+                _lanes_robot(k, i, t0, t1, *robot_args, None)
                 if newton is not None:
                     again = False
                     for ln in range(t1 - t0):
                         again |= dmin_i[i, ln] < coincide_tol  # no short circuit: vectorizes
                     if again:
-                        _lanes_robot(
-                            k,
-                            i,
-                            t0,
-                            t1,
-                            X,
-                            lam,
-                            dist,
-                            cs,
-                            adj,
-                            newton,
-                            gradient,
-                            consensus,
-                            robust,
-                            coincide_tol,
-                            know,
-                            radius2,
-                            keys,
-                            hist,
-                            x_init,
-                            held,
-                            acc,
-                            nbuf,
-                            err,
-                            dmin,
-                            ndeg,
-                            move,
-                            direction,
-                            err_i,
-                            dmin_i,
-                            ndeg_i,
-                            bad_i,
-                            True,
-                        )
+                        _lanes_robot(k, i, t0, t1, *robot_args, True)
             if dbl is not None:
                 _lanes_true(t0, t1, P, dist, cs, adj, terr, tdmin)
             elif know is not None or radius2 is not None:
