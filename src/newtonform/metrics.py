@@ -507,11 +507,13 @@ def failure_classes(status, window_positions, span, step_size) -> np.ndarray:
         along = np.zeros(first.shape[:-1])  # (..., n): the distance each robot travelled
         away = _norms(first - first)  # (..., n): its distance from where it started (0 or NaN)
         reach = np.array(away.max(axis=-1))  # an array even for one window (out= below)
+        one = wp.shape[-2] == 1  # one robot: NumPy sums the window's steps pairwise, below
         for k in range(1, wp.shape[-3]):
-            along += _norms(wp[..., k, :, :] - wp[..., k - 1, :, :])
+            if not one:
+                along += _norms(wp[..., k, :, :] - wp[..., k - 1, :, :])
             away = _norms(wp[..., k, :, :] - first)
             np.maximum(reach, away.max(axis=-1), out=reach)
-        if wp.shape[-2] == 1:  # one robot: NumPy sums the window's steps pairwise
+        if one:
             along = _norms(np.diff(wp, axis=-3)).sum(axis=-2)
         path = along.max(axis=-1)
         net = away.max(axis=-1)
