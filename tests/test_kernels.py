@@ -328,6 +328,37 @@ def test_a_trial_is_the_same_in_any_batch_and_with_any_thread_count():
     np.testing.assert_array_equal(single.tail_positions, full.tail_positions)
 
 
+@pytest.mark.parametrize(
+    "method, opts",
+    [("newton-pairwise", {"weighting": w}) for w in WEIGHTINGS]
+    + [(m, {}) for m in ("gradient-squared", "gradient-distance", "consensus", "newton-robust")],
+)
+def test_a_trial_is_the_same_in_vector_lanes_and_scalar_lanes(method, opts):
+    # 4000 trials run in blocks of 256 lanes (vectorized loops); the last 160 alone run in
+    # blocks of 20 to 40 lanes, below the vectorized loops' minimum (their scalar versions).
+    # Under fast-math contraction the two once fused consensus's |move|^2 in different
+    # orders: 73 of these 160 trials differed in the last bits.
+    f = nf.get_formation("paper-triangle")
+    x0 = nf.random_initial_positions(f, n_trials=4000, rng=np.random.default_rng(1))
+    kw = dict(n_steps=200, method=method, record_every=10, seed=1, check_rigidity=False, **opts)
+    full = nf.simulate_batch(f, x0, **kw)
+    part = nf.simulate_batch(f, x0[3840:], **kw)
+    np.testing.assert_array_equal(part.positions, full.positions[3840:])
+    np.testing.assert_array_equal(part.max_error, full.max_error[3840:])
+    np.testing.assert_array_equal(part.path_length, full.path_length[3840:])
+
+
+def test_lane_blocks_fit_newton_robust_sums():
+    from newtonform.kernels._loops import _RS
+    from newtonform.kernels.engine import LANES_WIDEST, lane_width
+
+    # newton-robust keeps its sums at a row stride of _RS lanes: a wider block would
+    # overlap its rows
+    assert lane_width(10**6, robust=True) == _RS < LANES_WIDEST == lane_width(10**6)
+    assert lane_width(1) == lane_width(1, robust=True) == 8
+    assert lane_width(400 * numba.get_num_threads()) == 100  # four blocks per thread
+
+
 def test_many_robot_trial_same_split_across_threads_or_whole():
     # 40 robots: a trial alone is split into robot blocks, in a batch of 64 it is one item.
     rng = np.random.default_rng(4)

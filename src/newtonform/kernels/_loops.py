@@ -109,6 +109,33 @@ def bits_f64(typingctx, x):
     return types.float64(types.int64), codegen
 
 
+@intrinsic
+def fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (LLVM's ``llvm.fma``: a fused multiply-add by definition).
+
+    For a float sum whose rounding must not depend on the code path: under
+    ``fastmath`` contraction LLVM fuses ``x * x + y * y`` either way round, and its
+    vectorized loop and the scalar remainder of the same loop may choose differently.
+    """
+    f64 = types.float64
+    if not all(isinstance(v, types.Float) and v.bitwidth == 64 for v in (a, b, c)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        d = ir.DoubleType()
+        fn = builder.module.declare_intrinsic("llvm.fma", [d], ir.FunctionType(d, [d, d, d]))
+        return builder.call(fn, args)
+
+    return f64(f64, f64, f64), codegen
+
+
+@njit(**JIT_IEEE)
+def _sq_add(v, s):
+    """``v * v + s`` rounded once: :func:`fma` outside every fast-math rewrite (its caller's
+    ``fastmath`` flags would let LLVM split it again)."""
+    return fma(v, v, s)
+
+
 #: Weighting codes of eq. 19, 17 and 12/14.
 W_ERROR, W_INVERSE, W_SUM = 0, 1, 2
 
@@ -2321,7 +2348,7 @@ def _known(know, nbuf, X, c, j, ln, t):
     return nbuf[c, ln]
 
 
-#: Row stride of newton-robust's sums in the lanes (at least every lane width): rows a
+#: Row stride of newton-robust's sums in the lanes (at least its lane width): rows a
 #: constant distance apart need no run-time overlap checks, so the loop that adds to
 #: its nine rows vectorizes (with a row stride known only at run time it did not).
 _RS = 256
@@ -2331,11 +2358,11 @@ _RS = 256
 def _lanes_robust_start(k, i, t0, t1, X, robust, know, hist, x_init):
     """``newton-robust``'s sums of robot ``i`` in trials ``t0..t1-1`` before the other robots.
 
-    Returns the flat sums, row ``r`` of lane ``ln`` at ``r * _RS + ln`` (``B <= _RS``, the
-    widest lane block of kernels.engine.lane_width). Rows: ``W``, ``sc`` (dim), ``sr``
-    (dim), ``S`` (dim x dim, row-major), as in
-    :func:`robust_robot`; the robot's own term is ``W = 1`` and, with the snapshot under
-    a delay, ``sr = X_i(k - D) - X_i(k)``.
+    Returns the flat sums, row ``r`` of lane ``ln`` at ``r * _RS + ln`` (``B <= _RS``:
+    kernels.engine.lane_width caps newton-robust's blocks there). Rows: ``W``, ``sc``
+    (dim), ``sr`` (dim), ``S`` (dim x dim, row-major), as in :func:`robust_robot`; the
+    robot's own term is ``W = 1`` and, with the snapshot under a delay,
+    ``sr = X_i(k - D) - X_i(k)``.
     """
     dim = len(X)
     B = t1 - t0
@@ -2421,7 +2448,6 @@ def _lanes_robot(
     dmin,
     ndeg,
     move,
-    direction,
     err_i,
     dmin_i,
     ndeg_i,
@@ -2439,6 +2465,9 @@ def _lanes_robot(
     dim = len(X)
     n = X[0].shape[0]
     B = t1 - t0
+    # coordinates 0 and 1 as plain integers: as literals, each compiled _known once more
+    C0 = np.int64(0)
+    C1 = np.int64(1)
     for ln in range(B):
         for c in range(dim):
             acc[c, ln] = 0.0
@@ -2464,8 +2493,8 @@ def _lanes_robot(
         nbij = adj[i, j]
         for ln in range(B):
             t = _lane(t0, ln)
-            dx0 = X[0][i, t] - _known(know, nbuf, X, 0, j, ln, t)
-            dx1 = X[1][i, t] - _known(know, nbuf, X, 1, j, ln, t)
+            dx0 = X[0][i, t] - _known(know, nbuf, X, C0, j, ln, t)
+            dx1 = X[1][i, t] - _known(know, nbuf, X, C1, j, ln, t)
             s = dx1 * dx1
             for c in range(2, dim):
                 e = X[c][i, t] - _known(know, nbuf, X, c, j, ln, t)
@@ -2530,7 +2559,24 @@ def _lanes_robot(
                 for c in range(2, dim):
                     acc[c, ln] += cc * (0.0 if coinc else X[c][i, t] - _known(know, nbuf, X, c, j, ln, t))
                 ndeg[ln] += np.int64(nb & coinc & (fv > 0.0))
-            if robust is not None:
+            if robust is not None and dim == 2:
+                # the plane's nine sums spelled out: with the loops over a and b below, the
+                # batch ran 1.8x slower (the same sums, in the same order)
+                w = np.float64(nb) * fv
+                racc[ln] += w
+                e0 = (robust[1][0, j] - robust[1][0, i]) * w
+                e1 = (robust[1][1, j] - robust[1][1, i]) * w
+                r0 = _known(know, nbuf, X, C0, j, ln, t) - X[0][i, t]
+                r1 = _known(know, nbuf, X, C1, j, ln, t) - X[1][i, t]
+                racc[1 * _RS + ln] += e0
+                racc[2 * _RS + ln] += e1
+                racc[3 * _RS + ln] += r0 * w
+                racc[4 * _RS + ln] += r1 * w
+                racc[5 * _RS + ln] += e0 * r0
+                racc[6 * _RS + ln] += e0 * r1
+                racc[7 * _RS + ln] += e1 * r0
+                racc[8 * _RS + ln] += e1 * r1
+            elif robust is not None:
                 w = np.float64(nb) * fv
                 racc[ln] += w
                 for a in range(dim):
@@ -2564,17 +2610,16 @@ def _lanes_robot(
             scale = consensus[1]
         if robust is not None:
             scale = robust[0]
+        # |scale A_i|^2 = fma(v_0, v_0, fma(v_1, v_1, ...)): one order in every lane. As a
+        # plain sum, the vectorized lanes and the scalar remainder fused its terms in
+        # different orders, so that a trial's bits depended on the lane width
         norm2 = 0.0
-        for c in range(dim):
+        for c in range(dim - 1, -1, -1):
             v = scale * acc[c, ln]
-            norm2 += v * v
-        nd = ndeg[ln]
+            norm2 = _sq_add(v, norm2)
+        # a robot whose move is not finite does not move (and freezes its trial)
         finite = np.isfinite(norm2)
-        if not finite:
-            for c in range(dim):
-                acc[c, ln] = 0.0
-            norm2 = 0.0
-            nd += 1
+        norm2 = norm2 if finite else 0.0
         norm = np.sqrt(norm2)
         lm = lam[i, t]
         if newton is not None:
@@ -2582,12 +2627,11 @@ def _lanes_robot(
         else:
             f = lm / norm if norm > lm else 1.0
         for c in range(dim):
-            direction[c, i, ln] = acc[c, ln]
-            move[c, i, ln] = (scale * acc[c, ln]) * f
+            move[c, i, ln] = (scale * (acc[c, ln] if finite else 0.0)) * f
         bad_i[i, ln] = not finite
         err_i[i, ln] = err[ln]
         dmin_i[i, ln] = dmin[ln]
-        ndeg_i[i, ln] = nd
+        ndeg_i[i, ln] = ndeg[ln] + np.int64(not finite)
 
 
 @njit(**JIT_EXACT)
@@ -2753,7 +2797,6 @@ def run_lanes(
         dmin = np.empty(B)
         ndeg = np.empty(B, dtype=np.int64)
         move = np.empty((dim, n, B))
-        direction = np.empty((dim, n, B))
         err_i = np.empty((n, B))
         dmin_i = np.empty((n, B))
         ndeg_i = np.empty((n, B), dtype=np.int64)
@@ -2778,7 +2821,7 @@ def run_lanes(
         # the arguments of _lanes_robot after (k, i, t0, t1), one tuple for both passes
         robot_args = (
             (X, lam, dist, cs, adj, newton, gradient, consensus, robust, coincide_tol, know, radius2)
-            + (keys, hist, x_init, held, acc, nbuf, err, dmin, ndeg, move, direction)
+            + (keys, hist, x_init, held, acc, nbuf, err, dmin, ndeg, move)
             + (err_i, dmin_i, ndeg_i, bad_i)
         )
         for k in range(k_start, k_stop):

@@ -332,17 +332,24 @@ class _Vehicle:
         return self.uni, self.dbl, head, ps, vs, self.rec_head, self.rec_vel, self.n_sat, self.lag
 
 
-def lane_width(n_trials: int) -> int:
+#: The widest lane block: from 256 to 512 lanes, six-robot batches of consensus ran 10 %
+#: faster and of newton-pairwise 3 % (fewer loop entries per trial and step), and from
+#: 512 to 1024 no faster (benchmarks/bench_lanes.py).
+LANES_WIDEST = 512
+
+
+def lane_width(n_trials: int, robust: bool = False) -> int:
     """Trials per SIMD block of the lanes engine: wide, with a few blocks per thread (speed only).
 
-    At most ``_loops._RS`` (256), the row stride of ``newton-robust``'s sums in a block.
+    At most :data:`LANES_WIDEST`, and for ``newton-robust`` (``robust``) at most
+    ``_loops._RS`` (256), the row stride of its sums in a block.
     """
     import numba
 
     from ._loops import _RS
 
     per = -(-n_trials // (4 * numba.get_num_threads()))
-    return int(min(_RS, max(8, per)))
+    return int(min(_RS if robust else LANES_WIDEST, max(8, per)))
 
 
 def lane_layout(x: np.ndarray) -> tuple:
@@ -404,7 +411,7 @@ def _run_lanes_batch(
             held = np.empty((dimp, n, n, n_trials))
     sched = None if update_prob is None or update_prob >= 1.0 else float(update_prob)
     laws = law_args(spec, farr)
-    lanes = lane_width(n_trials)
+    lanes = lane_width(n_trials, robust=laws[3] is not None)
     vargs = veh.args(lanes=True)
     n_blocks = -(-n_trials // lanes)
     for k0 in range(0, n_steps + 1, chunk):
