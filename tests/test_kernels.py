@@ -21,6 +21,7 @@ import pytest
 
 import newtonform as nf
 from newtonform import kernels
+from newtonform._rng import trial_keys
 from newtonform._tolerances import COINCIDE_TOL
 from newtonform.exceptions import FormationError, InputError
 from newtonform.formation import TemplateDistances, pairwise_distances
@@ -328,21 +329,31 @@ def test_a_trial_is_the_same_in_any_batch_and_with_any_thread_count():
     np.testing.assert_array_equal(single.tail_positions, full.tail_positions)
 
 
+_ALL_CONDITIONS = dict(noise_std=0.05, delay_steps=7, loss_prob=0.5, update_prob=0.5, sensing_radius=4.0)
+
+
 @pytest.mark.parametrize(
     "method, opts",
     [("newton-pairwise", {"weighting": w}) for w in WEIGHTINGS]
-    + [(m, {}) for m in ("gradient-squared", "gradient-distance", "consensus", "newton-robust")],
+    + [(m, {}) for m in ("gradient-squared", "gradient-distance", "consensus", "newton-robust")]
+    + [("newton-pairwise", _ALL_CONDITIONS), ("consensus", _ALL_CONDITIONS)]
+    + [("newton-pairwise", {"vehicle": "unicycle"}), ("consensus", {"dim": 3})],
 )
 def test_a_trial_is_the_same_in_vector_lanes_and_scalar_lanes(method, opts):
-    # 4000 trials run in blocks of 256 lanes (vectorized loops); the last 160 alone run in
-    # blocks of 20 to 40 lanes, below the vectorized loops' minimum (their scalar versions).
-    # Under fast-math contraction the two once fused consensus's |move|^2 in different
-    # orders: 73 of these 160 trials differed in the last bits.
+    # 4000 trials run in blocks of 256 or more lanes (vectorized loops); the last 160 alone
+    # run in blocks of 20 to 40 lanes, below the vectorized loops' minimum (their scalar
+    # versions). Under fast-math contraction the two once fused consensus's |move|^2 in
+    # different orders: 73 of these 160 trials differed in the last bits.
+    opts = dict(opts)
+    dim = opts.pop("dim", 2)
     f = nf.get_formation("paper-triangle")
+    if dim == 3:
+        f = random_formation(np.random.default_rng(3), 7, 3)
     x0 = nf.random_initial_positions(f, n_trials=4000, rng=np.random.default_rng(1))
-    kw = dict(n_steps=200, method=method, record_every=10, seed=1, check_rigidity=False, **opts)
-    full = nf.simulate_batch(f, x0, **kw)
-    part = nf.simulate_batch(f, x0[3840:], **kw)
+    keys = trial_keys(1, 4000)  # each trial its own random numbers, in any batch
+    kw = dict(n_steps=200, method=method, record_every=10, check_rigidity=False, **opts)
+    full = nf.simulate_batch(f, x0, seed=keys, **kw)
+    part = nf.simulate_batch(f, x0[3840:], seed=keys[3840:], **kw)
     np.testing.assert_array_equal(part.positions, full.positions[3840:])
     np.testing.assert_array_equal(part.max_error, full.max_error[3840:])
     np.testing.assert_array_equal(part.path_length, full.path_length[3840:])
