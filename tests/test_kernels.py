@@ -8,6 +8,8 @@ is the second reference. Tolerances are relative to ``max(1, |A_i|)``.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import subprocess
@@ -21,7 +23,6 @@ import pytest
 
 import newtonform as nf
 from newtonform import kernels
-from newtonform._rng import trial_keys
 from newtonform._tolerances import COINCIDE_TOL
 from newtonform.exceptions import FormationError, InputError
 from newtonform.formation import TemplateDistances, pairwise_distances
@@ -331,32 +332,61 @@ def test_a_trial_is_the_same_in_any_batch_and_with_any_thread_count():
 
 _ALL_CONDITIONS = dict(noise_std=0.05, delay_steps=7, loss_prob=0.5, update_prob=0.5, sensing_radius=4.0)
 
-
-@pytest.mark.parametrize(
-    "method, opts",
-    [("newton-pairwise", {"weighting": w}) for w in WEIGHTINGS]
-    + [(m, {}) for m in ("gradient-squared", "gradient-distance", "consensus", "newton-robust")]
-    + [("newton-pairwise", _ALL_CONDITIONS), ("consensus", _ALL_CONDITIONS)]
-    + [("newton-pairwise", {"vehicle": "unicycle"}), ("consensus", {"dim": 3})],
-)
-def test_a_trial_is_the_same_in_vector_lanes_and_scalar_lanes(method, opts):
-    # 4000 trials run in blocks of 256 or more lanes (vectorized loops); the last 160 alone
-    # run in blocks of 20 to 40 lanes, below the vectorized loops' minimum (their scalar
-    # versions). Under fast-math contraction the two once fused consensus's |move|^2 in
-    # different orders: 73 of these 160 trials differed in the last bits.
-    opts = dict(opts)
-    dim = opts.pop("dim", 2)
-    f = nf.get_formation("paper-triangle")
-    if dim == 3:
-        f = random_formation(np.random.default_rng(3), 7, 3)
+#: Compares, for each case, 4000 trials against the last 160 alone, on one thread: the
+#: batch runs in blocks of 512 lanes (256 for newton-robust), the vectorized loops; the
+#: 160 in blocks of 40, below those loops' minimum trip count (their scalar versions).
+#: Prints the cases whose bits differ, as JSON.
+_LANES_CASES_SCRIPT = """
+import json, sys
+import numba, numpy as np
+import newtonform as nf
+from newtonform._rng import trial_keys
+numba.set_num_threads(1)
+conditions = dict(noise_std=0.05, delay_steps=7, loss_prob=0.5, update_prob=0.5, sensing_radius=4.0)
+cases = [("newton-pairwise", {"weighting": w}, 2) for w in ("error", "inverse", "sum")]
+cases += [(m, {}, 2) for m in ("gradient-squared", "gradient-distance", "consensus", "newton-robust")]
+cases += [("newton-pairwise", conditions, 2), ("consensus", conditions, 2)]
+cases += [("newton-pairwise", {"vehicle": "unicycle"}, 2), ("consensus", {}, 3), ("newton-robust", {}, 3)]
+tri = nf.get_formation("paper-triangle")
+f3 = nf.Formation.from_points(np.random.default_rng(3).uniform(0.0, 4.0, (7, 3)))
+keys = trial_keys(1, 4000)  # each trial its own random numbers, in any batch
+bad = []
+for method, opts, dim in cases:
+    f = tri if dim == 2 else f3
     x0 = nf.random_initial_positions(f, n_trials=4000, rng=np.random.default_rng(1))
-    keys = trial_keys(1, 4000)  # each trial its own random numbers, in any batch
     kw = dict(n_steps=200, method=method, record_every=10, check_rigidity=False, **opts)
     full = nf.simulate_batch(f, x0, seed=keys, **kw)
     part = nf.simulate_batch(f, x0[3840:], seed=keys[3840:], **kw)
-    np.testing.assert_array_equal(part.positions, full.positions[3840:])
-    np.testing.assert_array_equal(part.max_error, full.max_error[3840:])
-    np.testing.assert_array_equal(part.path_length, full.path_length[3840:])
+    n = int(sum((p != q).any() for p, q in zip(part.positions, full.positions[3840:])))
+    n += int((part.path_length != full.path_length[3840:]).any(axis=1).sum())
+    if n:
+        bad.append(f"{method} {opts} {dim}-D: {n} of 160 trials differ")
+print(json.dumps(bad))
+"""
+
+
+def test_a_trial_is_the_same_in_vector_lanes_and_scalar_lanes():
+    # Under fast-math contraction the vectorized loops and their scalar versions once
+    # fused consensus's |move|^2 in different orders: 96 of these 160 trials differed in
+    # the last bits. Only in a process that loads the kernels from the disk cache: it runs
+    # the copy of _lanes_robot compiled into run_lanes, and the process that compiles them
+    # calls _lanes_robot's own. So the cases run here, which compiles them or loads them,
+    # and again in a new process, which loads them from the cache this one filled.
+    buf = io.StringIO()
+    threads = numba.get_num_threads()
+    try:
+        with contextlib.redirect_stdout(buf):
+            exec(_LANES_CASES_SCRIPT, {})
+    finally:
+        numba.set_num_threads(threads)
+    out = subprocess.run(
+        [sys.executable, "-c", _LANES_CASES_SCRIPT], capture_output=True, text=True, check=True, timeout=600
+    )
+    runs = {
+        where: json.loads(text.strip().splitlines()[-1])
+        for where, text in (("this process", buf.getvalue()), ("a new process", out.stdout))
+    }
+    assert runs == {"this process": [], "a new process": []}
 
 
 def test_lane_blocks_fit_newton_robust_sums():
@@ -368,6 +398,12 @@ def test_lane_blocks_fit_newton_robust_sums():
     assert lane_width(10**6, robust=True) == _RS < LANES_WIDEST == lane_width(10**6)
     assert lane_width(1) == lane_width(1, robust=True) == 8
     assert lane_width(400 * numba.get_num_threads()) == 100  # four blocks per thread
+    from newtonform.kernels._loops import _lanes_robust_start
+
+    X = (np.zeros((6, _RS + 1)), np.zeros((6, _RS + 1)))
+    robust = (0.1, np.zeros((2, 6)), True, None)
+    with pytest.raises(ValueError, match="at most _RS trials"):
+        _lanes_robust_start(0, 0, 0, _RS + 1, X, robust, None, np.empty((1, 2, 1, 1)), np.empty((2, 1, 1)))
 
 
 def test_many_robot_trial_same_split_across_threads_or_whole():

@@ -2366,6 +2366,8 @@ def _lanes_robust_start(k, i, t0, t1, X, robust, know, hist, x_init):
     """
     dim = len(X)
     B = t1 - t0
+    if B > _RS:  # the rows of a wider block would overlap
+        raise ValueError("newton-robust's lane blocks hold at most _RS trials")
     racc = np.zeros((1 + 2 * dim + dim * dim) * _RS)
     for ln in range(B):
         racc[ln] = 1.0
