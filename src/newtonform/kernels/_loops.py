@@ -131,8 +131,8 @@ def fma(typingctx, a, b, c):
 
 @njit(**JIT_IEEE)
 def _sq_add(v, s):
-    """``v * v + s`` rounded once: :func:`fma` outside every fast-math rewrite (its caller's
-    ``fastmath`` flags would let LLVM split it again)."""
+    """``v * v + s`` rounded once: :func:`fma` compiled without fast-math flags (numba puts
+    its function's flags on the intrinsic's call too), inlined by LLVM into its callers."""
     return fma(v, v, s)
 
 

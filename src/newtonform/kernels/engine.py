@@ -334,7 +334,7 @@ class _Vehicle:
 
 #: The widest lane block: from 256 to 512 lanes, six-robot batches of consensus ran 10 %
 #: faster and of newton-pairwise 3 % (fewer loop entries per trial and step), and from
-#: 512 to 1024 no faster (benchmarks/bench_lanes.py).
+#: 512 to 1024 no faster (4,000 paper-triangle trials, 200 steps, one thread).
 LANES_WIDEST = 512
 
 
