@@ -330,14 +330,12 @@ def test_a_trial_is_the_same_in_any_batch_and_with_any_thread_count():
     np.testing.assert_array_equal(single.tail_positions, full.tail_positions)
 
 
-_ALL_CONDITIONS = dict(noise_std=0.05, delay_steps=7, loss_prob=0.5, update_prob=0.5, sensing_radius=4.0)
-
 #: Compares, for each case, 4000 trials against the last 160 alone, on one thread: the
 #: batch runs in blocks of 512 lanes (256 for newton-robust), the vectorized loops; the
 #: 160 in blocks of 40, below those loops' minimum trip count (their scalar versions).
 #: Prints the cases whose bits differ, as JSON.
 _LANES_CASES_SCRIPT = """
-import json, sys
+import json
 import numba, numpy as np
 import newtonform as nf
 from newtonform._rng import trial_keys
@@ -357,8 +355,8 @@ for method, opts, dim in cases:
     kw = dict(n_steps=200, method=method, record_every=10, check_rigidity=False, **opts)
     full = nf.simulate_batch(f, x0, seed=keys, **kw)
     part = nf.simulate_batch(f, x0[3840:], seed=keys[3840:], **kw)
-    n = int(sum((p != q).any() for p, q in zip(part.positions, full.positions[3840:])))
-    n += int((part.path_length != full.path_length[3840:]).any(axis=1).sum())
+    moved = (part.positions != full.positions[3840:]).reshape(160, -1).any(axis=1)
+    n = int((moved | (part.path_length != full.path_length[3840:]).any(axis=1)).sum())
     if n:
         bad.append(f"{method} {opts} {dim}-D: {n} of 160 trials differ")
 print(json.dumps(bad))
@@ -390,7 +388,7 @@ def test_a_trial_is_the_same_in_vector_lanes_and_scalar_lanes():
 
 
 def test_lane_blocks_fit_newton_robust_sums():
-    from newtonform.kernels._loops import _RS
+    from newtonform.kernels._loops import _RS, _lanes_robust_start
     from newtonform.kernels.engine import LANES_WIDEST, lane_width
 
     # newton-robust keeps its sums at a row stride of _RS lanes: a wider block would
@@ -398,8 +396,6 @@ def test_lane_blocks_fit_newton_robust_sums():
     assert lane_width(10**6, robust=True) == _RS < LANES_WIDEST == lane_width(10**6)
     assert lane_width(1) == lane_width(1, robust=True) == 8
     assert lane_width(400 * numba.get_num_threads()) == 100  # four blocks per thread
-    from newtonform.kernels._loops import _lanes_robust_start
-
     X = (np.zeros((6, _RS + 1)), np.zeros((6, _RS + 1)))
     robust = (0.1, np.zeros((2, 6)), True, None)
     with pytest.raises(ValueError, match="at most _RS trials"):
