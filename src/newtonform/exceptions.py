@@ -9,6 +9,7 @@ __all__ = [
     "FormationError",
     "TargetFunctionError",
     "InputError",
+    "OutputError",
     "SingularJacobianError",
     "NonRigidFormationWarning",
 ]
@@ -20,6 +21,13 @@ class NewtonformError(Exception):
 
 class InputError(NewtonformError, ValueError):
     """A user-supplied value (argument, file, CSV cell) is invalid."""
+
+
+class OutputError(NewtonformError, OSError):
+    """An output file could not be written (full disk, no permission); the message names it.
+
+    Nothing was written under that name: an earlier complete file there is kept.
+    """
 
 
 class FormationError(InputError):

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._atomic import atomic_path
 from .exceptions import InputError
 from .formation import Formation
 
@@ -93,9 +94,12 @@ def read_positions_csv(path, *, n_robots: int | None = None, dim: int | None = N
 
 
 def write_positions_csv(positions: np.ndarray, path) -> Path:
-    """Write positions ``(n_robots, dim)`` as a CSV readable by :func:`read_positions_csv`."""
+    """Write positions ``(n_robots, dim)`` as a CSV readable by :func:`read_positions_csv`.
+
+    Written whole or not at all (:func:`newtonform._atomic.atomic_path`).
+    """
     path = Path(path)
-    with path.open("w", newline="", encoding="utf-8") as fh:
+    with atomic_path(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
         w.writerow([f"x{k + 1}" for k in range(positions.shape[1])])
         w.writerows([[repr(float(v)) for v in row] for row in positions])
@@ -105,11 +109,12 @@ def write_positions_csv(positions: np.ndarray, path) -> Path:
 def write_trajectory_csv(steps: np.ndarray, positions: np.ndarray, path) -> Path:
     """Write ``positions`` ``(n_records, n_robots, dim)`` recorded at ``steps`` as CSV.
 
-    Header ``step,robot,x1,...``; one row per robot per step; exact floats.
+    Header ``step,robot,x1,...``; one row per robot per step; exact floats. Written
+    whole or not at all (:func:`newtonform._atomic.atomic_path`).
     """
     path = Path(path)
     n_rec, n, dim = positions.shape
-    with path.open("w", newline="", encoding="utf-8") as fh:
+    with atomic_path(path) as tmp, tmp.open("w", newline="", encoding="utf-8") as fh:
         fh.write(",".join(["step", "robot", *[f"x{k + 1}" for k in range(dim)]]) + "\n")
         for r in range(n_rec):
             s = int(steps[r])
@@ -134,10 +139,14 @@ def read_trajectory_csv(path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def write_json(obj: dict, path) -> Path:
-    """Write a JSON file (indent 2, keys in insertion order); non-finite floats become null."""
+    """Write a JSON file (indent 2, keys in insertion order); non-finite floats become null.
+
+    Written whole or not at all (:func:`newtonform._atomic.atomic_path`).
+    """
     path = Path(path)
     text = json.dumps(_finite(obj), indent=2, default=_jsonable, allow_nan=False)
-    path.write_text(text + "\n", encoding="utf-8")
+    with atomic_path(path) as tmp:
+        tmp.write_text(text + "\n", encoding="utf-8")
     return path
 
 

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._atomic import staged_directory
 from ._tolerances import DEFAULT_TOLERANCE
 from ._version import __version__
 from .io import write_json, write_trajectory_csv
@@ -220,17 +221,26 @@ def check_paper_memory(n_trials: int) -> None:
 def reproduce_paper(output_dir, *, n_trials: int = 100, progress: bool = False) -> Path:
     """Reproduce section III into ``output_dir``: figures, runs and ``report.md``.
 
-    Returns the path of ``report.md``.
+    Returns the path of ``report.md``. The files are written into a staging directory
+    and moved into ``output_dir`` once every one is complete
+    (:func:`newtonform._atomic.staged_directory`): a failure part way leaves
+    ``output_dir`` as it was.
     """
     check_paper_memory(n_trials)
-    from .plotting.trajectory import save_run_figures
-
-    out = Path(output_dir)
-    (out / "figures").mkdir(parents=True, exist_ok=True)
     outcomes: dict[str, RunOutcome] = {}
     for run in PAPER_RUNS:
         seed = outcomes[run.select_by].shown_seed if run.select_by in outcomes else None
         outcomes[run.key] = run_paper_scenario(run, n_trials=n_trials, shown_seed=seed, progress=progress)
+    with staged_directory(output_dir) as stage:
+        _write_paper_files(stage.root, outcomes, n_trials, progress=progress)
+    return Path(output_dir) / "report.md"
+
+
+def _write_paper_files(out: Path, outcomes: dict[str, RunOutcome], n_trials: int, *, progress: bool) -> None:
+    """The figures, runs and ``report.md`` of :func:`reproduce_paper`, written into ``out``."""
+    from .plotting.trajectory import save_run_figures
+
+    (out / "figures").mkdir(parents=True, exist_ok=True)
 
     figures: dict[str, list[tuple[str, int | None, str]]] = {}
     for key, oc in outcomes.items():
@@ -246,9 +256,7 @@ def reproduce_paper(output_dir, *, n_trials: int = 100, progress: bool = False) 
         figures[key] = [(kind, oc.run.figures[kind], name) for kind, name in names.items()]
     extras = _paper_extras(out / "figures", outcomes, progress=progress)
     text = _report_text(outcomes, figures, n_trials) + "\n".join(extras)
-    path = out / "report.md"
-    path.write_text(text, encoding="utf-8")
-    return path
+    (out / "report.md").write_text(text, encoding="utf-8")
 
 
 def _paper_extras(fig_dir: Path, outcomes: dict[str, RunOutcome], *, progress: bool) -> list[str]:

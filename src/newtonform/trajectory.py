@@ -20,6 +20,8 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -369,8 +371,16 @@ class Trajectory:
 
     # -- persistence --------------------------------------------------------------
     def save(self, path) -> Path:
-        """Save to a compressed ``.npz`` file (arrays plus JSON metadata)."""
+        """Save to a compressed ``.npz`` file (arrays plus JSON metadata); returns its path.
+
+        ``.npz`` is appended to a name without it. Written whole or not at all
+        (:func:`newtonform._atomic.atomic_path`).
+        """
+        from ._atomic import atomic_path
+
         path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
         header = {
             "method": self.method,
             "config": self.config,
@@ -392,8 +402,7 @@ class Trajectory:
         if self.tracking_error is not None:
             extra = {"tracking_error": self.tracking_error, "motion_shape_error": self.motion_shape_error}
         extra.update({k: getattr(self, k) for k in _VEHICLE_ARRAYS if getattr(self, k) is not None})
-        np.savez_compressed(
-            path,
+        arrays = dict(
             header=np.array(json.dumps(header)),
             steps=self.steps,
             positions=self.positions,
@@ -406,12 +415,24 @@ class Trajectory:
             **_graph_arrays(self.formation),
             **extra,
         )
-        return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
+        with atomic_path(path) as tmp:
+            np.savez_compressed(tmp, **arrays)
+        return path
 
     @classmethod
     def load(cls, path) -> Trajectory:
-        """Load a trajectory written by :meth:`save`."""
+        """Load a trajectory written by :meth:`save`.
+
+        Raises
+        ------
+        InputError
+            Naming the file and what is wrong with it: missing, empty, not a ``.npz``
+            archive, damaged (truncated, altered bytes, a missing or malformed array),
+            or holding positions that are not finite or do not fit its formation.
+        """
         path = Path(path)
+        where = f"trajectory file {str(path)!r}"
+        _check_archive(path, where)
         try:
             with np.load(path, allow_pickle=False) as z:
                 h = json.loads(str(z["header"]))
@@ -432,7 +453,7 @@ class Trajectory:
                 extra = {
                     k: z[k] for k in ("tracking_error", "motion_shape_error", *_VEHICLE_ARRAYS) if k in z
                 }
-                return cls(
+                traj = cls(
                     formation=formation,
                     method=h["method"],
                     config=h["config"],
@@ -452,8 +473,16 @@ class Trajectory:
                     **h.get("scene", {}),
                     **extra,
                 )
-        except (OSError, KeyError, ValueError) as exc:
-            raise InputError(f"cannot read trajectory file {str(path)!r}: {exc}") from None
+        except InputError as exc:
+            raise InputError(f"{where} is damaged: {exc}") from None
+        except FileNotFoundError:
+            raise InputError(f"{where} does not exist") from None
+        except PermissionError as exc:
+            raise InputError(f"cannot read {where}: {exc.strerror}") from None
+        except _DAMAGE_ERRORS as exc:
+            raise InputError(f"{where} is damaged (truncated or altered): {_damage(exc)}") from None
+        _check_loaded(traj, where)
+        return traj
 
     # -- plotting (matplotlib imported only when called) ---------------------------
     def plot(self, kind: str = "paths", ax=None, **kwargs):
@@ -696,3 +725,76 @@ def _advice(traj: Trajectory) -> str:
     if traj.method == "newton-pairwise":
         text += " (the paper's method converges only locally, section II)"
     return text
+
+
+#: What reading a damaged ``.npz`` archive raises (a truncated zip, a bad CRC, a mangled header).
+_DAMAGE_ERRORS = (
+    OSError,
+    KeyError,
+    ValueError,
+    TypeError,
+    AttributeError,
+    EOFError,
+    zipfile.BadZipFile,
+    zlib.error,
+)
+
+#: The first bytes of a zip archive (what ``numpy.savez`` writes).
+_ZIP_MAGIC = b"PK\x03\x04"
+
+
+def _check_archive(path: Path, where: str) -> None:
+    """Refuse a file that cannot be a ``.npz`` archive before NumPy reads it (it would try pickle)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(len(_ZIP_MAGIC))
+    except FileNotFoundError:
+        raise InputError(f"{where} does not exist") from None
+    except IsADirectoryError:
+        raise InputError(f"{where} is a directory, not a saved trajectory") from None
+    except OSError as exc:
+        raise InputError(f"cannot read {where}: {exc.strerror or exc}") from None
+    if not head:
+        raise InputError(f"{where} is empty (0 bytes); write it again with 'newtonform simulate'")
+    if head != _ZIP_MAGIC:
+        raise InputError(
+            f"{where} is not a saved trajectory: it does not start like a .npz (zip) archive "
+            "(damaged, or another kind of file)"
+        )
+
+
+def _damage(exc: BaseException) -> str:
+    """A short description of what reading a damaged archive raised."""
+    if isinstance(exc, KeyError):
+        return f"no array or field {exc.args[0]!r}" if exc.args else "an array or field is missing"
+    if isinstance(exc, EOFError):
+        return "it ends early"
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 160 else text[:157] + "..."
+
+
+def _check_loaded(traj: Trajectory, where: str) -> None:
+    """Refuse a loaded trajectory whose arrays do not fit together or hold non-finite positions."""
+    pos = np.asarray(traj.positions)
+    if pos.ndim != 3 or pos.shape[0] < 1:
+        raise InputError(
+            f"{where} is damaged: positions of shape {pos.shape}, expected (records, robots, dim)"
+        )
+    if pos.shape[1:] != np.shape(traj.formation.template):
+        raise InputError(
+            f"{where} is damaged: positions of {pos.shape[1]} robot(s) in {pos.shape[2]}-D for a formation "
+            f"of {traj.formation.n_robots} in {traj.formation.dim}-D"
+        )
+    if np.shape(traj.steps) != (pos.shape[0],):
+        raise InputError(
+            f"{where} is damaged: {np.size(traj.steps)} recorded step number(s) for {pos.shape[0]} records"
+        )
+    if not np.issubdtype(pos.dtype, np.floating) and not np.issubdtype(pos.dtype, np.integer):
+        raise InputError(f"{where} is damaged: positions of type {pos.dtype}, expected numbers")
+    bad = ~np.isfinite(pos)
+    if bad.any():
+        r, i, _ = np.argwhere(bad)[0]
+        raise InputError(
+            f"{where} is damaged: {int(bad.any(axis=2).sum())} position(s) are not finite (NaN or infinite), "
+            f"the first of robot {int(i)} at step {int(np.asarray(traj.steps)[r])}"
+        )

@@ -53,13 +53,17 @@ def save_navigation_animation(result, path, *, fps: int = 2, dpi: int = 100, hol
         writer = animation.FFMpegWriter(fps=fps, codec="h264")
     else:
         writer = _compact_html_writer()(fps=fps, embed_frames=True, default_mode="once")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with mpl.rc_context(rc):
-        anim.save(str(path), writer=writer, dpi=dpi)
-    if kind == "html":
-        from .save import offline_html
+    from .._atomic import atomic_path
 
-        path.write_text(
-            offline_html(path.read_text(encoding="utf-8"), title="Newton navigation"), encoding="utf-8"
-        )
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as partial:  # whole or not at all
+        with mpl.rc_context(rc):
+            anim.save(str(partial), writer=writer, dpi=dpi)
+        if kind == "html":
+            from .save import offline_html
+
+            partial.write_text(
+                offline_html(partial.read_text(encoding="utf-8"), title="Newton navigation"),
+                encoding="utf-8",
+            )
     return path

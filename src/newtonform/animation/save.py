@@ -21,11 +21,11 @@ always keeping the first and the last step.
 
 from __future__ import annotations
 
-import os
 import re
 import sys
 from pathlib import Path
 
+from .._atomic import atomic_path, writing
 from ..exceptions import InputError, NewtonformError
 from .frames import DEFAULT_MAX_FRAMES, FormationFrames, frame_indices
 
@@ -210,8 +210,8 @@ def save_animation(
         writer = _compact_html_writer()(
             fps=fps, embed_frames=True, default_mode="once", embed_limit=HTML_EMBED_LIMIT_MB
         )
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(f".{path.stem}.partial{path.suffix}")
+    with writing(path):
+        path.parent.mkdir(parents=True, exist_ok=True)
     bar = tqdm(
         total=len(frames),
         desc=f"writing {path.name}",
@@ -221,7 +221,7 @@ def save_animation(
         file=sys.stderr,
         leave=False,
     )
-    try:
+    with atomic_path(path) as partial:  # the file appears once complete; an earlier one is kept until then
         with mpl.rc_context(rc), bar:
             anim.save(str(partial), writer=writer, dpi=dpi, progress_callback=lambda i, n: bar.update(1))
         if kind == "html":
@@ -229,10 +229,6 @@ def save_animation(
             partial.write_text(
                 offline_html(partial.read_text(encoding="utf-8"), title=title), encoding="utf-8"
             )
-        os.replace(partial, path)
-    finally:
-        if partial.exists():
-            partial.unlink()
     return path
 
 

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._atomic import staged_directory
 from ..exceptions import InputError
 from ..io import write_json, write_positions_csv
 from ..navigation import navigate
-from ._common import make_output_dir, nonneg_int, positive_float, prepare_output_dir
+from ._common import nonneg_int, positive_float, prepare_output_dir
 
 __all__ = ["add_parser", "run"]
 
@@ -61,30 +62,35 @@ def run(args) -> int:
     res = navigate(
         targets, start, step_size=args.step_size, tolerance=args.tolerance, max_steps=args.max_steps
     )
-    out = make_output_dir(args.output_dir)
-    write_positions_csv(res.path, out / "path.csv")
-    write_json(
-        {
-            "targets": targets,
-            "start": start,
-            "status": res.status,
-            "target": res.target_label,  # Z_1..Z_m, numbered from 1 like the paper
-            "target_number": None if res.target_index is None else res.target_index + 1,
-            "distance": res.distance,
-            "n_steps": res.n_steps,
-        },
-        out / "navigation.json",
-    )
-    extent = float(np.abs(np.vstack([res.path, res.target_function.targets])).max())
-    if res.target_function.n == 2 and extent > PLOT_LIMIT:
-        print(f"no figure: the path reaches {extent:.3g}, beyond the plottable range {PLOT_LIMIT:g}")
-    elif res.target_function.n == 2:
-        from ..plotting.navigation import plot_navigation
-        from ..plotting.trajectory import new_axes, save_figure
+    with staged_directory(args.output_dir) as stage:  # every file or none
+        write_positions_csv(res.path, stage.path("path.csv"))
+        write_json(
+            {
+                "targets": targets,
+                "start": start,
+                "status": res.status,
+                "target": res.target_label,  # Z_1..Z_m, numbered from 1 like the paper
+                "target_number": None if res.target_index is None else res.target_index + 1,
+                "distance": res.distance,
+                "n_steps": res.n_steps,
+            },
+            stage.path("navigation.json"),
+        )
+        extent = float(np.abs(np.vstack([res.path, res.target_function.targets])).max())
+        note = None
+        stage.remove("navigation.png")  # an earlier run's figure, unless this run draws one
+        if res.target_function.n == 2 and extent > PLOT_LIMIT:
+            note = f"no figure: the path reaches {extent:.3g}, beyond the plottable range {PLOT_LIMIT:g}"
+        elif res.target_function.n == 2:
+            from ..plotting.navigation import plot_navigation
+            from ..plotting.trajectory import new_axes, save_figure
 
-        ax = new_axes()
-        plot_navigation(res, ax=ax)
-        save_figure(ax, out / "navigation.png")
+            ax = new_axes()
+            plot_navigation(res, ax=ax)
+            save_figure(ax, stage.path("navigation.png"))
+    out = stage.target
+    if note is not None:
+        print(note)
     print(res.message)
     print(f"wrote {out}")
     return 0

@@ -44,6 +44,12 @@ def add_parser(sub) -> None:
         metavar="N",
         help="failed final configurations drawn per formation (default: 4)",
     )
+    p.add_argument(
+        "--allow-partial",
+        action="store_true",
+        help="report a sweep that lacks trials (chunks deleted, or a sweep stopped part way) instead of "
+        "refusing it; the report says how many are missing and how to compute them",
+    )
     p.set_defaults(run=run)
 
 
@@ -58,10 +64,33 @@ def run(args) -> int:
         output = _default_output(results)
     with flags_for({"confidence": "--confidence", "n_failed_examples": "--failed-examples"}):
         path = write_report(
-            results, output, confidence=args.confidence, n_failed_examples=args.failed_examples
+            results,
+            output,
+            confidence=args.confidence,
+            n_failed_examples=args.failed_examples,
+            allow_partial=args.allow_partial,
         )
+    if args.allow_partial:
+        _note_partial(results)
     print(path)
     return 0
+
+
+def _note_partial(results: Path) -> None:
+    """Say on stderr how many trials a partial sweep's report lacks."""
+    import sys
+
+    from ..sweep.results import result_files
+    from ..sweep.store import read_manifest, sweep_completeness
+
+    if not results.is_dir():
+        return
+    doc = read_manifest(results)
+    if doc is None:
+        return
+    state = sweep_completeness(results, doc, result_files(results))
+    if not state.complete:
+        print(f"newtonform: note: partial sweep: {state.describe()}", file=sys.stderr)
 
 
 def _is_results_dir(path: Path, besides: Path | None = None) -> bool:

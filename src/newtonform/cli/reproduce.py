@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..reproduce import reproduce_paper
-from ._common import make_output_dir, prepare_output_dir
+from ._common import prepare_output_dir
 from ._progress import add_progress_argument, progress_enabled
 
 __all__ = ["add_parser", "run"]
@@ -35,7 +35,6 @@ def run(args) -> int:
     from ..reproduce import check_paper_memory
 
     check_paper_memory(args.trials)
-    out = make_output_dir(args.output_dir)
-    path = reproduce_paper(out, n_trials=args.trials, progress=progress_enabled(args))
+    path = reproduce_paper(args.output_dir, n_trials=args.trials, progress=progress_enabled(args))
     print(f"wrote {path}")
     return 0

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+from .._atomic import staged_directory
 from .._tolerances import DEFAULT_TOLERANCE
 from .._version import __version__
 from ..io import read_positions_csv, write_json, write_positions_csv, write_trajectory_csv
@@ -10,7 +13,6 @@ from ._common import (
     add_stage_arguments,
     add_storage_argument,
     formation_arg,
-    make_output_dir,
     nonneg_int,
     positive_float,
     positive_int,
@@ -20,7 +22,14 @@ from ._common import (
 from ._flags import flags_for, option_flags
 from ._progress import add_progress_argument, progress_enabled
 
-__all__ = ["add_parser", "run", "default_record_every", "FINAL_POSITIONS", "RECORD_BUDGET"]
+__all__ = [
+    "add_parser",
+    "run",
+    "write_run_directory",
+    "default_record_every",
+    "FINAL_POSITIONS",
+    "RECORD_BUDGET",
+]
 
 #: The last positions of a run, in the CSV format of ``--init`` (to continue the run).
 FINAL_POSITIONS = "final_positions.csv"
@@ -187,15 +196,7 @@ def run(args) -> int:
         },
         **stages,
     )
-    out = make_output_dir(args.output_dir)
-    write_trajectory_csv(traj.steps, traj.positions, out / "trajectory.csv")
-    write_positions_csv(traj.final_positions, out / FINAL_POSITIONS)  # what --init reads
-    traj.save(out / "trajectory.npz")
-    write_json(traj.summary(), out / "summary.json")
-    if not args.no_figures:
-        _figures(traj, out)
-    else:
-        _remove_old_figures(out)
+    out = write_run_directory(traj, args.output_dir, figures=not args.no_figures)
     print(f"{traj.message}")
     print(f"wrote {out}")
     if args.animation is not None:
@@ -205,15 +206,31 @@ def run(args) -> int:
     return 0
 
 
-def _figures(traj, out) -> None:
-    from ..plotting.trajectory import save_run_figures
+def write_run_directory(traj, output_dir, *, figures: bool = True) -> Path:
+    """Write the files of a run into ``output_dir``, all of them or none.
 
-    save_run_figures(traj, out)
+    ``trajectory.csv``, ``final_positions.csv`` (what ``--init`` reads), ``trajectory.npz``
+    (what ``newtonform animate`` reads), ``summary.json`` and, with ``figures``, the PNG
+    figures (without: the figures of an earlier run there are deleted, they would not show
+    this run). The files are written into a staging directory and moved into
+    ``output_dir`` once every one is complete (:func:`newtonform._atomic.staged_directory`):
+    a failure part way (a full disk) leaves the directory as it was. To add a file, write it
+    to ``stage.path(NAME)`` below.
 
+    Returns
+    -------
+    pathlib.Path
+        ``output_dir``.
+    """
+    from ..plotting.trajectory import RUN_FIGURES, save_run_figures
 
-def _remove_old_figures(out) -> None:
-    """Delete the figures an earlier run left in ``out``: they would not show this run."""
-    from ..plotting.trajectory import RUN_FIGURES
-
-    for name in RUN_FIGURES.values():
-        (out / name).unlink(missing_ok=True)
+    with staged_directory(output_dir) as stage:
+        write_trajectory_csv(traj.steps, traj.positions, stage.path("trajectory.csv"))
+        write_positions_csv(traj.final_positions, stage.path(FINAL_POSITIONS))
+        traj.save(stage.path("trajectory.npz"))
+        write_json(traj.summary(), stage.path("summary.json"))
+        if figures:
+            save_run_figures(traj, stage.root)
+        else:
+            stage.remove(*RUN_FIGURES.values())
+    return Path(output_dir)

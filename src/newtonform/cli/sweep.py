@@ -115,7 +115,14 @@ def add_parser(sub) -> None:
     )
     add_stage_arguments(p, lists=True)
     p.add_argument("--config", metavar="FILE.yaml", help="read the sweep from a YAML file")
-    p.add_argument("--results", required=True, metavar="DIR", help="results directory")
+    p.add_argument("--results", metavar="DIR", help="results directory (required, unless --resume)")
+    p.add_argument(
+        "--resume",
+        metavar="DIR",
+        default=None,
+        help="finish the sweep recorded in the results directory DIR (its _sweep.json): compute the "
+        "trials it lacks, keep the rest; takes no grid options",
+    )
     where = p.add_mutually_exclusive_group()
     where.add_argument(
         "--workers",
@@ -162,8 +169,35 @@ def spec_from_args(args) -> SweepSpec:
         raise
 
 
+def _resume_target(args) -> str | None:
+    """The results directory of ``--resume`` (refusing grid options beside it), or None."""
+    if args.resume is None:
+        if args.results is None:
+            raise InputError("sweep needs --results DIR (or --resume DIR)")
+        return None
+    given = [f"--{o.replace('_', '-')}" for o in _FIELDS if getattr(args, o) is not None]
+    given += [f"--{k.replace('_', '-')}" for k in stage_arguments(args, lists=True)]
+    if args.config is not None:
+        given.append("--config")
+    if given:
+        raise InputError(
+            f"--resume takes the sweep recorded in {args.resume}; drop {', '.join(given)} "
+            "(a different sweep goes into a new --results directory)"
+        )
+    if args.results is not None and args.results != args.resume:
+        raise InputError(f"--resume {args.resume} and --results {args.results} name different directories")
+    return args.resume
+
+
 def run(args) -> int:
-    spec = spec_from_args(args)
+    resume = _resume_target(args)
+    if resume is not None:
+        from ..sweep.run import recorded_spec
+
+        args.results = resume
+        spec = recorded_spec(resume)
+    else:
+        spec = spec_from_args(args)
     before = sweep_status(args.results, spec).done_trials
     progress = progress_enabled(args)
     with flags_for({"workers": "--workers", "scheduler": "--scheduler"}):

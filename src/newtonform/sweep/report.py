@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from .._atomic import staged_directory
 from ..metrics import MOTION_FRACTION, OSCILLATION_NET_FRACTION
 from ..stats import normal_quantile
 from ..trajectory import STALL_FRACTION
@@ -288,7 +289,13 @@ def _definitions(fixed: dict, confidence: float) -> list[str]:
 
 
 def write_report(
-    results, output_dir, *, confidence: float = 0.95, n_failed_examples: int = 4, dpi: int = 120
+    results,
+    output_dir,
+    *,
+    confidence: float = 0.95,
+    n_failed_examples: int = 4,
+    dpi: int = 120,
+    allow_partial: bool = False,
 ) -> Path:
     """Write ``report.md`` and its PNG figures into ``output_dir``.
 
@@ -305,16 +312,26 @@ def write_report(
         Failed final configurations drawn per formation (0 for none).
     dpi : int, default 120
         Resolution of the PNG figures.
+    allow_partial : bool, default False
+        Report a sweep that lacks trials (chunks deleted, or stopped part way)
+        instead of refusing it; the report then says how many trials are missing
+        and the command that computes them.
 
     Returns
     -------
     pathlib.Path
         The path of ``report.md``. Beside it: ``success_rates.png``, one
         ``ecdf_<formation>.png`` per formation and one ``failed_<formation>.png``
-        per formation with failed trials.
+        per formation with failed trials. The files are written into a staging
+        directory and moved into ``output_dir`` together once every one is complete.
+
+    Raises
+    ------
+    IncompleteSweepError
+        (:mod:`newtonform.sweep.store`) For a sweep directory that lacks trials,
+        without ``allow_partial``.
     """
     from .._validation import check_int
-    from ..plotting import sweep as psweep
 
     n_failed_examples = check_int(n_failed_examples, "n_failed_examples", "write_report", low=0)
     dpi = check_int(dpi, "dpi", "write_report", low=10)
@@ -322,11 +339,18 @@ def write_report(
         df, source = results, None
         _need(df, RESULT_COLUMNS, "write_report")
     else:
-        df, source = load_results(results), os.fspath(results)
+        df, source = load_results(results, allow_partial=allow_partial), os.fspath(results)
+    with staged_directory(output_dir) as stage:
+        _write_report_files(df, source, stage.root, confidence, n_failed_examples, dpi)
+    return Path(os.fspath(output_dir)) / "report.md"
+
+
+def _write_report_files(df, source, out: Path, confidence: float, n_failed_examples: int, dpi: int) -> None:
+    """The files of :func:`write_report`, written into ``out``."""
+    from ..plotting import sweep as psweep
+
     summary = summarize(df, confidence=confidence)
     varying, fixed = summary.attrs["varying"], summary.attrs["fixed"]
-    out = Path(os.fspath(output_dir))
-    out.mkdir(parents=True, exist_ok=True)
     level = f"{100 * confidence:g}%"
 
     formations = list(dict.fromkeys(summary["formation"]))
@@ -334,6 +358,14 @@ def write_report(
     text = ["# Formation control sweep report", ""]
     if source is not None:
         text += [f"Results: `{source}`", ""]
+    state = df.attrs.get("completeness")
+    if state is not None and not state.complete:
+        text += [
+            f"**Partial sweep: {state.missing_trials} of its {state.total_trials} trials are missing** "
+            f"({state.reasons()}); this report describes the {state.present_trials} present. Compute "
+            f"the missing ones with `{state.resume_command()}`, then write the report again.",
+            "",
+        ]
     text += [
         f"{len(df)} trials: {len(formations)} formation(s) ({', '.join(formations)}), "
         f"{len(methods)} method(s) ({', '.join(methods)}), {len(summary)} table row(s). "
@@ -444,6 +476,4 @@ def write_report(
             )
         text += ["", f"![Failed final configurations, {f}]({name})", ""]
 
-    path = out / "report.md"
-    path.write_text("\n".join(text), encoding="utf-8")
-    return path
+    (out / "report.md").write_text("\n".join(text), encoding="utf-8")

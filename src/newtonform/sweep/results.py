@@ -16,7 +16,7 @@ from ..exceptions import InputError
 from ..metrics import METRIC_COLUMNS, batch_metrics
 from ..pipeline import option_table, pipeline_columns
 from ..trajectory import BatchResult
-from .store import verify_results_directory
+from .store import check_complete, verify_results_directory
 
 __all__ = [
     "CORE_COLUMNS",
@@ -121,7 +121,7 @@ def result_files(directory) -> list[Path]:
     return sorted(f for f in root.rglob("*.parquet") if f.is_file() and not _ignored(f.relative_to(root)))
 
 
-def read_results(path, *, columns=None):
+def read_results(path, *, columns=None, allow_partial: bool = False):
     """Read a results table: a directory of Parquet files, or one Parquet file.
 
     Hive-style ``key=value`` subdirectories become columns. A directory without
@@ -131,6 +131,22 @@ def read_results(path, *, columns=None):
     against their recorded size and SHA-256 first
     (:func:`newtonform.sweep.store.verify_results_directory`); plain Parquet
     files are read as they are.
+
+    A sweep's directory must also hold every trial of its manifest: one with
+    chunks deleted (recorded in the journal but gone) or never written (a sweep
+    stopped part way) is refused, saying how many trials are missing and the
+    command that computes them (``newtonform sweep --resume DIR``), unless
+    ``allow_partial``.
+
+    Parameters
+    ----------
+    path : path-like
+    columns : list of str, optional
+    allow_partial : bool, default False
+        Read a partial sweep's trials as they are. The table's
+        ``attrs["completeness"]`` (a
+        :class:`~newtonform.sweep.store.SweepCompleteness`) then says how many
+        are missing; it is set for every sweep directory read.
 
     Returns
     -------
@@ -143,7 +159,9 @@ def read_results(path, *, columns=None):
     ResultsDirectoryError
         (an :class:`InputError`) If a sweep's manifest was edited, or one of
         its chunk files is damaged or not recorded; the message names the file
-        and how to repair it.
+        and how to repair it. :class:`~newtonform.sweep.store.IncompleteSweepError`
+        (a :class:`ResultsDirectoryError`) for a partial sweep without
+        ``allow_partial``.
     """
     import pandas as pd
     import pyarrow as pa
@@ -152,11 +170,17 @@ def read_results(path, *, columns=None):
     root = Path(os.fspath(path))
     if not root.exists():
         raise InputError(f"results path {str(root)!r} does not exist")
+    state = None
     if root.is_dir():
         files = result_files(root)
-        verify_results_directory(root, files)
+        doc = verify_results_directory(root, files)
+        if doc is not None:
+            state = check_complete(root, doc, files, allow_partial=allow_partial)
         if not files:
-            return pd.DataFrame({c: [] for c in (columns or RESULT_COLUMNS)})
+            df = pd.DataFrame({c: [] for c in (columns or RESULT_COLUMNS)})
+            if state is not None:
+                df.attrs["completeness"] = state
+            return df
         kwargs = {"partitioning": "hive", "partition_base_dir": str(root)}
     else:
         files, kwargs = [root], {}
@@ -171,4 +195,6 @@ def read_results(path, *, columns=None):
     for col in df.columns:
         if df[col].dtype.name == "category":  # hive partition keys
             df[col] = df[col].astype(df[col].cat.categories.dtype)
+    if state is not None:
+        df.attrs["completeness"] = state
     return df

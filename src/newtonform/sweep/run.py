@@ -75,6 +75,8 @@ __all__ = [
     "EXECUTORS",
     "sweep_status",
     "load_results",
+    "recorded_spec",
+    "resume_sweep",
 ]
 
 
@@ -397,10 +399,7 @@ def sweep_status(results_dir, spec: SweepSpec | None = None) -> SweepStatus:
     """
     path = Path(results_dir)
     if spec is None:
-        doc = read_manifest(path)
-        if doc is None:
-            raise ResultsDirectoryError(f"{path} holds no sweep results (no _sweep.json)")
-        spec = SweepSpec.from_dict(doc["spec"], source=str(path / "_sweep.json"))
+        spec = recorded_spec(path)
     present = set(os.listdir(path)) if path.is_dir() else set()
     identity = sweep_identity(manifest_document(_manifest(spec)))
     records = read_journal(path) if present else {}
@@ -419,12 +418,22 @@ def sweep_status(results_dir, spec: SweepSpec | None = None) -> SweepStatus:
     )
 
 
-def load_results(results_dir, *, columns: list[str] | None = None):
-    """The results table of a sweep directory, one row per completed trial.
+def load_results(results_dir, *, columns: list[str] | None = None, allow_partial: bool = False):
+    """The results table of a sweep directory, one row per trial.
 
-    Reads the table with :func:`newtonform.sweep.results.read_results` (an empty table
-    with :data:`newtonform.sweep.results.RESULT_COLUMNS` when no chunk is written yet)
-    and orders rows by cell (as in ``SweepSpec.cells()``) and trial.
+    Reads the table with :func:`newtonform.sweep.results.read_results` and orders rows
+    by cell (as in ``SweepSpec.cells()``) and trial.
+
+    Parameters
+    ----------
+    results_dir : path-like
+    columns : list of str, optional
+    allow_partial : bool, default False
+        Read a sweep that lacks trials (chunks deleted, or a sweep stopped part way)
+        as it is, an empty table with
+        :data:`newtonform.sweep.results.RESULT_COLUMNS` when no chunk is written yet;
+        ``attrs["completeness"]`` (a :class:`~newtonform.sweep.store.SweepCompleteness`)
+        says how many trials are missing.
 
     Returns
     -------
@@ -435,16 +444,46 @@ def load_results(results_dir, *, columns: list[str] | None = None):
     ResultsDirectoryError
         If the manifest was edited or a chunk file is damaged or not recorded
         in the checksum journal (the message names the file; running the same
-        sweep again repairs it).
+        sweep again repairs it). :class:`~newtonform.sweep.store.IncompleteSweepError`
+        if trials are missing and not ``allow_partial``: the message says how many
+        and the command that computes them (:func:`resume_sweep` in Python).
     """
 
     path = Path(results_dir)
     if not path.is_dir():
         raise InputError(f"no sweep results directory at {path}")
-    df = read_results(path, columns=columns)
+    df = read_results(path, columns=columns, allow_partial=allow_partial)
     if len(df) == 0:
         return df
     if read_manifest(path) is None or "cell" not in df.columns or "trial" not in df.columns:
         return df
     rank = np.lexsort((df["trial"].to_numpy(), df["cell"].to_numpy()))
-    return df.iloc[rank].reset_index(drop=True)
+    out = df.iloc[rank].reset_index(drop=True)
+    out.attrs = dict(df.attrs)
+    return out
+
+
+def recorded_spec(results_dir) -> SweepSpec:
+    """The :class:`SweepSpec` recorded in a results directory's manifest.
+
+    Raises
+    ------
+    ResultsDirectoryError
+        If the directory has no manifest, or it was edited or damaged.
+    """
+    path = Path(results_dir)
+    doc = read_manifest(path) if path.is_dir() else None
+    if doc is None:
+        raise ResultsDirectoryError(f"{path} holds no sweep results (no _sweep.json)")
+    return SweepSpec.from_dict(doc["spec"], source=str(path / "_sweep.json"))
+
+
+def resume_sweep(results_dir, **kwargs) -> Path:
+    """Finish the sweep recorded in ``results_dir``: compute its missing chunks.
+
+    The sweep is the one of the directory's manifest (:func:`recorded_spec`); the
+    keywords are :func:`run_sweep`'s (``workers``, ``scheduler``, ``progress``,
+    ``executor``). Chunks that are present and intact are kept, damaged ones moved
+    aside and computed again.
+    """
+    return run_sweep(recorded_spec(results_dir), results_dir, **kwargs)

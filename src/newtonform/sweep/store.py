@@ -44,6 +44,7 @@ import json
 import logging
 import os
 import re
+import shlex
 import time
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
@@ -51,6 +52,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._atomic import writing
 from ..exceptions import InputError, NewtonformError
 from ..formation import Formation
 
@@ -61,6 +63,11 @@ __all__ = [
     "LOCK",
     "FORMAT_VERSION",
     "ChunkRecord",
+    "IncompleteSweepError",
+    "SweepCompleteness",
+    "check_complete",
+    "chunk_trials",
+    "sweep_completeness",
     "ResultsDirectoryError",
     "SweepError",
     "SweepPath",
@@ -98,6 +105,8 @@ FORMAT_VERSION = 2
 _CHUNK_RE = re.compile(r"cell\d{5,}-trials\d{7,}-\d{7,}\.parquet")
 _TEMP_RE = re.compile(r"\.(?:cell\d+-trials\d+-\d+\.parquet|_sweep\.json)\.\d+\.tmp")
 _SHA_RE = re.compile(r"[0-9a-f]{64}")
+#: Said after a failed write of a results directory's file (a full disk).
+_RESUME_NOTE = "the chunks written before are kept; free space and run the same sweep again to finish it"
 #: Fields of the manifest that do not decide which sweep it is.
 _NOT_IDENTITY = ("hash", "newtonform_version")
 
@@ -169,13 +178,14 @@ def write_atomic(final: Path, write: Callable, *, before_rename: Callable | None
     final = Path(final)
     tmp = final.with_name(f".{final.name}.{os.getpid()}.tmp")
     try:
-        with open(tmp, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        if before_rename is not None:
-            before_rename()
-        os.replace(tmp, final)
+        with writing(final, _RESUME_NOTE):  # an OSError (a full disk) names the file
+            with open(tmp, "wb") as fh:
+                write(fh)
+                fh.flush()
+                os.fsync(fh.fileno())
+            if before_rename is not None:
+                before_rename()
+            os.replace(tmp, final)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -355,7 +365,9 @@ def file_digest(path) -> tuple[str, int]:
     return h.hexdigest(), size
 
 
-def chunk_problem(path, record: ChunkRecord | None, identity: str) -> str | None:
+def chunk_problem(
+    path, record: ChunkRecord | None, identity: str, records: dict[str, ChunkRecord] | None = None
+) -> str | None:
     """What is wrong with a chunk file given its journal record, or None if it is intact.
 
     Parameters
@@ -366,20 +378,39 @@ def chunk_problem(path, record: ChunkRecord | None, identity: str) -> str | None
         Its entry in the journal (:func:`read_journal`), None if it has none.
     identity : str
         :func:`sweep_identity` of the sweep it must belong to.
+    records : dict, optional
+        The whole journal: a file whose bytes are those recorded for another chunk
+        is then named as swapped with that chunk, or a copy of it, rather than as
+        truncated or damaged.
     """
+    if record is not None and record.sweep != identity:
+        return f"recorded in {JOURNAL} for another sweep"
+    digest, size = file_digest(path)
+    if record is not None and size == record.bytes and digest == record.sha256:
+        return None
+    name = Path(path).name
+    other = next(
+        (
+            n
+            for n, r in (records or {}).items()
+            if n != name and r.sweep == identity and r.sha256 == digest and r.bytes == size
+        ),
+        None,
+    )
+    if other is not None:
+        twin = Path(path).with_name(other)
+        mine = (records or {}).get(name)
+        swapped = mine is not None and twin.is_file() and file_digest(twin) == (mine.sha256, mine.bytes)
+        how = f"it was swapped with {other}" if swapped else f"{other} was copied over it"
+        return f"it holds the bytes recorded in {JOURNAL} for chunk {other} ({how})"
     if record is None:
         return (
             f"not recorded in {JOURNAL} (its writer stopped before recording it, or the file was "
             "put there by hand)"
         )
-    if record.sweep != identity:
-        return f"recorded in {JOURNAL} for another sweep"
-    digest, size = file_digest(path)
     if size != record.bytes:
         return f"{size} bytes where {record.bytes} were written (truncated or appended to)"
-    if digest != record.sha256:
-        return f"its SHA-256 differs from the one recorded in {JOURNAL} (the file is damaged)"
-    return None
+    return f"its SHA-256 differs from the one recorded in {JOURNAL} (the file is damaged)"
 
 
 def verify_results_directory(results_dir, files: Iterable) -> dict | None:
@@ -430,17 +461,131 @@ def verify_results_directory(results_dir, files: Iterable) -> dict | None:
             raise ResultsDirectoryError(
                 f"{f} is not a chunk file of the sweep recorded in {root / MANIFEST}; move it out of {root}"
             )
-        problem = chunk_problem(f, records.get(f.name), identity)
+        problem = chunk_problem(f, records.get(f.name), identity, records)
         if problem is not None:
             bad.append((f, problem))
     if bad:
         more = f" (and {len(bad) - 1} more damaged chunk file(s))" if len(bad) > 1 else ""
         raise ResultsDirectoryError(
             f"{bad[0][0]}: {bad[0][1]}{more}; to repair it, run the same 'newtonform sweep' command "
-            f"again with --results {root}: it moves damaged chunks into {root / CORRUPT} and computes "
-            "them again"
+            f"again with --results {root}, or newtonform sweep --resume {shlex.quote(str(root))}: it "
+            f"moves damaged chunks into {root / CORRUPT} and computes them again"
         )
     return doc
+
+
+class IncompleteSweepError(ResultsDirectoryError):
+    """A sweep's results directory lacks trials: chunks were deleted, or the sweep did not finish."""
+
+
+class SweepCompleteness(NamedTuple):
+    """How many of a sweep's trials its results directory holds (:func:`sweep_completeness`).
+
+    Attributes
+    ----------
+    total_trials : int
+        Trials of the sweep (its manifest's ``n_trials``).
+    present_trials : int
+        Trials in the chunk files present.
+    deleted : tuple of str
+        Chunk files recorded in the checksum journal (written and committed) but absent.
+    unwritten_chunks : int
+        Chunks neither present nor recorded: the sweep stopped before writing them.
+    results_dir : str
+        The directory.
+    """
+
+    total_trials: int
+    present_trials: int
+    deleted: tuple[str, ...]
+    unwritten_chunks: int
+    results_dir: str
+
+    @property
+    def missing_trials(self) -> int:
+        return self.total_trials - self.present_trials
+
+    @property
+    def complete(self) -> bool:
+        return self.missing_trials == 0
+
+    def resume_command(self) -> str:
+        """The command that computes the missing trials."""
+        return f"newtonform sweep --resume {shlex.quote(self.results_dir)}"
+
+    def reasons(self) -> str:
+        """Why trials are missing: chunk files deleted, chunks never written."""
+        why = []
+        if self.deleted:
+            why.append(
+                f"{len(self.deleted)} chunk file(s) recorded in {JOURNAL} as written are gone "
+                f"(deleted or moved, e.g. {self.deleted[0]})"
+            )
+        if self.unwritten_chunks:
+            why.append(
+                f"{self.unwritten_chunks} chunk(s) were never written (the sweep was stopped before "
+                "it finished, or is still running)"
+            )
+        return "; ".join(why)
+
+    def describe(self) -> str:
+        """One line: how many trials are missing, why, and the command that finishes them."""
+        return (
+            f"results directory {self.results_dir} holds {self.present_trials} of the sweep's "
+            f"{self.total_trials} trials: {self.missing_trials} are missing ({self.reasons()}); "
+            f"finish them with: {self.resume_command()}"
+        )
+
+
+def chunk_trials(name: str) -> int:
+    """Trials in the chunk file ``name`` (:func:`chunk_file_name`)."""
+    m = re.fullmatch(r"cell\d+-trials(\d+)-(\d+)\.parquet", name)
+    if m is None:
+        raise ValueError(f"{name!r} is not a chunk file name")
+    return int(m.group(2)) - int(m.group(1)) + 1
+
+
+def sweep_completeness(results_dir, doc: dict, files: Iterable) -> SweepCompleteness:
+    """Compare the chunk files present with the sweep's manifest ``doc`` and its journal.
+
+    Parameters
+    ----------
+    results_dir : path-like
+    doc : dict
+        The directory's manifest (:func:`read_manifest`).
+    files : iterable of path-like
+        The chunk files present (checked by :func:`verify_results_directory`).
+    """
+    root = Path(os.fspath(results_dir))
+    present = {Path(f).name for f in files}
+    identity = sweep_identity(doc)
+    recorded = {n for n, r in read_journal(root).items() if r.sweep == identity}
+    deleted = tuple(sorted(recorded - present))
+    n_chunks, total = doc.get("n_chunks"), doc.get("n_trials")
+    if type(n_chunks) is not int or type(total) is not int:  # the hash matched: written so
+        raise ResultsDirectoryError(f"{root / MANIFEST} has no chunk or trial count")
+    return SweepCompleteness(
+        total_trials=total,
+        present_trials=sum(chunk_trials(n) for n in present),
+        deleted=deleted,
+        unwritten_chunks=max(0, n_chunks - len(present) - len(deleted)),
+        results_dir=str(root),
+    )
+
+
+def check_complete(results_dir, doc: dict, files: Iterable, *, allow_partial: bool = False):
+    """:func:`sweep_completeness`, raising :class:`IncompleteSweepError` for a partial sweep.
+
+    With ``allow_partial`` a partial sweep is returned (its ``missing_trials`` say how
+    many trials are missing) instead of refused.
+    """
+    state = sweep_completeness(results_dir, doc, files)
+    if not state.complete and not allow_partial:
+        raise IncompleteSweepError(
+            f"{state.describe()}; or read the {state.present_trials} trial(s) there as they are "
+            "with --allow-partial (allow_partial=True in Python)"
+        )
+    return state
 
 
 def _foreign_manifest(path: Path) -> bool:
@@ -636,7 +781,7 @@ class SweepStore:
         line = _canonical({"name": name, "sha256": sha256, "bytes": size, "sweep": self._identity})
         journal = self.path / JOURNAL
         new = not journal.exists()
-        with open(journal, "ab") as fh:
+        with writing(journal, _RESUME_NOTE), open(journal, "ab") as fh:
             # after a torn last line, start on a line of its own
             fh.write((b"\n" if self._journal_torn else b"") + line.encode() + b"\n")
             fh.flush()

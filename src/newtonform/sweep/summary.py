@@ -22,6 +22,7 @@ from ..exceptions import InputError
 from ..pipeline import option_table
 from ..stats import median_iqr, normal_quantile, wilson_interval
 from .results import PARAM_COLUMNS, RESULT_COLUMNS, read_results, result_files
+from .store import MANIFEST
 
 __all__ = [
     "load_results",
@@ -133,7 +134,7 @@ def _failure_stats(g, conv: np.ndarray) -> dict:
 # -- loading ---------------------------------------------------------------------------
 
 
-def load_results(path) -> pd.DataFrame:
+def load_results(path, *, allow_partial: bool = False) -> pd.DataFrame:
     """Read a results table: a directory of Parquet files or one Parquet file.
 
     In a directory every ``*.parquet`` file below it is read (hive-style
@@ -142,9 +143,15 @@ def load_results(path) -> pd.DataFrame:
     and files of other types (e.g. a report written inside the directory) are
     skipped.
 
+    A sweep's results directory must hold every trial of its manifest (see
+    :func:`newtonform.sweep.results.read_results`).
+
     Parameters
     ----------
     path : str or os.PathLike
+    allow_partial : bool, default False
+        Read a sweep that lacks trials (chunks deleted, or stopped part way) as it
+        is; ``attrs["completeness"]`` says how many are missing.
 
     Returns
     -------
@@ -159,15 +166,17 @@ def load_results(path) -> pd.DataFrame:
         rows, or lacks columns (the message names them). For a sweep's results
         directory also (:class:`~newtonform.sweep.store.ResultsDirectoryError`)
         when its manifest was edited or a chunk file is damaged or unrecorded:
-        the message names the file and says to run the same sweep again.
+        the message names the file and says to run the same sweep again; and
+        (:class:`~newtonform.sweep.store.IncompleteSweepError`) when trials are
+        missing, without ``allow_partial``.
     """
     root = Path(os.fspath(path))
-    if root.is_dir() and not result_files(root):
+    if root.is_dir() and not result_files(root) and not (root / MANIFEST).exists():
         raise InputError(
             f"no Parquet files (*.parquet) in results directory {str(root)!r}; "
             "expected the output directory of 'newtonform sweep'"
         )
-    df = read_results(root)
+    df = read_results(root, allow_partial=allow_partial)
     missing = [c for c in RESULT_COLUMNS if c not in df.columns]
     if missing:
         raise InputError(
