@@ -434,7 +434,7 @@ class Trajectory:
         where = f"trajectory file {str(path)!r}"
         _check_archive(path, where)
         try:
-            with np.load(path, allow_pickle=False) as z:
+            with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:  # fh closed on any error
                 h = json.loads(str(z["header"]))
                 template = z["template"]
                 formation = Formation(

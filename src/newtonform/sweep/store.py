@@ -528,12 +528,15 @@ class SweepCompleteness(NamedTuple):
             )
         return "; ".join(why)
 
-    def describe(self) -> str:
-        """One line: how many trials are missing, why, and the command that finishes them."""
+    def describe(self, alternative: str = "") -> str:
+        """One line: how many trials are missing, why, and (last) the command that finishes them.
+
+        ``alternative`` (what else can be done) comes before the command.
+        """
         return (
             f"results directory {self.results_dir} holds {self.present_trials} of the sweep's "
             f"{self.total_trials} trials: {self.missing_trials} are missing ({self.reasons()}); "
-            f"finish them with: {self.resume_command()}"
+            f"{alternative + ', or ' if alternative else ''}finish them with: {self.resume_command()}"
         )
 
 
@@ -582,8 +585,10 @@ def check_complete(results_dir, doc: dict, files: Iterable, *, allow_partial: bo
     state = sweep_completeness(results_dir, doc, files)
     if not state.complete and not allow_partial:
         raise IncompleteSweepError(
-            f"{state.describe()}; or read the {state.present_trials} trial(s) there as they are "
-            "with --allow-partial (allow_partial=True in Python)"
+            state.describe(
+                f"read the {state.present_trials} trial(s) there as they are with --allow-partial "
+                "(allow_partial=True in Python)"
+            )
         )
     return state
 
