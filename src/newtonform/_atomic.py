@@ -116,12 +116,11 @@ def atomic_path(path) -> Iterator[Path]:
         fd, name = tempfile.mkstemp(
             dir=path.parent, prefix=f".{path.stem}.{os.getpid()}.", suffix=f".partial{path.suffix}"
         )
-        try:  # the mode of the file it replaces, else what open() would give (mkstemp: 0600)
-            os.fchmod(fd, _mode_of(path, 0o666))
-        finally:
-            os.close(fd)
+        os.close(fd)
     tmp = Path(name)
     try:
+        # the mode of the file it replaces, else what open() would give (mkstemp: 0600)
+        os.chmod(tmp, _mode_of(path, 0o666))
         yield tmp
         with writing(path):
             _fsync(tmp)
@@ -148,6 +147,8 @@ def _mode_of(path: Path, default: int) -> int:
 
 
 def _pid_alive(pid: int) -> bool:
+    if os.name != "posix":  # os.kill(pid, 0) is no probe there: keep every staging directory
+        return True
     try:
         os.kill(pid, 0)
     except ProcessLookupError:

@@ -22,7 +22,6 @@ from ..exceptions import InputError
 from ..pipeline import option_table
 from ..stats import median_iqr, normal_quantile, wilson_interval
 from .results import PARAM_COLUMNS, RESULT_COLUMNS, read_results, result_files
-from .store import MANIFEST
 
 __all__ = [
     "load_results",
@@ -171,12 +170,12 @@ def load_results(path, *, allow_partial: bool = False) -> pd.DataFrame:
         missing, without ``allow_partial``.
     """
     root = Path(os.fspath(path))
-    if root.is_dir() and not result_files(root) and not (root / MANIFEST).exists():
+    df = read_results(root, allow_partial=allow_partial)  # a sweep with no chunk yet: refused as partial
+    if root.is_dir() and not result_files(root) and "completeness" not in df.attrs:
         raise InputError(
             f"no Parquet files (*.parquet) in results directory {str(root)!r}; "
             "expected the output directory of 'newtonform sweep'"
         )
-    df = read_results(root, allow_partial=allow_partial)
     missing = [c for c in RESULT_COLUMNS if c not in df.columns]
     if missing:
         raise InputError(
