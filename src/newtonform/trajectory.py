@@ -476,7 +476,7 @@ class Trajectory:
         except InputError as exc:
             raise InputError(f"{where} is damaged: {exc}") from None
         except FileNotFoundError:
-            raise InputError(f"{where} does not exist") from None
+            raise InputError(f"cannot read {where}: it does not exist") from None
         except PermissionError as exc:
             raise InputError(f"cannot read {where}: {exc.strerror}") from None
         except _DAMAGE_ERRORS as exc:
@@ -749,7 +749,7 @@ def _check_archive(path: Path, where: str) -> None:
         with open(path, "rb") as fh:
             head = fh.read(len(_ZIP_MAGIC))
     except FileNotFoundError:
-        raise InputError(f"{where} does not exist") from None
+        raise InputError(f"cannot read {where}: it does not exist") from None
     except IsADirectoryError:
         raise InputError(f"{where} is a directory, not a saved trajectory") from None
     except OSError as exc:

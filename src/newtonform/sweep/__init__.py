@@ -19,9 +19,10 @@ from .run import (
     sweep_status,
 )
 from .spec import SpecError, SweepCell, SweepChunk, SweepSpec
-from .store import ResultsDirectoryError, SweepError
+from .store import IncompleteSweepError, ResultsDirectoryError, SweepCompleteness, SweepError
 
 __all__ = [
+    "IncompleteSweepError",
     "PARAM_COLUMNS",
     "RESULT_COLUMNS",
     "ResultsDirectoryError",
@@ -29,6 +30,7 @@ __all__ = [
     "SweepCell",
     "SweepChunk",
     "SweepError",
+    "SweepCompleteness",
     "SweepSpec",
     "SweepStatus",
     "initial_positions",

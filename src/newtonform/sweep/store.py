@@ -481,18 +481,11 @@ class IncompleteSweepError(ResultsDirectoryError):
 class SweepCompleteness(NamedTuple):
     """How many of a sweep's trials its results directory holds (:func:`sweep_completeness`).
 
-    Attributes
-    ----------
-    total_trials : int
-        Trials of the sweep (its manifest's ``n_trials``).
-    present_trials : int
-        Trials in the chunk files present.
-    deleted : tuple of str
-        Chunk files recorded in the checksum journal (written and committed) but absent.
-    unwritten_chunks : int
-        Chunks neither present nor recorded: the sweep stopped before writing them.
-    results_dir : str
-        The directory.
+    ``total_trials`` is the manifest's ``n_trials``, ``present_trials`` the trials in
+    the chunk files present; ``deleted`` names the chunk files the checksum journal
+    records as written that are absent, ``unwritten_chunks`` counts the chunks neither
+    present nor recorded (the sweep stopped before writing them); ``results_dir`` is
+    the directory.
     """
 
     total_trials: int
