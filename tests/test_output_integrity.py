@@ -555,3 +555,32 @@ def test_sweep_on_a_full_disk_names_the_chunk_and_resumes(res, reference, capsys
     monkeypatch.undo()
     assert main(["sweep", "--resume", str(res), "--workers", "0"]) == 0
     pd.testing.assert_frame_equal(load_results(res), reference, check_exact=True)
+
+
+@pytest.mark.slow
+def test_simulate_process_over_a_file_size_limit(run_dir, tmp_path):
+    """The real command in its own process: exit 2, one stderr line, the earlier run kept."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    shutil.copytree(run_dir, out)
+    before = snapshot(out)
+
+    def limit():  # in the child: writes past 3000 bytes fail with EFBIG, as on a full disk
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (3000, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
+
+    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
+    proc = subprocess.run(
+        [sys.executable, "-m", "newtonform", *SIMULATE, "--output-dir", str(out)],
+        capture_output=True,
+        text=True,
+        env=env,
+        preexec_fn=limit,
+        timeout=600,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert f"cannot write {out / 'trajectory.csv'}: File too large" in proc.stderr
+    assert snapshot(out) == before and leftovers(tmp_path) == []
