@@ -11,15 +11,18 @@ from .run import (
     SweepStatus,
     initial_positions,
     load_results,
+    recorded_spec,
+    resume_sweep,
     run_sweep,
     run_trials,
     seed_key,
     sweep_status,
 )
 from .spec import SpecError, SweepCell, SweepChunk, SweepSpec
-from .store import ResultsDirectoryError, SweepError
+from .store import IncompleteSweepError, ResultsDirectoryError, SweepCompleteness, SweepError
 
 __all__ = [
+    "IncompleteSweepError",
     "PARAM_COLUMNS",
     "RESULT_COLUMNS",
     "ResultsDirectoryError",
@@ -27,11 +30,14 @@ __all__ = [
     "SweepCell",
     "SweepChunk",
     "SweepError",
+    "SweepCompleteness",
     "SweepSpec",
     "SweepStatus",
     "initial_positions",
     "load_results",
     "read_results",
+    "recorded_spec",
+    "resume_sweep",
     "rows_from_batch",
     "run_sweep",
     "run_trials",
