@@ -587,6 +587,13 @@ def _read_formation_file(path, distance_storage: str = "matrix") -> Formation:
     path = Path(path)
     where = f"formation file {str(path)!r}"
     data = read_yaml_file(path, where, FormationError)
+    return _formation_from_mapping(data, where, distance_storage, default_name=path.stem)
+
+
+def _formation_from_mapping(
+    data, where: str, distance_storage: str = "matrix", *, default_name: str
+) -> Formation:
+    """A formation from the parsed mapping of a formation file; errors start with ``where``."""
     if not isinstance(data, dict):
         raise FormationError(f"{where} must be a mapping with a 'points' or 'distances' key")
     unknown = set(data) - _FORMATION_KEYS
@@ -597,7 +604,7 @@ def _read_formation_file(path, distance_storage: str = "matrix") -> Formation:
         )
     if ("points" in data) == ("distances" in data):
         raise FormationError(f"{where} needs exactly one of the keys 'points' and 'distances'")
-    name = data.get("name", path.stem)
+    name = data.get("name", default_name)
     if not isinstance(name, str) or not name:
         raise FormationError(f"{where}, key 'name': must be a non-empty string; got {name!r}")
     edges = data.get("edges")

@@ -94,7 +94,21 @@ class ReferencePath:
 
         path = Path(path)
         where = f"path file {str(path)!r}"
-        data = read_yaml_file(path, where)
+        return cls.from_dict(read_yaml_file(path, where), where=where, name=str(path))
+
+    @classmethod
+    def from_dict(cls, data, *, where: str = "path", name: str = "waypoints") -> ReferencePath:
+        """A path from the mapping of a path file, ``{dim: 2, waypoints: [[x, y], ...]}``.
+
+        Parameters
+        ----------
+        data : mapping
+            ``waypoints`` (a list of ``dim`` coordinates each) and optionally ``dim``.
+        where : str
+            How errors name the mapping (a file name, a scenario's key).
+        name : str
+            How results record the path.
+        """
         if not isinstance(data, dict) or "waypoints" not in data:
             raise InputError(f"{where} must be a mapping with a 'waypoints' key (a list of points)")
         unknown = sorted(map(str, set(data) - {"dim", "waypoints"}))
@@ -110,7 +124,7 @@ class ReferencePath:
                 if isinstance(v, bool) or not isinstance(v, (int, float)):
                     raise InputError(f"{where}, key 'waypoints': entry [{k}][{c}] is not a number: {v!r}")
         try:
-            out = cls(raw, name=str(path))
+            out = cls(raw, name=name)
         except InputError as exc:
             raise InputError(f"{where}: {exc}") from None
         if "dim" in data and data["dim"] != out.dim:

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 from .._tolerances import DEFAULT_TOLERANCE
-from .._version import __version__
-from ..io import read_positions_csv, write_json, write_positions_csv, write_trajectory_csv
-from ..simulation import DEFAULT_WINDOW, random_initial_positions, simulate
+from ..exceptions import InputError
+from ..io import write_json, write_positions_csv, write_trajectory_csv
+from ..scenario import FLAGS, RECORD_BUDGET, SCENARIO_FILE, Scenario, default_record_every, load_scenario
+from ..simulation import DEFAULT_WINDOW
 from ._common import (
     add_stage_arguments,
     add_storage_argument,
-    formation_arg,
     make_output_dir,
     nonneg_int,
     positive_float,
@@ -17,22 +17,36 @@ from ._common import (
     prepare_output_dir,
     stage_arguments,
 )
-from ._flags import flags_for, option_flags
 from ._progress import add_progress_argument, progress_enabled
 
-__all__ = ["add_parser", "run", "default_record_every", "FINAL_POSITIONS", "RECORD_BUDGET"]
+__all__ = [
+    "add_parser",
+    "run",
+    "scenario_from_args",
+    "default_record_every",
+    "FINAL_POSITIONS",
+    "RECORD_BUDGET",
+    "RUN_KEYS",
+]
 
 #: The last positions of a run, in the CSV format of ``--init`` (to continue the run).
 FINAL_POSITIONS = "final_positions.csv"
 
-#: Robot-steps recorded by default: a longer run records every ``ceil(steps x robots / budget)``
-#: steps (``--record-every``), so a 20,000-robot run does not store every step.
-RECORD_BUDGET = 2_000_000
-
-
-def default_record_every(n_steps: int, n_robots: int) -> int:
-    """``--record-every``'s default: the smallest K >= 1 with ``(n_steps / K) n_robots <= RECORD_BUDGET``."""
-    return max(1, -(-n_steps * n_robots // RECORD_BUDGET))
+#: The flags of a run besides the pipeline's stages: each is a scenario key (newtonform.scenario).
+RUN_KEYS = (
+    "formation",
+    "distance_storage",
+    "graph",
+    "init",
+    "box",
+    "seed",
+    "steps",
+    "step_size",
+    "tolerance",
+    "window",
+    "record_every",
+    "method",
+)
 
 
 def add_parser(sub) -> None:
@@ -48,8 +62,15 @@ def add_parser(sub) -> None:
         "its options can be set.",
     )
     p.add_argument(
+        "--scenario",
+        metavar="FILE.yaml",
+        default=None,
+        help="read the run from a scenario file (keys: the flags' names with underscores; see "
+        "docs/scenarios.md); flags given as well override the file",
+    )
+    p.add_argument(
         "--formation",
-        required=True,
+        default=None,
         metavar="NAME_OR_FILE",
         help="a built-in name (see 'newtonform formations') or a YAML formation file",
     )
@@ -63,34 +84,35 @@ def add_parser(sub) -> None:
     )
     p.add_argument(
         "--method",
-        default="newton-pairwise",
+        default=None,
         choices=LAWS.names(),
         help="formation law (default: newton-pairwise)",
     )
     p.add_argument(
         "--step-size",
         type=positive_float,
-        default=0.01,
+        default=None,
         metavar="LAMBDA",
         help="step size lambda (default: 0.01)",
     )
     p.add_argument(
-        "--steps", type=nonneg_int, default=1400, metavar="N", help="number of steps (default: 1400)"
+        "--steps", type=nonneg_int, default=None, metavar="N", help="number of steps (default: 1400)"
     )
     p.add_argument(
         "--tolerance",
         type=positive_float,
-        default=DEFAULT_TOLERANCE,
+        default=None,
         help=f"convergence tolerance on the max pair error (default: {DEFAULT_TOLERANCE})",
     )
     p.add_argument(
         "--window",
         type=positive_int,
-        default=DEFAULT_WINDOW,
+        default=None,
         metavar="N",
         help=f"final steps of the steady-state error (default: {DEFAULT_WINDOW})",
     )
     add_storage_argument(p)
+    p.set_defaults(distance_storage=None)  # the scenario's default applies unless given
     p.add_argument(
         "--record-every",
         type=positive_int,
@@ -117,7 +139,7 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--box",
         type=positive_float,
-        default=10.0,
+        default=None,
         metavar="L",
         help="random starts are uniform in [0, L]^dim, outside the obstacles of --world and at least "
         "twice the robot radius apart (default: 10)",
@@ -140,58 +162,30 @@ def add_parser(sub) -> None:
     p.set_defaults(run=run)
 
 
+def scenario_from_args(args) -> Scenario:
+    """The run's :class:`~newtonform.scenario.Scenario`: ``--scenario`` (if given) overridden by the flags."""
+    given = {k: getattr(args, k) for k in RUN_KEYS if getattr(args, k) is not None}
+    given.update(stage_arguments(args, lists=False))
+    if args.scenario is None and "formation" not in given:
+        raise InputError("simulate needs --formation (or --scenario FILE.yaml)")
+    base = load_scenario(args.scenario) if args.scenario is not None else None
+    return Scenario.from_dict(given, source=FLAGS, under=base).validate()
+
+
 def run(args) -> int:
-    formation = formation_arg(args.formation, args.distance_storage)
-    stages = stage_arguments(args, lists=False)
-    seed = 0 if args.seed is None else args.seed
-    if args.graph is not None:
-        from ..graphs import with_graph
-
-        formation = with_graph(formation, args.graph, seed=seed)
-    if args.init:
-        x0 = read_positions_csv(args.init, n_robots=formation.n_robots, dim=formation.dim)
-    else:
-        x0 = random_initial_positions(
-            formation,
-            rng=seed,
-            box=(0.0, args.box),
-            world=stages.get("world"),
-            robot_radius=stages.get("robot_radius"),
-        )
-    from ..pipeline import build_pipeline
-
-    with flags_for(option_flags()):  # refuse bad options before any output
-        build_pipeline(formation, method=args.method, **stages)
+    scenario = scenario_from_args(args)  # refuses bad input before any output
     if args.animation is not None:
         from ..animation import check_animation_path
 
         check_animation_path(args.animation)
     prepare_output_dir(args.output_dir)  # checked now, created once the run has succeeded
-    traj = simulate(
-        formation,
-        x0,
-        n_steps=args.steps,
-        step_size=args.step_size,
-        method=args.method,
-        seed=seed,
-        tolerance=args.tolerance,
-        window=args.window,
-        record_every=args.record_every or default_record_every(args.steps, formation.n_robots),
-        progress=progress_enabled(args),
-        meta={
-            "seed": seed,
-            "init": args.init,
-            "box": None if args.init else args.box,
-            "step_size": args.step_size,
-            "version": __version__,
-        },
-        **stages,
-    )
+    traj = scenario.simulate(progress=progress_enabled(args))
     out = make_output_dir(args.output_dir)
     write_trajectory_csv(traj.steps, traj.positions, out / "trajectory.csv")
     write_positions_csv(traj.final_positions, out / FINAL_POSITIONS)  # what --init reads
     traj.save(out / "trajectory.npz")
     write_json(traj.summary(), out / "summary.json")
+    scenario.write(out / SCENARIO_FILE)  # runs the same simulation again: --scenario DIR/scenario.yaml
     if not args.no_figures:
         _figures(traj, out)
     else:
