@@ -269,8 +269,8 @@ def test_from_yaml_equals_constructor(tmp_path):
     ("text", "fragments"),
     [
         (
-            "methods: [consensus]\nformations: [paper-triangle]\nsteps: 10\n",
-            ["unknown key 'steps'", "n_steps"],
+            "methods: [consensus]\nformations: [paper-triangle]\nstepz: 10\n",
+            ["unknown key 'stepz'", "the nearest valid key is 'steps'", "n_steps"],
         ),
         ("methods: [consensus]\nformations: [paper-triangle]\ntrials: -3\n", ["key 'trials'", "Got -3"]),
         ("methods: [consensus]\nformations: [paper-triangle]\nboxes: [ten]\n", ["key 'boxes'", "'ten'"]),

@@ -20,6 +20,7 @@ from .graphs import with_graph
 from .laws import LAWS, WEIGHTINGS, Law, make_law
 from .navigation import NavigationResult, navigate
 from .pipeline import Pipeline, build_pipeline
+from .scenario import Scenario, load_scenario
 from .schedule import Bernoulli
 from .sensing import Sensing
 from .shapes import get_formation, list_formations
@@ -37,6 +38,7 @@ __all__ = [
     "AdaptiveHalving",
     "Bernoulli",
     "Pipeline",
+    "Scenario",
     "Sensing",
     "StepSizeRule",
     "build_pipeline",
@@ -58,6 +60,7 @@ __all__ = [
     "WEIGHTINGS",
     "get_formation",
     "list_formations",
+    "load_scenario",
     "make_law",
     "make_step_rule",
     "navigate",

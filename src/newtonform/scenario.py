@@ -47,6 +47,7 @@ __all__ = [
     "SIMULATE_ONLY_KEYS",
     "INLINE_KEYS",
     "FILE_KEYS",
+    "as_sweep_keys",
 ]
 
 #: The resolved scenario's file name in a run directory.
@@ -711,3 +712,56 @@ def load_scenario(path, **overrides) -> Scenario:
     if overrides:
         sc = Scenario.from_dict(overrides, source="load_scenario", under=sc)
     return sc.validate()
+
+
+def as_sweep_keys(data: dict, *, source: str, base_dir=None) -> dict:
+    """A sweep config's mapping with the scenario spellings of its keys made SweepSpec fields.
+
+    A sweep config is a scenario with lists where the sweep varies: ``formation``,
+    ``method``, ``step_size``, ``box``, ``steps`` and ``window`` stand for the fields
+    ``formations``, ``methods``, ``step_sizes``, ``boxes``, ``n_steps`` and
+    ``oscillation_window`` (:data:`SWEEP_FIELDS`; either spelling, not both). Relative
+    files (formation files, ``world``, ``path``) become relative to ``base_dir``.
+
+    Raises
+    ------
+    InputError
+        Both spellings of a field, a key of one run only (:data:`SIMULATE_ONLY_KEYS`),
+        or an inline formation, world or path (a sweep takes them as files).
+    """
+    base = None if base_dir is None else Path(base_dir)
+    keys = scenario_keys()
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        name = SWEEP_FIELDS.get(key, key)
+        if name in out:
+            raise InputError(
+                f"{source}: keys {_SWEEP_FIELDS_INVERSE[name]!r} and {name!r} give the same field"
+            )
+        if key in SIMULATE_ONLY_KEYS:
+            if value is None:
+                continue
+            raise InputError(
+                f"{source}: key {key!r} belongs to one run (newtonform simulate), not to a sweep, which "
+                "draws every trial's start from box and seed and records no trajectories; leave it out"
+            )
+        if value is None and key in keys and keys[key].group != "run" and keys[key].option.default is None:
+            continue  # null: the option's default
+        items = value if isinstance(value, list) else [value]
+        if key in ("formation", "formations", "world", "path"):
+            if any(isinstance(v, dict) for v in items):
+                raise InputError(
+                    f"{source}, key {key!r}: a sweep takes a {key.rstrip('s')} as a name or a file, not "
+                    "inline: write it to a YAML file and give the file's path"
+                )
+            if base is not None:
+                items = [
+                    _relative(v, base)
+                    if isinstance(v, str)
+                    and (key in ("world", "path") or Path(v).suffix.lower() in (".yaml", ".yml"))
+                    else v
+                    for v in items
+                ]
+                value = items if isinstance(value, list) else items[0]
+        out[name] = value
+    return out

@@ -28,6 +28,7 @@ from ..exceptions import InputError
 from ..formation import Formation
 from ..laws import LAWS
 from ..pipeline import option_table, registries
+from ..scenario import SWEEP_FIELDS, as_sweep_keys, nearest_key
 from ..shapes import get_formation, list_formations
 from .store import chunk_file_name
 
@@ -155,23 +156,28 @@ class SweepSpec:
 
     # -- construction from files ---------------------------------------------------
     @classmethod
-    def from_dict(cls, data, *, source: str = _WHERE) -> SweepSpec:
+    def from_dict(cls, data, *, source: str = _WHERE, base_dir=None) -> SweepSpec:
         """Build a spec from a mapping whose keys are the field names.
 
-        Errors name ``source`` (a file name) and the offending key.
+        The keys of a scenario (docs/scenarios.md) stand for the fields of the same
+        meaning (``steps`` for ``n_steps``, ``method`` for ``methods``; see
+        :func:`newtonform.scenario.as_sweep_keys`); relative files are relative to
+        ``base_dir`` when given. Errors name ``source`` (a file name) and the offending key.
         """
         if not isinstance(data, dict):
             raise InputError(
                 f"{source}: a sweep spec must be a mapping of field names to values; "
                 f"got {type(data).__name__}"
             )
+        data = as_sweep_keys(data, source=source, base_dir=base_dir)
         fields = [f.name for f in dataclasses.fields(cls) if f.name != "grid"]
         axes = grid_keys()
         unknown = [k for k in data if k not in fields and k not in axes]
         if unknown:
+            near = nearest_key(unknown[0], [*fields, *axes, *SWEEP_FIELDS])
             raise InputError(
-                f"{source}: unknown key {unknown[0]!r}; valid keys are {', '.join(fields)} and the "
-                f"axes {', '.join(axes)}"
+                f"{source}: unknown key {unknown[0]!r} (the nearest valid key is {near!r}); valid keys are "
+                f"{', '.join(fields)} and the axes {', '.join(axes)}"
             )
         data = {
             **{k: v for k, v in data.items() if k in fields},
@@ -219,10 +225,10 @@ class SweepSpec:
             raise InputError(f"{path}: not valid YAML: {first}") from None
         if isinstance(data, dict):
             numeric = {name for name, (_, opt) in option_table().items() if opt.type in (float, int)}
-            for key in ("step_sizes", "boxes", "tolerance", *numeric):
+            for key in ("step_sizes", "step_size", "boxes", "box", "tolerance", *numeric):
                 if key in data:
                     data[key] = _numeric_strings(data[key])
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(data, source=str(path), base_dir=path.parent)
 
     def to_dict(self) -> dict:
         """The fields as plain JSON-ready values (lists for tuples), the grid's axes at the top level."""
