@@ -225,6 +225,14 @@ def _error(source: str, key: str, detail: str) -> ScenarioError:
     return ScenarioError(key, f"{_place(source, key)}: {detail}", detail)
 
 
+def _same_type(exc: InputError, message: str) -> InputError:
+    """An error of ``exc``'s class (FormationError, ...) with ``message``."""
+    try:
+        return type(exc)(message)
+    except TypeError:  # a subclass with another signature
+        return InputError(message)
+
+
 def _is_file(text: str, base: Path | None) -> bool:
     p = Path(text)
     return p.suffix.lower() in (".yaml", ".yml") or ((base or Path()) / p).exists()
@@ -428,8 +436,8 @@ class Scenario:
                 takers = [n for n, c in regs[k.group].items() if any(o.name == key for o in c.options)]
                 raise self._error(
                     key,
-                    f"is an option of the {regs[k.group].label} stage {', '.join(takers)}; this scenario's "
-                    f"{STAGE_KEYWORDS[k.group].replace('_', ' ')} is {chosen!r}",
+                    f"{regs[k.group].label} {chosen!r} takes no option {key!r} (an option of "
+                    f"{', '.join(takers)})",
                 )
 
     def _error(self, key: str, detail: str) -> ScenarioError:
@@ -459,10 +467,11 @@ class Scenario:
             if _is_file(value, None):
                 return Formation.from_file(value, distance_storage=storage)
             return get_formation(value, distance_storage=storage)
-        except ScenarioError:
-            raise
         except InputError as exc:
-            raise ScenarioError("formation", str(exc), str(exc)) from None
+            origin = self.origins.get("formation", self.source)
+            if isinstance(exc, ScenarioError) or origin == FLAGS or isinstance(value, dict):
+                raise  # the message names the flag, the file or the key already
+            raise _same_type(exc, f"{_place(origin, 'formation')}: {exc}") from None
 
     @cached_property
     def formation(self):
@@ -543,15 +552,19 @@ class Scenario:
         """The :class:`~newtonform.pipeline.Pipeline` of the scenario's stages (validated)."""
         from .pipeline import build_pipeline
 
+        formation = self.formation
+        stages = self.stage_keywords()
         try:
-            return build_pipeline(self.formation, method=self.get("method"), **self.stage_keywords())
+            return build_pipeline(formation, method=self.get("method"), **stages)
         except ScenarioError:
             raise
         except InputError as exc:
             m = _OPTION_MESSAGE.fullmatch(str(exc))
             if m and m["name"] in self.values:
                 raise self._error(m["name"], m["rest"]) from None
-            raise InputError(str(exc) if self.source == FLAGS else f"{self.source}: {exc}") from None
+            if self.source == FLAGS:
+                raise
+            raise _same_type(exc, f"{self.source}: {exc}") from None
 
     @property
     def record_every(self) -> int:
