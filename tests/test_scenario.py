@@ -191,7 +191,7 @@ def test_a_bad_flag_over_a_scenario_names_the_flag(tmp_path, capsys):
     err = _error(
         ["simulate", "--scenario", str(path), "--noise-std", "-1", "--output-dir", str(tmp_path)], capsys
     )
-    assert err.startswith("newtonform: error: --noise-std: must be"), err
+    assert err.startswith("newtonform: error: --noise-std must be a number in [0, inf)"), err
     err = _error(["simulate", "--output-dir", str(tmp_path)], capsys)
     assert "--formation" in err and "--scenario" in err
 

@@ -222,7 +222,8 @@ def _place(source: str, key: str) -> str:
 
 
 def _error(source: str, key: str, detail: str) -> ScenarioError:
-    return ScenarioError(key, f"{_place(source, key)}: {detail}", detail)
+    sep = " " if source == FLAGS and detail.startswith("must") else ": "  # "--steps must be ..."
+    return ScenarioError(key, f"{_place(source, key)}{sep}{detail}", detail)
 
 
 def _same_type(exc: InputError, message: str) -> InputError:
@@ -321,11 +322,11 @@ def _check_value(opt: Option, key: str, value, source: str, base: Path | None):
         try:
             value = parse_option_text(opt, value)
         except InputError:
-            raise _error(source, key, f"must be {opt.describe_range()}; got {value!r}") from None
+            raise _error(source, key, f"must be {opt.describe_range()}. Got {value!r} instead.") from None
     try:
         value = opt.check(value, "a scenario")
     except InputError:
-        raise _error(source, key, f"must be {opt.describe_range()}; got {value!r}") from None
+        raise _error(source, key, f"must be {opt.describe_range()}. Got {value!r} instead.") from None
     if key in FILE_KEYS:
         if not value.strip():
             raise _error(source, key, "must not be empty")
