@@ -183,7 +183,8 @@ class SweepSpec:
             **{k: v for k, v in data.items() if k in fields},
             "grid": {k: v for k, v in data.items() if k in axes},
         }
-        for key in ("methods", "formations"):
+        data.setdefault("methods", [LAWS.default])  # as a scenario's method
+        for key in ("formations",):
             if key not in data:
                 raise InputError(f"{source}: missing key {key!r}")
         try:
