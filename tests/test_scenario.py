@@ -166,6 +166,7 @@ def test_init_flag_replaces_the_file_box_and_inline_values(tmp_path, capsys):
         ("formation: paper-triangle\nstep: 10\n", ["unknown key 'step'", "nearest valid key is 'steps'"]),
         ("formation: paper-triangle\nnoise_std: [0, 0.1]\n", ["key 'noise_std'", "sweep"]),
         ("formation: paper-triangle\ntrials: 10\n", ["key 'trials'", "sweep key"]),
+        ("formations: paper-triangle\nmethods: [consensus, gradient-distance]\n", ["key 'methods'", "sweep"]),
         ("formation: paper-triangle\ngain: 0.1\n", ["key 'gain'", "gradient-distance", "'newton-pairwise'"]),
         ("formation: paper-triangle\nsteps: -1\n", ["key 'steps'", "an integer in [0, inf)", "-1"]),
         ("formation: paper-triangle\ninit: [[0, 0]]\nbox: 3\n", ["key 'box'", "alternatives"]),
@@ -245,6 +246,8 @@ def test_sweep_config_spellings_lists_and_refusals(tmp_path):
         path.write_text(text)
         with pytest.raises(nf.InputError, match=fragment):
             SweepSpec.from_yaml(path)
+    path.write_text("formation: paper-triangle\nstep_rule: [fixed, adaptive]\n")  # no method: the default
+    assert SweepSpec.from_yaml(path).methods == ("newton-pairwise",)
     paper = SweepSpec.from_yaml(EXAMPLES / "sweep-paper.yaml")  # the sweep's own keys stay
     assert paper.trials == 1000 and len(paper.methods) == 5
 

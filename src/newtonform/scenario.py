@@ -292,7 +292,12 @@ def _check_layer(data, source: str, base: Path | None) -> dict:
             )
         if key in out:
             raise _error(source, key, f"given twice (as {key!r} and as {SWEEP_FIELDS[key]!r})")
-        out[key] = _check_value(keys[key].option, key, value, source, base)
+        try:
+            out[key] = _check_value(keys[key].option, key, value, source, base)
+        except ScenarioError as exc:
+            if raw_key == key:
+                raise
+            raise _error(source, raw_key, exc.detail) from None  # the spelling the file used
     if out.get("init") is not None and out.get("box") is not None:
         raise _error(
             source, "box", "init and box are alternatives (the starts are init, or random in the box)"
@@ -362,7 +367,7 @@ class Scenario:
     >>> sc = nf.Scenario.from_dict({"formation": "paper-triangle", "steps": 50, "seed": 3})
     >>> traj = sc.simulate()
     >>> traj.positions.shape
-    (51, 3, 2)
+    (51, 6, 2)
     """
 
     values: dict
