@@ -234,6 +234,15 @@ def _same_type(exc: InputError, message: str) -> InputError:
         return InputError(message)
 
 
+def _is_number(text: str) -> bool:
+    """Whether ``text`` reads as a float (YAML 1.1 reads ``1e1`` as a string)."""
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def _is_file(text: str, base: Path | None) -> bool:
     p = Path(text)
     return p.suffix.lower() in (".yaml", ".yml") or ((base or Path()) / p).exists()
@@ -322,10 +331,10 @@ def _check_value(opt: Option, key: str, value, source: str, base: Path | None):
     if value is None:
         if opt.default is None:
             return None
-        raise _error(source, key, f"must be {opt.describe_range()}; got null")
+        raise _error(source, key, f"must be {opt.describe_range()}. Got null instead.")
     if isinstance(value, str) and opt.type in (float, int, bool):
         try:
-            value = parse_option_text(opt, value)
+            value = float(value) if opt.type is int and _is_number(value) else parse_option_text(opt, value)
         except InputError:
             raise _error(source, key, f"must be {opt.describe_range()}. Got {value!r} instead.") from None
     try:
@@ -545,13 +554,18 @@ class Scenario:
                 )
             return x
         kw = self.stage_keywords()
-        return random_initial_positions(
-            f,
-            rng=self.get("seed"),
-            box=(0.0, self.get("box")),
-            world=kw.get("world"),
-            robot_radius=kw.get("robot_radius"),
-        )
+        try:
+            return random_initial_positions(
+                f,
+                rng=self.get("seed"),
+                box=(0.0, self.get("box")),
+                world=kw.get("world"),
+                robot_radius=kw.get("robot_radius"),
+            )
+        except InputError as exc:
+            if self.source == FLAGS:
+                raise
+            raise _same_type(exc, f"{self.source}: {exc}") from None
 
     @cached_property
     def pipeline(self):
