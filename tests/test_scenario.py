@@ -145,7 +145,7 @@ def test_init_flag_replaces_the_file_box_and_inline_values(tmp_path, capsys):
         "world:\n  dim: 2\n  obstacles: [{type: circle, center: [50, 50], radius: 1}]\n"
         "path:\n  waypoints: [[0, 0], [10, 0]]\nformation_speed: 0.001\n"
     )
-    x0 = [[1.0, 1.0], [4.0, 1.0], [1.0, 5.0]]
+    x0 = np.array([[1.0, 1.0], [4.0, 1.0], [1.0, 5.0]])
     sc = nf.load_scenario(path, init=x0)
     assert sc.formation.name == "right" and "box" not in sc.values
     traj = sc.simulate()

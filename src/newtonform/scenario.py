@@ -315,6 +315,10 @@ def _check_layer(data, source: str, base: Path | None) -> dict:
 
 
 def _check_value(opt: Option, key: str, value, source: str, base: Path | None):
+    if key == "init" and hasattr(value, "tolist") and not isinstance(value, str):
+        value = value.tolist()  # an array of positions
+    if key == "world" and hasattr(value, "to_dict") and hasattr(value, "obstacles"):
+        value = value.to_dict()  # a World
     if isinstance(value, dict):
         if key in ("formation", "world", "path"):
             return dict(value)
