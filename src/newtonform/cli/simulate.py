@@ -57,7 +57,7 @@ def add_parser(sub) -> None:
         help="simulate one formation run",
         description="Simulate one run and write trajectory.csv, final_positions.csv (for --init), "
         "trajectory.npz (what 'newtonform animate' "
-        "reads), summary.json and figures to DIR. Every "
+        "reads), summary.json, scenario.yaml (the run in one file, for --scenario) and figures to DIR. Every "
         "stage of the step pipeline (sensing, law, safety, vehicle, schedule, step rule) and each of "
         "its options can be set.",
     )
