@@ -6,42 +6,50 @@ from pathlib import Path
 
 from .._atomic import staged_directory
 from .._tolerances import DEFAULT_TOLERANCE
-from .._version import __version__
-from ..io import read_positions_csv, write_json, write_positions_csv, write_trajectory_csv
-from ..simulation import DEFAULT_WINDOW, random_initial_positions, simulate
+from ..exceptions import InputError
+from ..io import write_json, write_positions_csv, write_trajectory_csv
+from ..scenario import FLAGS, RECORD_BUDGET, SCENARIO_FILE, Scenario, default_record_every, load_scenario
+from ..simulation import DEFAULT_WINDOW
 from ._common import (
     add_stage_arguments,
     add_storage_argument,
-    formation_arg,
     nonneg_int,
     positive_float,
     positive_int,
     prepare_output_dir,
     stage_arguments,
 )
-from ._flags import flags_for, option_flags
 from ._progress import add_progress_argument, progress_enabled
 
 __all__ = [
     "add_parser",
     "run",
     "write_run_directory",
+    "scenario_from_args",
     "default_record_every",
     "FINAL_POSITIONS",
     "RECORD_BUDGET",
+    "RUN_KEYS",
 ]
 
 #: The last positions of a run, in the CSV format of ``--init`` (to continue the run).
 FINAL_POSITIONS = "final_positions.csv"
 
-#: Robot-steps recorded by default: a longer run records every ``ceil(steps x robots / budget)``
-#: steps (``--record-every``), so a 20,000-robot run does not store every step.
-RECORD_BUDGET = 2_000_000
-
-
-def default_record_every(n_steps: int, n_robots: int) -> int:
-    """``--record-every``'s default: the smallest K >= 1 with ``(n_steps / K) n_robots <= RECORD_BUDGET``."""
-    return max(1, -(-n_steps * n_robots // RECORD_BUDGET))
+#: The flags of a run besides the pipeline's stages: each is a scenario key (newtonform.scenario).
+RUN_KEYS = (
+    "formation",
+    "distance_storage",
+    "graph",
+    "init",
+    "box",
+    "seed",
+    "steps",
+    "step_size",
+    "tolerance",
+    "window",
+    "record_every",
+    "method",
+)
 
 
 def add_parser(sub) -> None:
@@ -52,13 +60,20 @@ def add_parser(sub) -> None:
         help="simulate one formation run",
         description="Simulate one run and write trajectory.csv, final_positions.csv (for --init), "
         "trajectory.npz (what 'newtonform animate' "
-        "reads), summary.json and figures to DIR. Every "
+        "reads), summary.json, scenario.yaml (the run in one file, for --scenario) and figures to DIR. Every "
         "stage of the step pipeline (sensing, law, safety, vehicle, schedule, step rule) and each of "
         "its options can be set.",
     )
     p.add_argument(
+        "--scenario",
+        metavar="FILE.yaml",
+        default=None,
+        help="read the run from a scenario file (keys: the flags' names with underscores; see "
+        "docs/scenarios.md); flags given as well override the file",
+    )
+    p.add_argument(
         "--formation",
-        required=True,
+        default=None,
         metavar="NAME_OR_FILE",
         help="a built-in name (see 'newtonform formations') or a YAML formation file",
     )
@@ -72,34 +87,35 @@ def add_parser(sub) -> None:
     )
     p.add_argument(
         "--method",
-        default="newton-pairwise",
+        default=None,
         choices=LAWS.names(),
         help="formation law (default: newton-pairwise)",
     )
     p.add_argument(
         "--step-size",
         type=positive_float,
-        default=0.01,
+        default=None,
         metavar="LAMBDA",
         help="step size lambda (default: 0.01)",
     )
     p.add_argument(
-        "--steps", type=nonneg_int, default=1400, metavar="N", help="number of steps (default: 1400)"
+        "--steps", type=nonneg_int, default=None, metavar="N", help="number of steps (default: 1400)"
     )
     p.add_argument(
         "--tolerance",
         type=positive_float,
-        default=DEFAULT_TOLERANCE,
+        default=None,
         help=f"convergence tolerance on the max pair error (default: {DEFAULT_TOLERANCE})",
     )
     p.add_argument(
         "--window",
         type=positive_int,
-        default=DEFAULT_WINDOW,
+        default=None,
         metavar="N",
         help=f"final steps of the steady-state error (default: {DEFAULT_WINDOW})",
     )
     add_storage_argument(p)
+    p.set_defaults(distance_storage=None)  # the scenario's default applies unless given
     p.add_argument(
         "--record-every",
         type=positive_int,
@@ -126,7 +142,7 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--box",
         type=positive_float,
-        default=10.0,
+        default=None,
         metavar="L",
         help="random starts are uniform in [0, L]^dim, outside the obstacles of --world and at least "
         "twice the robot radius apart (default: 10)",
@@ -149,54 +165,25 @@ def add_parser(sub) -> None:
     p.set_defaults(run=run)
 
 
+def scenario_from_args(args) -> Scenario:
+    """The run's :class:`~newtonform.scenario.Scenario`: ``--scenario`` (if given) overridden by the flags."""
+    given = {k: getattr(args, k) for k in RUN_KEYS if getattr(args, k) is not None}
+    given.update(stage_arguments(args, lists=False))
+    if args.scenario is None and "formation" not in given:
+        raise InputError("simulate needs --formation (or --scenario FILE.yaml)")
+    base = load_scenario(args.scenario) if args.scenario is not None else None
+    return Scenario.from_dict(given, source=FLAGS, under=base).validate()
+
+
 def run(args) -> int:
-    formation = formation_arg(args.formation, args.distance_storage)
-    stages = stage_arguments(args, lists=False)
-    seed = 0 if args.seed is None else args.seed
-    if args.graph is not None:
-        from ..graphs import with_graph
-
-        formation = with_graph(formation, args.graph, seed=seed)
-    if args.init:
-        x0 = read_positions_csv(args.init, n_robots=formation.n_robots, dim=formation.dim)
-    else:
-        x0 = random_initial_positions(
-            formation,
-            rng=seed,
-            box=(0.0, args.box),
-            world=stages.get("world"),
-            robot_radius=stages.get("robot_radius"),
-        )
-    from ..pipeline import build_pipeline
-
-    with flags_for(option_flags()):  # refuse bad options before any output
-        build_pipeline(formation, method=args.method, **stages)
+    scenario = scenario_from_args(args)  # refuses bad input before any output
     if args.animation is not None:
         from ..animation import check_animation_path
 
         check_animation_path(args.animation)
     prepare_output_dir(args.output_dir)  # checked now, created once the run has succeeded
-    traj = simulate(
-        formation,
-        x0,
-        n_steps=args.steps,
-        step_size=args.step_size,
-        method=args.method,
-        seed=seed,
-        tolerance=args.tolerance,
-        window=args.window,
-        record_every=args.record_every or default_record_every(args.steps, formation.n_robots),
-        progress=progress_enabled(args),
-        meta={
-            "seed": seed,
-            "init": args.init,
-            "box": None if args.init else args.box,
-            "step_size": args.step_size,
-            "version": __version__,
-        },
-        **stages,
-    )
-    out = write_run_directory(traj, args.output_dir, figures=not args.no_figures)
+    traj = scenario.simulate(progress=progress_enabled(args))
+    out = write_run_directory(traj, args.output_dir, figures=not args.no_figures, scenario=scenario)
     print(f"{traj.message}")
     print(f"wrote {out}")
     if args.animation is not None:
@@ -206,11 +193,12 @@ def run(args) -> int:
     return 0
 
 
-def write_run_directory(traj, output_dir, *, figures: bool = True) -> Path:
+def write_run_directory(traj, output_dir, *, figures: bool = True, scenario: Scenario | None = None) -> Path:
     """Write the files of a run into ``output_dir``, all of them or none.
 
     ``trajectory.csv``, ``final_positions.csv`` (what ``--init`` reads), ``trajectory.npz``
-    (what ``newtonform animate`` reads), ``summary.json`` and, with ``figures``, the PNG
+    (what ``newtonform animate`` reads), ``summary.json``, with ``scenario`` its
+    ``scenario.yaml`` (``--scenario DIR/scenario.yaml`` runs the same simulation again) and, with ``figures``, the PNG
     figures (without: the figures of an earlier run there are deleted, they would not show
     this run). The files are written into a staging directory and moved into
     ``output_dir`` once every one is complete (:func:`newtonform._atomic.staged_directory`):
@@ -229,6 +217,8 @@ def write_run_directory(traj, output_dir, *, figures: bool = True) -> Path:
         write_positions_csv(traj.final_positions, stage.path(FINAL_POSITIONS))
         traj.save(stage.path("trajectory.npz"))
         write_json(traj.summary(), stage.path("summary.json"))
+        if scenario is not None:
+            scenario.write(stage.path(SCENARIO_FILE))
         if figures:
             save_run_figures(traj, stage.root)
         else:
