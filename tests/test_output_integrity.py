@@ -245,9 +245,11 @@ def test_simulate_writes_the_same_files_as_before(run_dir, tmp_path):
     assert main([*SIMULATE, "--output-dir", str(out)]) == 0
     a, b = snapshot(run_dir), snapshot(out)
     assert (
-        sorted(a) == sorted(b) == ["final_positions.csv", "summary.json", "trajectory.csv", "trajectory.npz"]
+        sorted(a)
+        == sorted(b)
+        == ["final_positions.csv", "scenario.yaml", "summary.json", "trajectory.csv", "trajectory.npz"]
     )
-    for name in ("final_positions.csv", "trajectory.csv"):
+    for name in ("final_positions.csv", "scenario.yaml", "trajectory.csv"):
         assert a[name] == b[name]
     assert os.stat(out).st_mode & 0o777 == 0o777 & ~_umask()
     assert {(out / n).stat().st_mode & 0o777 for n in b} == {0o666 & ~_umask()}
