@@ -17,7 +17,16 @@ from ..exceptions import NewtonformError
 __all__ = ["main", "build_parser", "COMMAND_MODULES"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
-COMMAND_MODULES = ("simulate", "animate", "reproduce", "navigate", "formations", "sweep", "report")
+COMMAND_MODULES = (
+    "simulate",
+    "animate",
+    "reproduce",
+    "navigate",
+    "formations",
+    "sweep",
+    "report",
+    "robotarium",
+)
 
 
 class CLIError(Exception):
