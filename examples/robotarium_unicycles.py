@@ -1,16 +1,18 @@
-"""The paper's triangle on Robotarium-style unicycles, through the streaming API.
+"""The paper's triangle on the Robotarium's unicycles, through the streaming API.
 
-Six unicycle robots (the GRITSbots of the Robotarium: time step 0.033 s, top speed
-0.2 m/s, wheel radius 0.016 m, axle 0.105 m) form the paper's triangle scaled to the
-arena (side 0.9 m instead of 6). Each step:
+Six unicycle robots (the GRITSbots of the Robotarium, ``rps`` 2.1.0: time step 0.033 s,
+top speed 0.2 m/s, wheel radius 0.016 m, axle 0.11 m) form the paper's triangle scaled
+to the arena (side 0.9 m instead of 6). Each step, with
+``FormationController(..., time_step=0.033, limits=CommandLimits.robotarium())``:
 
-1. the robots' poses ``(x, y, theta)`` are measured and their *look-ahead points*
-   ``p + l [cos theta, sin theta]`` (``l = 0.05`` m) go to the
-   :class:`~newtonform.stream.FormationController`, which returns the waypoints;
+1. the robots' poses ``(x, y, theta)`` go to
+   :meth:`~newtonform.stream.FormationController.commands`, which runs the law on their
+   *look-ahead points* ``p + l [cos theta, sin theta]`` (``l = 0.05`` m);
 2. the velocity ``u = (waypoint - point) / dt`` is mapped to unicycle commands
-   ``(v, omega)`` with :func:`newtonform.vehicles.transforms.si_to_unicycle`;
-3. the commands are saturated as the Robotarium does (wheel speeds clipped to
-   ``0.2 / 0.016`` rad/s, which bounds ``v`` by 0.2 m/s and ``omega`` by 3.64 rad/s);
+   ``(v, omega)`` (:func:`newtonform.vehicles.transforms.si_to_unicycle`);
+3. the commands are limited as the Robotarium does: each wheel's speed clipped on its
+   own to ``0.2 / 0.016`` rad/s (``wheel_limit="clip-each"``, rps's ``_threshold``),
+   which bounds ``v`` by 0.2 m/s and ``omega`` by 3.64 rad/s;
 4. "the real robots" integrate the unicycle model over the time step (here: an exact
    arc step, a stand-in for the robots).
 
@@ -34,33 +36,31 @@ import sys
 import numpy as np
 
 import newtonform as nf
+from newtonform.robotarium.constants import (  # noqa: F401 (the tests read them here)
+    BASE_LENGTH,
+    MAX_LINEAR_VELOCITY,
+    MAX_WHEEL_VELOCITY,
+    TIME_STEP,
+    WHEEL_RADIUS,
+)
 from newtonform.stepping import true_stats
 from newtonform.stream import FormationController
-from newtonform.vehicles.transforms import look_ahead_point, si_to_unicycle
+from newtonform.vehicles.limits import CommandLimits
+from newtonform.vehicles.transforms import look_ahead_point
 
-#: Robotarium constants (``rps/robotarium_abc.py``).
-TIME_STEP = 0.033
-MAX_LINEAR_VELOCITY = 0.2
-WHEEL_RADIUS = 0.016
-BASE_LENGTH = 0.105
-MAX_WHEEL_VELOCITY = MAX_LINEAR_VELOCITY / WHEEL_RADIUS
+#: The Robotarium's limits: each wheel clipped on its own.
+LIMITS = CommandLimits.robotarium()
 #: The arena, ``[x_min, y_min, width, height]``.
 BOUNDARIES = (-1.6, -1.0, 3.2, 2.0)
 LOOK_AHEAD = 0.05
 
 
 def saturate(v: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Clip the wheel speeds of ``(v, omega)`` (shape ``(n_robots,)``) to the Robotarium's limit.
+    """Clip each wheel speed of ``(v, omega)`` (shape ``(n_robots,)``) to the Robotarium's limit.
 
-    Returns the saturated ``v``, ``omega`` and a bool ``(n_robots,)``: which robots saturated.
+    Returns the limited ``v``, ``omega`` and a bool ``(n_robots,)``: which robots saturated.
     """
-    left = (v - omega * BASE_LENGTH / 2) / WHEEL_RADIUS
-    right = (v + omega * BASE_LENGTH / 2) / WHEEL_RADIUS
-    scale = np.maximum(1.0, np.maximum(np.abs(left), np.abs(right)) / MAX_WHEEL_VELOCITY)
-    left, right = left / scale, right / scale
-    v = WHEEL_RADIUS * (left + right) / 2
-    omega = WHEEL_RADIUS * (right - left) / BASE_LENGTH
-    return v, omega, scale > 1.0
+    return LIMITS.apply(v, omega)
 
 
 def unicycle_step(poses: np.ndarray, v: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
@@ -99,18 +99,16 @@ def run(n_steps: int = 3000, *, rng=0, step_size: float = 0.005, tolerance: floa
     ``poses`` ``(n_robots, 3)`` and the controller's ``trajectory`` of the look-ahead points.
     """
     f = arena_formation()
-    ctrl = FormationController(f, step_size=step_size, step_rule="adaptive", tolerance=tolerance)
+    ctrl = FormationController(
+        f, step_size=step_size, step_rule="adaptive", tolerance=tolerance, time_step=TIME_STEP, limits=LIMITS
+    )
     poses = initial_poses(f.n_robots, rng)
     saturated = 0
     steps = 0
     for _ in range(n_steps):
-        points = look_ahead_point(poses[:, :2], poses[:, 2], LOOK_AHEAD)
-        waypoints = ctrl.step(points)
+        v, omega, clipped = ctrl.commands(poses)
         if ctrl.converged:
             break
-        u = (waypoints - points) / TIME_STEP
-        v, omega = si_to_unicycle(u, poses[:, 2], LOOK_AHEAD)
-        v, omega, clipped = saturate(v, omega)
         saturated += int(clipped.sum())
         poses = unicycle_step(poses, v, omega, TIME_STEP)
         steps += 1

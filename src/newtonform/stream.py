@@ -68,6 +68,15 @@ class FormationController:
         many consecutive steps to count as converged (1 step otherwise).
     record : bool, default True
         Keep every step's positions and step sizes, for :meth:`trajectory`.
+    time_step : float, optional
+        The time of one step (e.g. 0.033 s on the Robotarium), for :meth:`commands`: a
+        move of ``lambda_i`` per step is a speed of ``lambda_i / time_step``.
+    limits : newtonform.vehicles.limits.CommandLimits, optional
+        Speed, turn-rate and wheel-speed limits of unicycle robots, and how a wheel
+        limit is met (``wheel_limit="clip-each"``: each wheel clipped on its own, as the
+        Robotarium does; ``"scale-both"``: both scaled by one factor, keeping the
+        direction), for :meth:`commands`; ``CommandLimits.robotarium()`` gives the
+        Robotarium's. Default: no limits.
     **options
         Options of any stage (``weighting``, ``noise_std``, ``delay_steps``,
         ``update_prob``, ...).
@@ -100,9 +109,19 @@ class FormationController:
         tolerance: float = DEFAULT_TOLERANCE,
         window: int = DEFAULT_WINDOW,
         record: bool = True,
+        time_step: float | None = None,
+        limits=None,
         **options,
     ):
         where = "FormationController"
+        from .vehicles.limits import CommandLimits
+
+        self.time_step = (
+            None if time_step is None else check_float(time_step, "time_step", where, low=0.0, low_open=True)
+        )
+        if limits is not None and not isinstance(limits, CommandLimits):
+            raise InputError(f"{where}: limits must be a CommandLimits; got {type(limits).__name__}")
+        self.limits = CommandLimits() if limits is None else limits
         self._f = _resolve_formation(formation)
         self._batch = n_trials is not None
         self._n_trials = 1 if n_trials is None else check_int(n_trials, "n_trials", where, low=1)
@@ -261,6 +280,40 @@ class FormationController:
         waypoints = x + disp
         self._last = (x, waypoints, disp)
         return waypoints if self._batch else waypoints[0]
+
+    def commands(self, poses):
+        """One step for unicycle robots at ``poses``: their limited commands ``(v, omega)``.
+
+        The law runs on the robots' look-ahead points ``c + l [cos theta, sin theta]``
+        (``l = limits.look_ahead``); the move it asks of each point becomes the velocity
+        ``move / time_step``, the commands that give the point that velocity (the
+        Robotarium's projection map), limited by :attr:`limits`. Needs ``time_step``.
+
+        Parameters
+        ----------
+        poses : array_like, shape (n_robots, 3) or (n_trials, n_robots, 3)
+            Each robot's centre and heading ``(x, y, theta)``.
+
+        Returns
+        -------
+        speed, turn_rate : ndarray, shape (n_robots,) or (n_trials, n_robots)
+            ``v`` (length per time) and ``omega`` (rad per time), within the limits.
+        saturated : ndarray of bool, same shape
+            Where a limit changed the commands.
+        """
+        from .vehicles.limits import unicycle_commands
+        from .vehicles.transforms import look_ahead_point
+
+        if self.time_step is None:
+            raise InputError("FormationController.commands needs time_step (the time of one step)")
+        f = self._f
+        if f.dim != 2:
+            raise InputError(f"FormationController.commands drives planar robots; the formation is {f.dim}-D")
+        shape = (self._n_trials, f.n_robots, 3) if self._batch else (f.n_robots, 3)
+        p = check_array(poses, "poses", "FormationController.commands", shape=shape)
+        points = look_ahead_point(p[..., :2], p[..., 2], self.limits.look_ahead)
+        waypoints = self.step(points)
+        return unicycle_commands(p, waypoints, self.time_step, self.limits)
 
     def run(self, initial_positions, n_steps: int | None = None) -> Generator[np.ndarray, object, None]:
         """A generator of waypoints; send it the measured positions of each step.

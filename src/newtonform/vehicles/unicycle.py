@@ -13,7 +13,9 @@ commands are then limited (:func:`limit_commands`): ``|v| <= max_speed``,
 max_wheel_speed``; when a limit binds, ``v`` and ``omega`` are scaled down
 together by the one factor that meets every limit, so the ratio of the wheel
 speeds and the direction of the point's motion are kept (the point moves less,
-never elsewhere), and the command counts as saturated. The robot then moves
+never elsewhere), and the command counts as saturated (``wheel_limit="scale-both"``; the
+Robotarium clips each wheel on its own instead, ``limit_commands(...,
+wheel_limit="clip-each")``, which the vehicle does not offer). The robot then moves
 with the constant commands for ``time_step`` along the exact arc
 (:func:`integrate_unicycle`). Over a finite step the heading turns, so the point
 lands about ``(|v| + l |omega|) |omega| dt^2 / 2`` from its waypoint even without
@@ -42,7 +44,7 @@ from ._options import TIME_STEP
 from .base import Vehicle, VehicleState, _fresh
 from .transforms import look_ahead_point, si_to_unicycle
 
-__all__ = ["Unicycle", "limit_commands", "integrate_unicycle", "wrap_angle"]
+__all__ = ["Unicycle", "WHEEL_LIMITS", "limit_commands", "integrate_unicycle", "wrap_angle"]
 
 #: Below this half turn per step the arc's chord factor sin(h)/h is its Taylor series.
 _SMALL_TURN = 1e-4
@@ -54,6 +56,14 @@ def wrap_angle(theta: np.ndarray) -> np.ndarray:
     return theta - two_pi * np.floor((theta + math.pi) / two_pi)
 
 
+#: Choices of ``wheel_limit`` (:func:`limit_commands`): how a wheel-speed limit is met.
+#: ``scale-both`` scales ``v`` and ``omega`` down by one factor (the wheels' ratio and the
+#: direction of motion are kept: newtonform's rule); ``clip-each`` clips each wheel's speed
+#: on its own (the Robotarium's ``rps`` thresholding, ``ARobotarium._threshold``: the robot
+#: may turn more or less than asked).
+WHEEL_LIMITS = ("scale-both", "clip-each")
+
+
 def limit_commands(
     speed: np.ndarray,
     turn_rate: np.ndarray,
@@ -62,23 +72,61 @@ def limit_commands(
     max_turn_rate: float,
     wheel_base: float,
     max_wheel_speed: float,
+    wheel_limit: str = "scale-both",
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Commands ``(v, omega)`` (same shapes) scaled down together to meet every limit.
+    """Commands ``(v, omega)`` (same shapes) limited in speed, turn rate and wheel speed.
 
-    The factor is ``min(1, max_speed / |v|, max_turn_rate / |omega|,
-    max_wheel_speed / max(|v + omega b / 2|, |v - omega b / 2|))`` with ``b =
-    wheel_base`` (Robotarium-style: both wheels slow down by the same factor).
+    ``wheel_limit="scale-both"`` (the default, what the ``unicycle`` vehicle does): ``v``
+    and ``omega`` are multiplied by the one factor ``min(1, max_speed / |v|,
+    max_turn_rate / |omega|, max_wheel_speed / max(|v + omega b / 2|, |v - omega b /
+    2|))`` with ``b = wheel_base``: both wheels slow down together, so the direction of
+    the motion is kept.
+
+    ``wheel_limit="clip-each"``: as the Robotarium's simulator ``rps`` does, each wheel's
+    rim speed ``v -+ omega b / 2`` is clipped to ``[-max_wheel_speed, max_wheel_speed]``
+    on its own and the commands are rebuilt from the clipped wheels; then ``v`` and
+    ``omega`` are clipped to their own limits (``rps`` has none beyond the wheels').
+    With ``max_wheel_speed = 0.2`` m/s (``rps``'s ``MAX_WHEEL_VELOCITY * WHEEL_RADIUS``)
+    and ``wheel_base = 0.11`` m this equals ``rps``'s ``_threshold``.
+
+    Parameters
+    ----------
+    speed, turn_rate : ndarray
+        ``v`` (length per time) and ``omega`` (rad per time), any shape.
+    max_speed, max_turn_rate, max_wheel_speed : float
+        The limits (``inf`` for none); wheel speeds are rim speeds (length per time).
+    wheel_base : float
+        The distance between the wheels.
+    wheel_limit : {"scale-both", "clip-each"}
 
     Returns
     -------
     speed, turn_rate : ndarray
         The limited commands.
     saturated : ndarray of bool
-        Where the factor is below 1.
+        Where a limit changed the commands.
     """
+    if wheel_limit not in WHEEL_LIMITS:
+        raise InputError(
+            f"The 'wheel_limit' parameter of limit_commands must be one of "
+            f"{', '.join(map(repr, WHEEL_LIMITS))}. Got {wheel_limit!r} instead."
+        )
     v = np.asarray(speed, dtype=float)
     w = np.asarray(turn_rate, dtype=float)
-    wheel = np.maximum(np.abs(v + 0.5 * wheel_base * w), np.abs(v - 0.5 * wheel_base * w))
+    half = 0.5 * wheel_base
+    if wheel_limit == "clip-each":
+        left = np.clip(v - half * w, -max_wheel_speed, max_wheel_speed)
+        right = np.clip(v + half * w, -max_wheel_speed, max_wheel_speed)
+        v2 = np.clip(0.5 * (left + right), -max_speed, max_speed)
+        w2 = np.clip((right - left) / wheel_base, -max_turn_rate, max_turn_rate)
+        saturated = (np.abs(v - half * w) > max_wheel_speed) | (np.abs(v + half * w) > max_wheel_speed)
+        saturated |= (np.abs(0.5 * (left + right)) > max_speed) | (
+            np.abs((right - left) / wheel_base) > max_turn_rate
+        )
+        v2 = np.where(saturated, v2, v)
+        w2 = np.where(saturated, w2, w)
+        return v2, w2, saturated
+    wheel = np.maximum(np.abs(v + half * w), np.abs(v - half * w))
     with np.errstate(divide="ignore"):
         factor = np.minimum(
             np.minimum(max_speed / np.abs(v), max_turn_rate / np.abs(w)), max_wheel_speed / wheel
