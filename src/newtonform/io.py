@@ -8,7 +8,9 @@
       distances: [[0, 6, 6], [6, 0, 6], [6, 6, 0]]
       edges: [[0, 1], [1, 2]] # optional, complete graph if omitted
 
-* Initial-position CSV: header ``x1,x2[,x3...]``, one row per robot in index order.
+* Initial-position CSV: header ``x1,x2[,x3...]``, one row per robot in index order;
+  :func:`read_initial_state_csv` also takes a last column ``heading`` (radians, each
+  unicycle's heading at step 0).
 * Trajectory CSV: header ``step,robot,x1,x2[,...]``, one row per robot per
   recorded step; floats are written with ``repr`` so they read back exactly.
 """
@@ -27,6 +29,7 @@ from .formation import Formation
 __all__ = [
     "read_formation_file",
     "read_positions_csv",
+    "read_initial_state_csv",
     "write_positions_csv",
     "write_trajectory_csv",
     "read_trajectory_csv",
@@ -47,17 +50,8 @@ def read_formation_file(path) -> Formation:
     return Formation.from_file(path)
 
 
-def read_positions_csv(path, *, n_robots: int | None = None, dim: int | None = None) -> np.ndarray:
-    """Read positions ``(n_robots, dim)`` from a CSV with header ``x1,x2[,...]``.
-
-    Raises
-    ------
-    InputError
-        Naming the file and line: missing file, bad header, a non-number or
-        non-finite cell, a wrong number of robots or coordinates.
-    """
-    path = Path(path)
-    where = f"positions file {str(path)!r}"
+def _read_number_table(path: Path, where: str, last: str | None = None) -> tuple[list[str], np.ndarray]:
+    """The header and the finite numbers of a positions CSV; ``last`` may end the header."""
     try:
         with path.open(newline="", encoding="utf-8") as fh:
             rows = [r for r in csv.reader(fh) if any(c.strip() for c in r)]
@@ -68,13 +62,13 @@ def read_positions_csv(path, *, n_robots: int | None = None, dim: int | None = N
     if not rows:
         raise InputError(f"{where} is empty; expected a header x1,x2[,...] and one row per robot")
     header = [h.strip() for h in rows[0]]
-    want = [f"x{k + 1}" for k in range(len(header))]
-    if header != want or len(header) < 1:
+    coords = header[:-1] if last is not None and header and header[-1] == last else header
+    want = [f"x{k + 1}" for k in range(len(coords))]
+    if coords != want or len(coords) < 1:
+        tail = f"[,{last}]" if last else ""
         raise InputError(
-            f"{where}: header must be {','.join(want[: max(2, len(header))])}; got {','.join(header)}"
+            f"{where}: header must be {','.join(want[: max(2, len(coords))])}{tail}; got {','.join(header)}"
         )
-    if dim is not None and len(header) != dim:
-        raise InputError(f"{where} has {len(header)} coordinate column(s); the formation is {dim}-D")
     out = np.empty((len(rows) - 1, len(header)))
     for r, row in enumerate(rows[1:]):
         if len(row) != len(header):
@@ -87,9 +81,59 @@ def read_positions_csv(path, *, n_robots: int | None = None, dim: int | None = N
             if not np.isfinite(v):
                 raise InputError(f"{where}, line {r + 2}: {cell.strip()!r} is not finite")
             out[r, c] = v
-    if n_robots is not None and out.shape[0] != n_robots:
-        raise InputError(f"{where} has {out.shape[0]} robot row(s); the formation has {n_robots} robots")
+    return header, out
+
+
+def _check_counts(where: str, n_coords: int, n_rows: int, n_robots, dim) -> None:
+    if dim is not None and n_coords != dim:
+        raise InputError(f"{where} has {n_coords} coordinate column(s); the formation is {dim}-D")
+    if n_robots is not None and n_rows != n_robots:
+        raise InputError(f"{where} has {n_rows} robot row(s); the formation has {n_robots} robots")
+
+
+def read_positions_csv(path, *, n_robots: int | None = None, dim: int | None = None) -> np.ndarray:
+    """Read positions ``(n_robots, dim)`` from a CSV with header ``x1,x2[,...]``.
+
+    Raises
+    ------
+    InputError
+        Naming the file and line: missing file, bad header, a non-number or
+        non-finite cell, a wrong number of robots or coordinates.
+    """
+    path = Path(path)
+    where = f"positions file {str(path)!r}"
+    header, out = _read_number_table(path, where)
+    _check_counts(where, len(header), out.shape[0], n_robots, dim)
     return out
+
+
+def read_initial_state_csv(
+    path, *, n_robots: int | None = None, dim: int | None = None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Read initial positions and, optionally, headings from a CSV.
+
+    The header is ``x1,x2[,x3...]`` (:func:`read_positions_csv`) or the same followed by
+    ``heading``: each robot's heading at step 0 in radians, for unicycles.
+
+    Returns
+    -------
+    positions : ndarray, shape (n_robots, dim)
+    headings : ndarray, shape (n_robots,), or None
+        None when the file has no ``heading`` column.
+
+    Raises
+    ------
+    InputError
+        As :func:`read_positions_csv`, naming the file and line.
+    """
+    path = Path(path)
+    where = f"positions file {str(path)!r}"
+    header, out = _read_number_table(path, where, last="heading")
+    if header[-1] != "heading":
+        _check_counts(where, len(header), out.shape[0], n_robots, dim)
+        return out, None
+    _check_counts(where, len(header) - 1, out.shape[0], n_robots, dim)
+    return np.ascontiguousarray(out[:, :-1]), out[:, -1].copy()
 
 
 def write_positions_csv(positions: np.ndarray, path) -> Path:

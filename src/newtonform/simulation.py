@@ -220,6 +220,7 @@ def simulate_batch(
     progress: bool | str = False,
     meta: list | None = None,
     check_rigidity: bool = True,
+    initial_headings=None,
     **options,
 ) -> BatchResult:
     """Simulate ``n_trials`` independent runs at once.
@@ -269,6 +270,11 @@ def simulate_batch(
         ``range_noise_std``, ``delay_steps``, ``loss_prob``, ``sensing_radius``
         (sensing), ``update_prob`` (schedule), ...
 
+    initial_headings : array_like, shape (n_robots,) or (n_trials, n_robots), optional
+        Each robot's heading at step 0 in radians, for vehicles with headings
+        (``unicycle``); one row for every trial, or a row per trial. Without it the
+        vehicle's ``initial_heading`` option (one heading for all) or its random draw
+        applies; giving both is an error.
     check_rigidity : bool, default True
         Warn (:class:`~newtonform.exceptions.NonRigidFormationWarning`, once per
         call) when the formation's graph is not infinitesimally rigid at its template
@@ -306,6 +312,7 @@ def simulate_batch(
         **options,
     )
     pipe.vehicle.check_dim(f.dim)
+    headings = _initial_headings(initial_headings, pipe, n_trials, f.n_robots, where)
     scene = _scene(pipe, f, x, n_steps)
     f = scene.formation
     keys = trial_keys(seed, n_trials) if pipe.draws_random_numbers else np.zeros(n_trials, dtype=np.uint64)
@@ -352,7 +359,9 @@ def simulate_batch(
                 update_prob=compiled["schedule"],
                 keys=keys,
                 vehicle=compiled["vehicle"],
-                vehicle_state=None if compiled["vehicle"] == 0 else pipe.vehicle.init_state(x, keys),
+                vehicle_state=None
+                if compiled["vehicle"] == 0
+                else _init_vehicle_state(pipe.vehicle, x, keys, headings),
             )
             arrays = dict(
                 headings=run.headings,
@@ -370,7 +379,7 @@ def simulate_batch(
                 **_no_scene_stats(n_trials),
             )
         else:
-            arrays = _run_numpy(pipe, f, x, lam, keys, n_steps, rec_steps, tail, bar, scene)
+            arrays = _run_numpy(pipe, f, x, lam, keys, n_steps, rec_steps, tail, bar, scene, headings)
     finally:
         if bar is not None:
             bar.close()
@@ -386,6 +395,42 @@ def simulate_batch(
         meta=list(meta) if meta is not None else [{} for _ in range(n_trials)],
         **arrays,
     )
+
+
+def _initial_headings(value, pipe: Pipeline, n_trials: int, n_robots: int, where: str):
+    """``initial_headings`` checked and broadcast to ``(n_trials, n_robots)``, or None."""
+    if value is None:
+        return None
+    vehicle = pipe.vehicle
+    if "headings" not in getattr(vehicle, "records", ()):
+        raise InputError(
+            f"The 'initial_headings' parameter of {where} needs a vehicle with headings (unicycle); "
+            f"the vehicle is {vehicle.name!r}"
+        )
+    if vehicle.values.get("initial_heading") is not None:
+        raise InputError(
+            f"{where}: give initial_headings (one per robot) or the option initial_heading (one for all), "
+            "not both"
+        )
+    a = np.asarray(value, dtype=float) if not isinstance(value, str) else None
+    if a is None or a.shape not in ((n_robots,), (n_trials, n_robots)) or not np.all(np.isfinite(a)):
+        shape = (
+            "not an array"
+            if a is None
+            else f"shape {a.shape}" + ("" if np.all(np.isfinite(a)) else ", not finite")
+        )
+        raise InputError(
+            f"The 'initial_headings' parameter of {where} must be finite radians of shape ({n_robots},) "
+            f"or ({n_trials}, {n_robots}); got {shape}"
+        )
+    return np.broadcast_to(a, (n_trials, n_robots)).copy()
+
+
+def _init_vehicle_state(vehicle, x, keys, headings):
+    """The vehicle's state at step 0, with the given headings when there are any."""
+    if headings is None:
+        return vehicle.init_state(x, keys)
+    return vehicle.init_state(x, keys, headings=headings)
 
 
 @dataclass(frozen=True)
@@ -507,7 +552,17 @@ class _Contacts:
 
 
 def _run_numpy(
-    pipe: Pipeline, f: Formation, x, lam, keys, n_steps: int, rec_steps, tail: int, bar, scene: _Scene
+    pipe: Pipeline,
+    f: Formation,
+    x,
+    lam,
+    keys,
+    n_steps: int,
+    rec_steps,
+    tail: int,
+    bar,
+    scene: _Scene,
+    headings=None,
 ) -> dict:
     """The step loop in NumPy, with each stage's NumPy reference (see the module docstring)."""
     n_trials = x.shape[0]
@@ -536,7 +591,7 @@ def _run_numpy(
     if tail_positions is not None and n_steps == tail:
         tail_positions[:, 0] = x
     vehicle = pipe.vehicle
-    state = vehicle.init_state(x, keys)
+    state = _init_vehicle_state(vehicle, x, keys, headings)
     records = _vehicle_records(state, len(rec_steps))
     x = state.points
     stepper = Stepper(
@@ -653,7 +708,8 @@ def simulate(
         Metadata stored with the trajectory (seed, ...).
     **options
         The other stages (``sensing``, ``safety``, ``vehicle``, ``schedule``,
-        ``step_rule``, ``window``) and options of any stage, as in :func:`simulate_batch`.
+        ``step_rule``, ``window``), ``initial_headings`` (shape ``(n_robots,)``, radians,
+        for unicycles) and options of any stage, as in :func:`simulate_batch`.
 
     Returns
     -------

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from .._tolerances import DEFAULT_TOLERANCE
 from .._version import __version__
-from ..io import read_positions_csv, write_json, write_positions_csv, write_trajectory_csv
+from ..io import read_initial_state_csv, write_json, write_positions_csv, write_trajectory_csv
 from ..simulation import DEFAULT_WINDOW, random_initial_positions, simulate
 from ._common import (
     add_stage_arguments,
@@ -104,7 +104,8 @@ def add_parser(sub) -> None:
         "--init",
         metavar="FILE.csv",
         help="initial positions: header x1,x2[,x3...], one row per robot in index order (such as "
-        "DIR/final_positions.csv of an earlier run, to continue it)",
+        "DIR/final_positions.csv of an earlier run, to continue it); a last column 'heading' gives "
+        "each unicycle's heading at step 0 in radians",
     )
     p.add_argument(
         "--seed",
@@ -148,8 +149,9 @@ def run(args) -> int:
         from ..graphs import with_graph
 
         formation = with_graph(formation, args.graph, seed=seed)
+    headings = None
     if args.init:
-        x0 = read_positions_csv(args.init, n_robots=formation.n_robots, dim=formation.dim)
+        x0, headings = read_initial_state_csv(args.init, n_robots=formation.n_robots, dim=formation.dim)
     else:
         x0 = random_initial_positions(
             formation,
@@ -185,6 +187,7 @@ def run(args) -> int:
             "step_size": args.step_size,
             "version": __version__,
         },
+        **({} if headings is None else {"initial_headings": headings}),
         **stages,
     )
     out = make_output_dir(args.output_dir)

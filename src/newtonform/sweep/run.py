@@ -205,6 +205,7 @@ def run_trials(spec: SweepSpec, cell: int | SweepCell, trials):
         record_every=None,
         tail=spec.oscillation_window,
         check_rigidity=False,  # run_sweep checks each formation once
+        initial_headings=np.asarray(spec.initial_headings) if spec.initial_headings else None,
         **cell.options,
     )
     keys = [seed_key(spec, cell.formation_index, t) for t in trials]

@@ -82,6 +82,11 @@ class SweepSpec:
         Final steps over which the ``oscillation`` and steady-state error metrics
         are measured (the whole run when it has fewer steps), and over which a
         run with noisy sensing must stay below tolerance to count as converged.
+    initial_headings : sequence of float, default ()
+        Each robot's heading at step 0 in radians, the same in every trial (unicycles
+        only: the grid's ``vehicle`` must be ``unicycle``; every formation must have
+        that many robots). Empty: the vehicle's ``initial_heading`` option or its random
+        draw per trial.
     grid : mapping, default {}
         Further axes: stage choices (``step_rule: [fixed, adaptive]``,
         ``sensing``, ``safety``, ``vehicle``, ``schedule``) and options of any stage
@@ -100,6 +105,7 @@ class SweepSpec:
     seed: int = 0
     chunk_size: int = 500
     oscillation_window: int = 100
+    initial_headings: tuple[float, ...] = ()
     grid: dict = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
@@ -115,6 +121,7 @@ class SweepSpec:
             "seed": lambda v, k: check_int(v, k, _WHERE, low=0),
             "chunk_size": lambda v, k: check_int(v, k, _WHERE, low=1),
             "oscillation_window": lambda v, k: check_int(v, k, _WHERE, low=1),
+            "initial_headings": _headings,
         }
         for key, check in checks.items():
             try:
@@ -127,7 +134,33 @@ class SweepSpec:
         resolved = tuple(_resolve_formation(n) for n in _expand_formations(self.formations, self.sizes))
         _check_distinct_names([f.name for f in resolved])
         object.__setattr__(self, "_formations", resolved)
+        self._check_headings()
         self._check_size()
+
+    def _check_headings(self) -> None:
+        """Per-robot headings need unicycles and formations of as many robots."""
+        if not self.initial_headings:
+            return
+        vehicles = self.grid.get("vehicle", ("single-integrator",))
+        if any(v != "unicycle" for v in vehicles):
+            raise SpecError(
+                "initial_headings",
+                f"The 'initial_headings' parameter of {_WHERE} needs vehicle: unicycle; "
+                f"the vehicles are {', '.join(vehicles)}",
+            )
+        if "initial_heading" in self.grid:
+            raise SpecError(
+                "initial_headings",
+                f"{_WHERE}: give initial_headings (one per robot) or initial_heading (one for all), not both",
+            )
+        n = len(self.initial_headings)
+        for f in self._formations:
+            if f.n_robots != n:
+                raise SpecError(
+                    "initial_headings",
+                    f"The 'initial_headings' parameter of {_WHERE} has {n} headings; "
+                    f"formation {f.name!r} has {f.n_robots} robots",
+                )
 
     def _check_size(self) -> None:
         """Refuse a sweep whose positions would overflow or whose chunk list would not fit in memory."""
@@ -219,7 +252,7 @@ class SweepSpec:
             raise InputError(f"{path}: not valid YAML: {first}") from None
         if isinstance(data, dict):
             numeric = {name for name, (_, opt) in option_table().items() if opt.type in (float, int)}
-            for key in ("step_sizes", "boxes", "tolerance", *numeric):
+            for key in ("step_sizes", "boxes", "tolerance", "initial_headings", *numeric):
                 if key in data:
                     data[key] = _numeric_strings(data[key])
         return cls.from_dict(data, source=str(path))
@@ -471,6 +504,12 @@ def _sizes(value, key: str) -> tuple[str, ...]:
                 f"'RxC' strings for grid-RxC). Got {v!r}."
             )
     return _distinct(out, key)
+
+
+def _headings(value, key: str) -> tuple[float, ...]:
+    if value is None or (isinstance(value, (list, tuple)) and not value):
+        return ()
+    return tuple(check_float(v, key, _WHERE) for v in _items(value, key))
 
 
 def _positive_floats(value, key: str) -> tuple[float, ...]:

@@ -245,11 +245,18 @@ class Unicycle(Vehicle):
         u = uniform(keys[:, None], 0, np.arange(n_robots)[None, :], 0, STREAM_HEADING)
         return wrap_angle(2.0 * math.pi * u - math.pi)
 
-    def init_state(self, positions: np.ndarray, keys: np.ndarray) -> VehicleState:
-        """Centres ``positions`` ``(n_trials, n_robots, 2)``, headings from :meth:`initial_headings`."""
+    def init_state(self, positions: np.ndarray, keys: np.ndarray, headings=None) -> VehicleState:
+        """Centres ``positions`` ``(n_trials, n_robots, 2)`` and their headings at step 0.
+
+        ``headings`` ``(n_trials, n_robots)`` (radians, wrapped to ``[-pi, pi)``) gives each
+        robot's own; without it they come from :meth:`initial_headings`.
+        """
         centre = np.array(positions, dtype=float)
         self.check_dim(centre.shape[-1])
-        heading = self.initial_headings(keys, centre.shape[1])
+        if headings is None:
+            heading = self.initial_headings(keys, centre.shape[1])
+        else:
+            heading = wrap_angle(np.array(np.broadcast_to(headings, centre.shape[:2]), dtype=float))
         return _fresh(look_ahead_point(centre, heading, self.look_ahead), centre, heading=heading)
 
     def kernel(self):
