@@ -205,7 +205,7 @@ def simulate_batch(
     initial_positions,
     *,
     n_steps: int,
-    step_size=0.01,
+    step_size=None,
     method="newton-pairwise",
     sensing=None,
     safety=None,
@@ -221,6 +221,8 @@ def simulate_batch(
     meta: list | None = None,
     check_rigidity: bool = True,
     initial_headings=None,
+    time_step: float | None = None,
+    speed=None,
     **options,
 ) -> BatchResult:
     """Simulate ``n_trials`` independent runs at once.
@@ -233,7 +235,7 @@ def simulate_batch(
     n_steps : int
         Number of steps, ``>= 0``.
     step_size : float or array_like, shape (n_robots,) or (n_trials, n_robots)
-        Initial ``lambda_i > 0`` (eq. 15), default 0.01 as in the paper.
+        Initial ``lambda_i > 0`` (eq. 15), a length per step, default 0.01 as in the paper.
     method : str or Law
         A registered law (``newton-pairwise``, ``newton-single``, ``gradient-squared``,
         ...; ``newtonform.LAWS``) or a law already bound to ``formation``.
@@ -275,6 +277,19 @@ def simulate_batch(
         (``unicycle``); one row for every trial, or a row per trial. Without it the
         vehicle's ``initial_heading`` option (one heading for all) or its random draw
         applies; giving both is an error.
+    time_step : float, optional
+        The time of one step (``dt``, e.g. 0.033 s on the Robotarium). It changes units,
+        not the run: the vehicle's ``time_step`` option is set to it (so its speed, turn
+        rate, wheel and acceleration limits are per this time: m/s with metres and
+        seconds), ``speed`` may replace ``step_size``, and the results expose times and
+        speeds (:attr:`BatchResult.time_step`, ``Trajectory.times``, ``Trajectory.speeds``,
+        ``Trajectory.convergence_time``). Lengths stay in the formation's units; ``n_steps``,
+        the laws' gains (``robust_gain``, ``gain``: per step), the step rule, the safety
+        filter's per-step gain and the tolerance are unchanged (a gain ``k`` per second is
+        ``k * time_step`` per step). Default: none (times are steps).
+    speed : float or array_like, shape (n_robots,) or (n_trials, n_robots), optional
+        With ``time_step``: each robot's top speed (length per time) instead of
+        ``step_size``; ``step_size = speed * time_step``.
     check_rigidity : bool, default True
         Warn (:class:`~newtonform.exceptions.NonRigidFormationWarning`, once per
         call) when the formation's graph is not infinitesimally rigid at its template
@@ -299,7 +314,8 @@ def simulate_batch(
     n_trials = x.shape[0]
     if n_trials < 1:
         raise InputError(f"The 'initial_positions' parameter of {where} needs at least one trial.")
-    lam = _step_sizes(step_size, n_trials, f.n_robots, where)
+    dt = None if time_step is None else check_float(time_step, "time_step", where, low=0.0, low_open=True)
+    lam = _step_sizes(_step_size_from_speed(step_size, speed, dt, where), n_trials, f.n_robots, where)
     _check_reach(x, lam, n_steps, where)
     pipe = build_pipeline(
         f,
@@ -311,6 +327,24 @@ def simulate_batch(
         step_rule=step_rule,
         **options,
     )
+    if dt is not None and any(o.name == "time_step" for o in pipe.vehicle.options):
+        if isinstance(vehicle, str) or vehicle is None:
+            pipe = build_pipeline(
+                f,
+                method=method,
+                sensing=sensing,
+                safety=safety,
+                vehicle=vehicle,
+                schedule=schedule,
+                step_rule=step_rule,
+                time_step=dt,
+                **options,
+            )
+        elif pipe.vehicle.values["time_step"] != dt:
+            raise InputError(
+                f"{where}: time_step={dt:g} differs from the vehicle object's time_step="
+                f"{pipe.vehicle.values['time_step']:g}"
+            )
     pipe.vehicle.check_dim(f.dim)
     headings = _initial_headings(initial_headings, pipe, n_trials, f.n_robots, where)
     scene = _scene(pipe, f, x, n_steps)
@@ -387,7 +421,7 @@ def simulate_batch(
         formation=f,
         method=pipe.law.name,
         config=pipe.law.config,
-        params={**pipe.params(), "robot_radius": f.robot_radius},
+        params={**pipe.params(), "robot_radius": f.robot_radius, **({} if dt is None else {"time_step": dt})},
         tolerance=tolerance,
         window=window,
         stochastic=pipe.is_stochastic,
@@ -684,7 +718,7 @@ def simulate(
     initial_positions,
     *,
     n_steps: int,
-    step_size=0.01,
+    step_size=None,
     method="newton-pairwise",
     seed=None,
     tolerance: float = DEFAULT_TOLERANCE,
@@ -700,7 +734,8 @@ def simulate(
     formation : Formation or str
     initial_positions : array_like, shape (n_robots, dim)
     n_steps, step_size, method, tolerance, record_every, progress
-        As in :func:`simulate_batch`; ``step_size`` is a float or ``(n_robots,)``.
+        As in :func:`simulate_batch`; ``step_size`` is a float or ``(n_robots,)``
+        (default 0.01).
     seed : None, int or numpy.random.SeedSequence
         The seed of the random conditions; the run is trial 0 of
         ``simulate_batch(..., seed=seed)``.
@@ -709,7 +744,8 @@ def simulate(
     **options
         The other stages (``sensing``, ``safety``, ``vehicle``, ``schedule``,
         ``step_rule``, ``window``), ``initial_headings`` (shape ``(n_robots,)``, radians,
-        for unicycles) and options of any stage, as in :func:`simulate_batch`.
+        for unicycles), ``time_step`` and ``speed`` (physical units: seconds per step,
+        length per second) and options of any stage, as in :func:`simulate_batch`.
 
     Returns
     -------
@@ -728,13 +764,15 @@ def simulate(
     """
     f = _resolve_formation(formation)
     x0 = check_array(initial_positions, "initial_positions", "simulate", shape=(f.n_robots, f.dim))
-    lam = np.asarray(step_size, dtype=float) if not np.isscalar(step_size) else step_size
+    lam = (
+        step_size if step_size is None or np.isscalar(step_size) else np.asarray(step_size, dtype=float)[None]
+    )
     keys = None if seed is None else trial_keys(seed, 1)
     batch = simulate_batch(
         f,
         x0[None],
         n_steps=n_steps,
-        step_size=lam if np.isscalar(lam) else lam[None],
+        step_size=lam,
         method=method,
         seed=keys,
         tolerance=tolerance,
@@ -766,6 +804,19 @@ def _check_reach(x: np.ndarray, lam: np.ndarray, n_steps: int, where: str) -> No
             f"could carry robots to {reach:g}, beyond the limit {MAX_COORDINATE:g} on coordinates "
             "(beyond it the laws overflow); use a smaller step size or fewer steps"
         )
+
+
+def _step_size_from_speed(step_size, speed, dt, where: str):
+    """``step_size``, or ``speed * dt`` (``speed`` needs ``time_step``); default 0.01."""
+    if speed is None:
+        return 0.01 if step_size is None else step_size
+    if dt is None:
+        raise InputError(f"The 'speed' parameter of {where} needs time_step (the time of one step).")
+    if step_size is not None:
+        raise InputError(f"{where}: give step_size (length per step) or speed (length per time), not both")
+    if np.isscalar(speed):
+        return check_float(speed, "speed", where, low=0.0, low_open=True) * dt
+    return np.asarray(speed, dtype=float) * dt
 
 
 def _step_sizes(step_size, n_trials: int, n_robots: int, where: str) -> np.ndarray:

@@ -229,6 +229,42 @@ class Trajectory:
         """Whether the paper's adaptive step-size rule ran."""
         return self.params.get("step_rule") == "adaptive"
 
+    # -- physical time (``simulate(..., time_step=dt)``) ---------------------------------
+    @property
+    def time_step(self) -> float | None:
+        """The time of one step (``simulate``'s ``time_step``, or the vehicle's), or None."""
+        dt = (self.params or {}).get("time_step")
+        return None if dt is None else float(dt)
+
+    def _dt(self, what: str) -> float:
+        dt = self.time_step
+        if dt is None:
+            raise InputError(f"Trajectory.{what} needs a time step: simulate with time_step=dt")
+        return dt
+
+    @property
+    def times(self) -> np.ndarray:
+        """The recorded steps' times, ``steps * time_step``, shape ``(n_records,)``."""
+        return self.steps * self._dt("times")
+
+    @property
+    def speeds(self) -> np.ndarray:
+        """Each robot's mean speed between consecutive records, shape ``(n_records - 1, n_robots)``.
+
+        ``|positions[r + 1] - positions[r]| / (times[r + 1] - times[r])``: length per time
+        (m/s with metres and seconds); with ``record_every == 1`` each step's speed.
+        """
+        dt = self._dt("speeds")
+        moved = np.sqrt(((self.positions[1:] - self.positions[:-1]) ** 2).sum(axis=-1))
+        return moved / (np.diff(self.steps) * dt)[:, None]
+
+    @property
+    def convergence_time(self) -> float | None:
+        """:attr:`convergence_step` times the time step, or None (not converged)."""
+        dt = self._dt("convergence_time")
+        k = self.convergence_step
+        return None if k is None else k * dt
+
     @property
     def steady_error(self) -> tuple[float, float]:
         """Mean and 95th percentile of the max pair error over the last ``window`` steps."""
@@ -565,6 +601,12 @@ class BatchResult:
     def adaptive(self) -> bool:
         """Whether the paper's adaptive step-size rule ran."""
         return self.params.get("step_rule") == "adaptive"
+
+    @property
+    def time_step(self) -> float | None:
+        """The time of one step (``simulate_batch``'s ``time_step``, or the vehicle's), or None."""
+        dt = (self.params or {}).get("time_step")
+        return None if dt is None else float(dt)
 
     def __repr__(self) -> str:  # a line, not every array
         rule = (self.params or {}).get("step_rule")
