@@ -9,7 +9,11 @@ of the law's points computed from the final poses, the centres' error, and rps's
 
 Run::
 
-    PYTHONPATH=src python benchmarks/robotarium_experiments.py [--rps PATH]
+    PYTHONPATH=src python benchmarks/robotarium_experiments.py [--rps PATH] [--seeds 0 1 ...]
+        [--max-iterations N] [--skip-initialization]
+
+``--skip-initialization`` starts at the initial poses (rps's debugging option; faster),
+``--seeds`` runs each formation and law from several seeds' initial poses.
 """
 
 from __future__ import annotations
@@ -36,15 +40,18 @@ def pair_error(points: np.ndarray, template: np.ndarray) -> float:
     return float(np.abs(got - want).max())
 
 
-def run_one(formation: str, law: str, rps: str, seed: int) -> dict:
+def run_one(
+    formation: str, law: str, rps: str, seed: int, max_iterations: int = 3000, skip: bool = False
+) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
-        exp = export_experiment(formation, tmp, law=law, seed=seed)
+        exp = export_experiment(formation, tmp, law=law, seed=seed, max_iterations=max_iterations)
         final = Path(tmp) / "final.txt"
+        flags = ["--skip-initialization"] if skip else []
         code = (
             "import sys, runpy\n"
             "for m in ('newtonform', 'numba'):\n"
             "    sys.modules[m] = None\n"
-            f"sys.argv = ['main.py', '--headless', '--final-poses', {str(final)!r}]\n"
+            f"sys.argv = ['main.py', '--headless', '--final-poses', {str(final)!r}, *{flags!r}]\n"
             "runpy.run_path('main.py', run_name='__main__')\n"
         )
         env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
@@ -69,20 +76,24 @@ def run_one(formation: str, law: str, rps: str, seed: int) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--rps", default=DEFAULT_RPS, help="folder holding the rps package")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seeds", type=int, nargs="+", default=[0])
+    p.add_argument("--max-iterations", type=int, default=3000)
+    p.add_argument("--skip-initialization", action="store_true")
     args = p.parse_args(argv)
     print(
-        "| formation | law | iterations | points' error (m) | centres' error (m) | rps time incl. initialization (s) | r.debug() |"
+        "| formation | law | seed | iterations | points' error (m) | centres' error (m) "
+        "| rps's simulated time (s) | r.debug() |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for formation in ("paper-triangle", "paper-parallelogram"):
         for law in ("newton-robust", "gradient-squared"):
-            o = run_one(formation, law, args.rps, args.seed)
-            print(
-                f"| {formation} | {law} | {o['iterations']} | {o['point_error']:.4f} | "
-                f"{o['centre_error']:.4f} | {o['total_seconds']:.2f} | {o['debug']} |",
-                flush=True,
-            )
+            for seed in args.seeds:
+                o = run_one(formation, law, args.rps, seed, args.max_iterations, args.skip_initialization)
+                print(
+                    f"| {formation} | {law} | {seed} | {o['iterations']} | {o['point_error']:.4f} | "
+                    f"{o['centre_error']:.4f} | {o['total_seconds']:.2f} | {o['debug']} |",
+                    flush=True,
+                )
     return 0
 
 
