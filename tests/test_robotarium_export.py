@@ -259,3 +259,16 @@ def test_the_exported_experiment_forms_in_rps_without_errors(tmp_path, formation
     out, poses = _run_in_rps(tmp_path)
     assert DEBUG_OK in out, out
     assert _shape_error(poses, exp.formation, 0.05) < FORMED
+
+
+def test_cli_help_starts_without_the_heavy_libraries():
+    heavy = ("numba", "dask", "pandas", "matplotlib", "scipy")
+    code = (
+        "import sys\nfrom newtonform.cli import main\n"
+        "try:\n    main(['robotarium', 'export', '--help'])\nexcept SystemExit:\n    pass\n"
+        f"print([m for m in {heavy!r} if m in sys.modules])"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "--barrier" in r.stdout
+    assert r.stdout.strip().splitlines()[-1] == "[]"

@@ -6,8 +6,12 @@ __all__ = ["add_parser", "run"]
 
 
 def add_parser(sub) -> None:
-    from ..robotarium.export import BARRIERS, LAWS, MAPPINGS, MAX_SIZE
+    from ..robotarium import constants as C
+    from ..robotarium._main_template import BARRIERS_CODE, MAPPINGS_CODE
+    from ..robotarium.formation_law import LAWS
     from ._common import nonneg_int, positive_float, positive_int
+
+    barriers, mappings = tuple(BARRIERS_CODE), tuple(MAPPINGS_CODE)
 
     p = sub.add_parser(
         "robotarium",
@@ -25,16 +29,18 @@ def add_parser(sub) -> None:
     )
     e.add_argument("--formation", required=True, help="a built-in 2-D formation name or a YAML file")
     e.add_argument("--output-dir", required=True, help="directory for the experiment's files")
-    e.add_argument("--law", choices=LAWS, default="newton-robust", help="the law (default: newton-robust)")
+    e.add_argument(
+        "--law", choices=tuple(LAWS), default="newton-robust", help="the law (default: newton-robust)"
+    )
     e.add_argument(
         "--barrier",
-        choices=BARRIERS,
+        choices=barriers,
         default="si-with-boundary",
         help="rps's barrier certificate (default: si-with-boundary)",
     )
     e.add_argument(
         "--mapping",
-        choices=MAPPINGS,
+        choices=mappings,
         default="projection",
         help="rps's map to unicycle commands: projection (create_si_to_uni_mapping) or dynamics "
         "(create_si_to_uni_dynamics) (default: projection)",
@@ -43,7 +49,8 @@ def add_parser(sub) -> None:
         "--size",
         type=positive_float,
         default=1.0,
-        help=f"metres between the formation's two farthest robots, at most {MAX_SIZE:g} (default: 1.0)",
+        help=f"metres between the formation's two farthest robots, at most {C.MAX_FORMATION_SIZE:g} "
+        "(default: 1.0)",
     )
     e.add_argument(
         "--speed", type=positive_float, default=0.1, help="the law's top speed in m/s (default: 0.1)"

@@ -18,6 +18,7 @@ __all__ = [
     "BOUNDARIES",
     "MAX_WHEEL_VELOCITY",
     "MAX_ANGULAR_VELOCITY",
+    "MAX_FORMATION_SIZE",
 ]
 
 #: Seconds per iteration of an experiment.
@@ -40,3 +41,7 @@ BOUNDARIES = (-1.6, 1.6, -1.0, 1.0)
 MAX_WHEEL_VELOCITY = MAX_LINEAR_VELOCITY / WHEEL_RADIUS
 #: rad/s, the turn rate with one wheel at +limit and the other at -limit (as rps computes it).
 MAX_ANGULAR_VELOCITY = 2.0 * (WHEEL_RADIUS / ROBOT_DIAMETER) * (MAX_LINEAR_VELOCITY / WHEEL_RADIUS)
+#: m: the largest formation size (distance between the two farthest robots) that fits the
+#: arena's 2.0 m height in any orientation with 0.3 m to spare on each side (newtonform's
+#: choice for exported experiments, not an rps constant).
+MAX_FORMATION_SIZE = (BOUNDARIES[3] - BOUNDARIES[2]) - 2 * 0.3

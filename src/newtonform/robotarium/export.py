@@ -61,9 +61,8 @@ BARRIERS = tuple(BARRIERS_CODE)
 MAPPINGS = tuple(MAPPINGS_CODE)
 #: The laws an experiment can run (written out in :mod:`newtonform.robotarium.formation_law`).
 LAWS = tuple(formation_law.LAWS)
-#: Metres: the largest formation size (distance between the two farthest robots) that
-#: fits the arena's 2.0 m height in any orientation with 0.3 m to spare on each side.
-MAX_SIZE = (C.BOUNDARIES[3] - C.BOUNDARIES[2]) - 2 * 0.3
+#: Metres: the largest ``size`` (:data:`newtonform.robotarium.constants.MAX_FORMATION_SIZE`).
+MAX_SIZE = C.MAX_FORMATION_SIZE
 #: The files an experiment consists of, the main script first.
 EXPERIMENT_FILES = ("main.py", "formation_law.py")
 
