@@ -79,7 +79,8 @@ SIMULATE_ONLY_KEYS = ("distance_storage", "graph", "init", "record_every")
 #: Keys whose value may be given inline, and what the inline value is.
 INLINE_KEYS = {
     "formation": "the keys of a formation file (docs/formation-files.md)",
-    "init": "a list of rows, one [x1, x2, ...] per robot in index order",
+    "init": "a list of rows, one [x1, x2, ...] per robot in index order, optionally ending in the "
+    "robot's heading in radians (unicycles)",
     "world": "the keys of a world file (dim, obstacles; docs/safety.md)",
     "path": "the keys of a path file (dim, waypoints; docs/safety.md)",
 }
@@ -533,39 +534,58 @@ class Scenario:
         out.update(self._scene_objects)
         return out
 
-    @cached_property
+    @property
     def initial_positions(self):
         """The starts, shape ``(n_robots, dim)``: ``init`` (a file or inline), else random in the box."""
+        return self.initial_state[0]
+
+    @property
+    def initial_headings(self):
+        """The headings at step 0, shape ``(n_robots,)``, when ``init`` gives them; else None."""
+        return self.initial_state[1]
+
+    @cached_property
+    def initial_state(self):
+        """``(positions (n_robots, dim), headings (n_robots,) or None)`` of the start.
+
+        ``init`` as a CSV file (a last column ``heading`` gives the headings,
+        :func:`newtonform.io.read_initial_state_csv`) or inline rows (``dim`` numbers, or
+        ``dim + 1`` ending in the heading), else random positions in the box and no headings.
+        """
         import numpy as np
 
-        from .io import read_positions_csv
+        from .io import read_initial_state_csv
         from .simulation import random_initial_positions
 
         f = self.formation
         init = self.get("init")
         if isinstance(init, str):
             try:
-                return read_positions_csv(init, n_robots=f.n_robots, dim=f.dim)
+                return read_initial_state_csv(init, n_robots=f.n_robots, dim=f.dim)
             except InputError as exc:
                 raise self._error("init", str(exc)) from None
         if init is not None:
             x = np.array(init, dtype=float)
-            if x.shape != (f.n_robots, f.dim):
+            if x.ndim != 2 or x.shape[0] != f.n_robots or x.shape[1] not in (f.dim, f.dim + 1):
+                got = f"{x.shape[0]} rows of {x.shape[1]} numbers" if x.ndim == 2 else f"shape {x.shape}"
                 raise self._error(
                     "init",
-                    f"{x.shape[0]} rows of {x.shape[1]} coordinates; formation {f.name!r} has "
-                    f"{f.n_robots} robots in {f.dim}-D",
+                    f"{got}; formation {f.name!r} has {f.n_robots} robots in {f.dim}-D "
+                    f"(rows of {f.dim} coordinates, optionally followed by a heading)",
                 )
-            return x
+            if x.shape[1] == f.dim + 1:
+                return np.ascontiguousarray(x[:, :-1]), x[:, -1].copy()
+            return x, None
         kw = self.stage_keywords()
         try:
-            return random_initial_positions(
+            x0 = random_initial_positions(
                 f,
                 rng=self.get("seed"),
                 box=(0.0, self.get("box")),
                 world=kw.get("world"),
                 robot_radius=kw.get("robot_radius"),
             )
+            return x0, None
         except InputError as exc:
             if self.source == FLAGS:
                 raise
@@ -605,7 +625,7 @@ class Scenario:
             The first problem, naming the key (or the file) and what is wrong.
         """
         self.pipeline  # noqa: B018 - builds the formation and checks every stage
-        self.initial_positions  # noqa: B018
+        self.initial_state  # noqa: B018
         return self
 
     # -- running and writing -----------------------------------------------------------
@@ -627,6 +647,7 @@ class Scenario:
 
         self.validate()
         init = self.get("init")
+        headings = self.initial_headings
         return simulate(
             self.formation,
             self.initial_positions,
@@ -645,6 +666,7 @@ class Scenario:
                 "step_size": self.get("step_size"),
                 "version": __version__,
             },
+            **({} if headings is None else {"initial_headings": headings}),
             **self.stage_keywords(),
         )
 
@@ -656,6 +678,8 @@ class Scenario:
         ``None`` (YAML ``null``) is an option computed by its stage. Running the result
         gives the same trajectory, bit for bit.
         """
+        import numpy as np
+
         from ._yaml import read_yaml_file
         from .pipeline import STAGE_KEYWORDS
 
@@ -669,7 +693,8 @@ class Scenario:
         out["distance_storage"] = self.base_formation.distance_storage
         out["graph"] = self.get("graph")
         if self.get("init") is not None:
-            out["init"] = self.initial_positions.tolist()
+            x, headings = self.initial_state
+            out["init"] = (x if headings is None else np.column_stack([x, headings])).tolist()
         else:
             out["box"] = self.get("box")
         for key in ("seed", "steps", "step_size", "tolerance", "window"):

@@ -129,7 +129,8 @@ def add_parser(sub) -> None:
         "--init",
         metavar="FILE.csv",
         help="initial positions: header x1,x2[,x3...], one row per robot in index order (such as "
-        "DIR/final_positions.csv of an earlier run, to continue it)",
+        "DIR/final_positions.csv of an earlier run, to continue it); a last column 'heading' gives "
+        "each unicycle's heading at step 0 in radians",
     )
     p.add_argument(
         "--seed",
@@ -198,9 +199,9 @@ def write_run_directory(traj, output_dir, *, figures: bool = True, scenario: Sce
 
     ``trajectory.csv``, ``final_positions.csv`` (what ``--init`` reads), ``trajectory.npz``
     (what ``newtonform animate`` reads), ``summary.json``, with ``scenario`` its
-    ``scenario.yaml`` (``--scenario DIR/scenario.yaml`` runs the same simulation again) and, with ``figures``, the PNG
-    figures (without: the figures of an earlier run there are deleted, they would not show
-    this run). The files are written into a staging directory and moved into
+    ``scenario.yaml`` (``--scenario DIR/scenario.yaml`` runs the same simulation again)
+    and, with ``figures``, the PNG figures (without: the figures of an earlier run there
+    are deleted, they would not show this run). The files are written into a staging directory and moved into
     ``output_dir`` once every one is complete (:func:`newtonform._atomic.staged_directory`):
     a failure part way (a full disk) leaves the directory as it was. To add a file, write it
     to ``stage.path(NAME)`` below.
