@@ -83,6 +83,14 @@ def test_cli_simulate_reads_the_headings_of_the_init_file(tmp_path, capsys):
     assert main([*args, "--vehicle", "unicycle", "--output-dir", str(out), "--no-figures"]) == 0
     t = nf.Trajectory.load(out / "trajectory.npz")
     np.testing.assert_allclose(t.headings[0], wrap_angle(H))
+    # the run's scenario.yaml holds the headings (inline rows ending in the heading): same bits again
+    init.unlink()
+    again = tmp_path / "again"
+    assert main(["simulate", "--scenario", str(out / "scenario.yaml"), "--output-dir", str(again)]) == 0
+    u = nf.Trajectory.load(again / "trajectory.npz")
+    np.testing.assert_array_equal(u.positions, t.positions)
+    np.testing.assert_array_equal(u.headings, t.headings)
+    init = _init_file(tmp_path / "init.csv")
     assert main([*args, "--output-dir", str(tmp_path / "si"), "--no-figures"]) == 2
     assert "needs a vehicle with headings" in capsys.readouterr().err
     assert not (tmp_path / "si").exists()
