@@ -9,12 +9,19 @@ Prints, in one run (each time the best of ``--repeat``, compilation excluded):
 * on a batch of the triangle (1000 trials x 2000 steps, compiled newton-pairwise): the
   time of ``batch_metrics`` (every results column) with and without the limit cached,
   and of ``physical_limit`` alone (default accuracy, and the column's), as ratios of
-  the time of ``simulate_batch``.
+  the time of ``simulate_batch``;
+* with ``--scaling N1,N2,...``: ``physical_limit`` of one start of ``polygon-N`` (the
+  CLI's start box ``[0, 10]^2``, the column's accuracy ``LIMIT_STEP_TOL`` steps) at each N,
+  as ``time / (N log N)`` relative to the first N (flat: O(N log N)), and the same for the
+  branch and bound bounded by the template's enclosing radius alone (the search before
+  the start's radius bounded it, whose number of cells grows with N: ratios growing like
+  N), up to ``--scaling-template-max`` robots, with the difference of the two limits.
 
 Usage::
 
     python benchmarks/bench_limit.py
     python benchmarks/bench_limit.py --trials 500 --trials-3d 20 --repeat 2
+    python benchmarks/bench_limit.py --scaling 1000,2000,5000,20000 --repeat 1
 
 The machine may be shared: compare the ratios, measured in one run.
 """
@@ -49,7 +56,11 @@ def main(argv=None) -> int:
     ap.add_argument("--trials", type=int, default=2000)
     ap.add_argument("--trials-3d", type=int, default=50)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--scaling", type=str, default=None, help="comma-separated N: only the scaling part")
+    ap.add_argument("--scaling-template-max", type=int, default=5000)
     args = ap.parse_args(argv)
+    if args.scaling:
+        return scaling([int(n) for n in args.scaling.split(",")], args.repeat, args.scaling_template_max)
     sys.path.insert(0, str(ROOT / "research" / "robust_law"))
     import limit as prototype  # research/robust_law/limit.py
 
@@ -90,6 +101,50 @@ def main(argv=None) -> int:
         f"(limit cached: {t_cached / t_sim:.3f}); physical_limit / simulate_batch = {t_limit / t_sim:.3f} "
         f"(to 1e-6 length), {t_column / t_sim:.3f} (to LIMIT_STEP_TOL steps, as in the column)"
     )
+    return 0
+
+
+def _template_bound_limit(x: np.ndarray, c: np.ndarray, lam: float, tol: float) -> float:
+    """The limit of one start by the branch and bound bounded by the template's radius alone."""
+    from newtonform._enclosing import minimax_angles_2d
+    from newtonform.alignment import _N0, _radii
+
+    rho, ctr = _radii(c[None], c * 0.0, np.zeros(1, dtype=np.int64), np.eye(2)[None])
+    cc = np.ascontiguousarray(c - ctr[0])
+    order = np.random.default_rng(0).permutation(len(c))
+    arg_t, arg_s = np.zeros(1), np.ones(1)
+    minimax_angles_2d(np.ascontiguousarray(x[None]), cc, order, float(rho[0]), tol, _N0, arg_t, arg_s)
+    co, si, sg = np.cos(arg_t[0]), np.sin(arg_t[0]), arg_s[0]
+    rot = np.array([[[co, -si * sg], [si, co * sg]]])
+    return float(_radii(x[None], c, np.zeros(1, dtype=np.int64), rot)[0][0]) / lam
+
+
+def scaling(sizes: list[int], repeat: int, template_max: int) -> int:
+    """The physical limit's time against N on ``polygon-N`` (see the module docstring)."""
+    lam = 0.01
+    tol = metrics.LIMIT_STEP_TOL * lam
+    small = nf.get_formation("polygon-8")
+    physical_limit(nf.random_initial_positions(small, rng=0), small.template, lam, tol=tol)  # compile
+    _template_bound_limit(nf.random_initial_positions(small, rng=0), small.template, lam, tol)
+    base = base_old = None
+    for n in sizes:
+        f = nf.get_formation(f"polygon-{n}", distance_storage="template")
+        x = nf.random_initial_positions(f, rng=0)
+        value = float(physical_limit(x, f.template, lam, tol=tol))
+        t = best(lambda: physical_limit(x, f.template, lam, tol=tol), repeat)  # noqa: B023
+        per = t / (n * np.log(n))
+        base = base or per
+        line = f"polygon-{n}: limit {value:.2f} steps, {t:.3f} s, time / (N log N) x {per / base:.2f}"
+        if n <= template_max:
+            old = _template_bound_limit(x, f.template, lam, tol)
+            t_old = best(lambda: _template_bound_limit(x, f.template, lam, tol), repeat)  # noqa: B023
+            per_old = t_old / (n * np.log(n))
+            base_old = base_old or per_old
+            line += (
+                f"; template's radius alone: {t_old:.3f} s, time / (N log N) x {per_old / base_old:.2f}, "
+                f"limit difference {value - old:.2g} steps"
+            )
+        print(line, flush=True)
     return 0
 
 

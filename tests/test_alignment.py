@@ -255,3 +255,34 @@ def test_the_compiled_branch_and_bound_visits_the_cells_of_the_level_by_level_se
         want_t, want_s = _level_by_level_angles(x, c, order, rho, 1e-3, 12)
         np.testing.assert_array_equal(got_t, want_t)
         np.testing.assert_array_equal(got_s, want_s)
+
+
+def test_a_large_template_from_a_small_start_keeps_the_certified_minimum():
+    """The branch and bound bounded by the start's enclosing radius (smaller than the template's).
+
+    References: the same search bounded by the template's radius only (certified too, with
+    more cells) and brute force over rotation and translation.
+    """
+    from newtonform._enclosing import minimax_angles_2d
+
+    rng = np.random.default_rng(8)
+    angle = np.sort(rng.uniform(0.0, 2 * np.pi, 12))
+    c = 5.0 * np.stack([np.cos(angle), np.sin(angle)], -1) + rng.normal(scale=0.3, size=(12, 2))
+    x = rng.uniform(0.0, 0.5, size=(3, 12, 2))
+    tol = 1e-6
+    radius = minimax_placement(x, c, tol=tol)[0]
+    centre, rho = _enclosing_centre(c)
+    cc = c - centre
+    order = np.random.default_rng(0).permutation(12)
+    arg_t, arg_s = np.zeros(3), np.ones(3)
+    minimax_angles_2d(x.copy(), cc, order, rho, tol, 48, arg_t, arg_s)
+    for t in range(3):
+        placed = cc @ _rot2(arg_t[t], arg_s[t] < 0).T
+        template_bound = _enclosing_centre(x[t] - placed)[1]
+        assert abs(radius[t] - template_bound) <= tol + 1e-12
+        rho_x = _enclosing_centre(x[t])[1]
+        assert rho_x < rho / 5  # the regime where the start's radius bounds the search
+        brute = _brute_force_minimax(x[t], c)
+        grid_error = rho_x * np.pi / 360 + np.sqrt(2) * (np.ptp(x[t], axis=0).max() + 2 * rho) / 2000
+        assert radius[t] <= brute + tol
+        assert brute - radius[t] <= grid_error

@@ -253,20 +253,24 @@ def minimax_angles_2d(x, c, order, rho, tol, n0, arg_theta, arg_sign):
     For trial ``t`` the cells start as ``n0`` angles ``(k + 0.5) 2 pi / n0`` per reflection
     (``sign`` +1, then -1), half-width ``h = pi / n0``. Each round evaluates every cell's
     enclosing radius ``f`` (:func:`_placed_radius_2d`) and lowers ``best``; the cells with
-    ``f - rho h < best - tol`` survive, ``h`` becomes ``h / 3`` and each survivor ``theta``
+    ``f - rho[t] h < best - tol`` survive, ``h`` becomes ``h / 3`` and each survivor ``theta``
     splits into ``theta - 2h, theta, theta + 2h``. The first cell (in that order) with
     the smallest ``f`` gives ``arg_theta[t]`` and ``arg_sign[t]``.
 
     Parameters
     ----------
     x : (n_trials, n, 2) float
-    c : (n, 2) float, centred on its enclosing centre (radius ``rho``)
+    c : (n, 2) float, centred on its enclosing centre
     order : (n,) int
-    rho, tol : float
+    rho : float or (n_trials,) float
+        A Lipschitz constant of the enclosing radius in the angle, per trial (the smaller
+        of the template's and the start's enclosing radius, :mod:`newtonform.alignment`).
+    tol : float
     n0 : int
     arg_theta, arg_sign : (n_trials,) float, out
     """
     n_trials = x.shape[0]
+    rho = np.ascontiguousarray(np.broadcast_to(np.asarray(rho, dtype=np.float64), (n_trials,))).copy()
     run_ranges(_minimax_angles_2d, n_trials, x, c, order, rho, tol, n0, arg_theta, arg_sign)
 
 
@@ -303,7 +307,7 @@ def _minimax_angles_2d(t0, t1, x, c, order, rho, tol, n0, arg_theta, arg_sign):
                 if f[k] < best:
                     best, bt, bs = f[k], theta[k], sign[k]
             cut = best - tol
-            margin = rho * hw
+            margin = rho[t] * hw
             hw /= 3.0
             lo, hi = -2.0 * hw, 2.0 * hw
             alive = 0

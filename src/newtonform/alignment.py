@@ -23,8 +23,14 @@ of the offsets ``x_i - R c_i`` and the value is its radius (compiled,
   template centred on its own enclosing-circle centre (radius ``rho``), the radius
   ``f(theta)`` is ``rho``-Lipschitz in the angle (a rotation by ``delta`` moves template
   point ``i`` by at most ``||c_i|| |delta|``, and the enclosing radius moves by at most
-  the largest point move). A cell of half-width ``h`` about ``theta_k`` has ``f >=
-  f(theta_k) - rho h``; cells that cannot beat the best value by more than ``tol`` are
+  the largest point move). It is also ``rho_x``-Lipschitz, ``rho_x`` the enclosing radius
+  of the start: ``f(theta)`` is the enclosing radius of ``R(theta)^T x_i - c_i`` too (rotate
+  the whole picture by ``R^T``), and rotating the start about its own enclosing centre
+  moves point ``i`` by at most ``rho_x |delta|`` (the translation is free). The search
+  uses ``L = min(rho, rho_x)``: a large formation started in a small box (N = 20,000 in
+  ``[0, 10]^2``) needs as many cells as a small one, not a number growing with N, and
+  each cell costs one enclosing circle (expected O(N)). A cell of half-width ``h`` about
+  ``theta_k`` has ``f >= f(theta_k) - L h``; cells that cannot beat the best value by more than ``tol`` are
   dropped, the others split in three. The returned radius is attained by the returned
   placement and exceeds the true minimum by at most ``tol`` (default
   :data:`LIMIT_TOL` = 1e-6 length units).
@@ -166,14 +172,22 @@ def _rotations_2d(theta: np.ndarray, refl: np.ndarray) -> np.ndarray:
 
 
 def _bnb_2d(x: np.ndarray, c: np.ndarray, rho: float, tol: float) -> np.ndarray:
-    """Certified minimax rotation of every trial: ``(n_trials, 2, 2)`` (compiled, trial by trial)."""
+    """Certified minimax rotation of every trial: ``(n_trials, 2, 2)`` (compiled, trial by trial).
+
+    The Lipschitz constant of trial ``t`` is ``min(rho, rho_x[t])``, ``rho_x[t]`` the
+    enclosing radius of the start ``x[t]`` (module docstring): at large N with a small
+    start box it keeps the number of cells independent of N.
+    """
     from ._enclosing import minimax_angles_2d
 
     n_trials = x.shape[0]
     order = np.random.default_rng(0).permutation(c.shape[0])
+    eye = np.broadcast_to(np.eye(2), (n_trials, 2, 2))
+    rho_x = _radii(x, c * 0.0, np.arange(n_trials), eye)[0]
+    lip = np.minimum(float(rho), rho_x)
     arg_t = np.zeros(n_trials)
     arg_s = np.ones(n_trials)
-    minimax_angles_2d(_writable(x), _writable(c), order, float(rho), float(tol), _N0, arg_t, arg_s)
+    minimax_angles_2d(_writable(x), _writable(c), order, lip, float(tol), _N0, arg_t, arg_s)
     return _rotations_2d(arg_t, arg_s < 0)
 
 
