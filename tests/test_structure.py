@@ -7,6 +7,7 @@ from __future__ import annotations
 import ast
 import importlib
 import inspect
+import os
 import pkgutil
 import subprocess
 import sys
@@ -36,7 +37,37 @@ HEAVY = (
 )
 
 
+#: Each module is imported in a child forked from an interpreter that holds only these
+#: third-party libraries, so that no interpreter starts (and loads them) once per module.
+_FORK_IMPORTS = """
+import os, sys, traceback
+import numpy, numba, matplotlib, yaml, tqdm, pandas, pyarrow, dask, distributed
+assert not [m for m in sys.modules if m.split(".")[0] == "newtonform"]
+for name in sys.argv[1:]:
+    pid = os.fork()
+    if pid == 0:
+        try:
+            __import__(name)
+        except BaseException:
+            print(name, traceback.format_exc().strip().splitlines()[-1], flush=True)
+            os._exit(1)
+        os._exit(0)
+    _, status = os.waitpid(pid, 0)
+    if status != 0:
+        print(name, "exit status", status, flush=True)
+"""
+
+
 def test_every_module_imports_in_a_fresh_interpreter():
+    if hasattr(os, "fork"):
+        # a fresh newtonform in every child: nothing of the package is loaded before the fork
+        r = subprocess.run(
+            [sys.executable, "-c", _FORK_IMPORTS, *MODULES], capture_output=True, text=True, timeout=600
+        )
+        assert r.returncode == 0, r.stderr[-3000:]
+        assert not r.stdout.strip(), r.stdout
+        return
+
     def run(name):
         r = subprocess.run([sys.executable, "-c", f"import {name}"], capture_output=True, text=True)
         return name, r.returncode, r.stderr.strip().splitlines()[-1:] if r.returncode else ""
