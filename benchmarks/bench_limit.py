@@ -16,6 +16,7 @@ Prints, in one run (each time the best of ``--repeat``, compilation excluded):
   branch and bound bounded by the template's enclosing radius alone (the search before
   the start's radius bounded it, whose number of cells grows with N: ratios growing like
   N), up to ``--scaling-template-max`` robots, with the difference of the two limits.
+  These times are CPU seconds of the process (every thread), not wall time.
 
 Usage::
 
@@ -42,12 +43,12 @@ from newtonform.alignment import physical_limit
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def best(fn, repeat: int) -> float:
+def best(fn, repeat: int, clock=time.perf_counter) -> float:
     times = []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = clock()
         fn()
-        times.append(time.perf_counter() - t)
+        times.append(clock() - t)
     return min(times)
 
 
@@ -123,6 +124,7 @@ def scaling(sizes: list[int], repeat: int, template_max: int) -> int:
     """The physical limit's time against N on ``polygon-N`` (see the module docstring)."""
     lam = 0.01
     tol = metrics.LIMIT_STEP_TOL * lam
+    cpu = time.process_time  # CPU seconds of every thread: the machine may be shared
     small = nf.get_formation("polygon-8")
     physical_limit(nf.random_initial_positions(small, rng=0), small.template, lam, tol=tol)  # compile
     _template_bound_limit(nf.random_initial_positions(small, rng=0), small.template, lam, tol)
@@ -131,17 +133,17 @@ def scaling(sizes: list[int], repeat: int, template_max: int) -> int:
         f = nf.get_formation(f"polygon-{n}", distance_storage="template")
         x = nf.random_initial_positions(f, rng=0)
         value = float(physical_limit(x, f.template, lam, tol=tol))
-        t = best(lambda: physical_limit(x, f.template, lam, tol=tol), repeat)  # noqa: B023
+        t = best(lambda: physical_limit(x, f.template, lam, tol=tol), repeat, cpu)  # noqa: B023
         per = t / (n * np.log(n))
         base = base or per
-        line = f"polygon-{n}: limit {value:.2f} steps, {t:.3f} s, time / (N log N) x {per / base:.2f}"
+        line = f"polygon-{n}: limit {value:.2f} steps, {t:.3f} s CPU, time / (N log N) x {per / base:.2f}"
         if n <= template_max:
             old = _template_bound_limit(x, f.template, lam, tol)
-            t_old = best(lambda: _template_bound_limit(x, f.template, lam, tol), repeat)  # noqa: B023
+            t_old = best(lambda: _template_bound_limit(x, f.template, lam, tol), repeat, cpu)  # noqa: B023
             per_old = t_old / (n * np.log(n))
             base_old = base_old or per_old
             line += (
-                f"; template's radius alone: {t_old:.3f} s, time / (N log N) x {per_old / base_old:.2f}, "
+                f"; template's radius alone: {t_old:.3f} s CPU, time / (N log N) x {per_old / base_old:.2f}, "
                 f"limit difference {value - old:.2g} steps"
             )
         print(line, flush=True)

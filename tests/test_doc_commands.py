@@ -1,8 +1,10 @@
 """Every shell command shown in the README and docs/ runs, shortened, in a temporary folder.
 
 The ``bash``/``sh``/``console`` blocks of ``README.md`` and ``docs/*.md`` run in order,
-one temporary folder per Markdown file, with ``newtonform`` as this interpreter's
-``python -m newtonform``. Long runs are shortened by regular expressions
+one temporary folder per Markdown file: a block of plain ``newtonform ...`` lines runs
+each through ``newtonform.cli.main`` in this process (what ``python -m newtonform``
+runs, without an interpreter start per command), any other block in bash with
+``newtonform`` as this interpreter's ``python -m newtonform``. Long runs are shortened by regular expressions
 (:data:`SHORTEN`: a few trials and steps, no Dask workers, no ``nice``). The files the
 commands name (``my-shape.yaml``, ``grid9.yaml``, ``world.yaml``, ``path.yaml``) are
 written first, from ``examples/`` and the formation file shown in docs/formation-files.md.
@@ -21,6 +23,7 @@ import re
 import shlex
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import pytest
@@ -43,7 +46,7 @@ RUN_ELSEWHERE = r"sphinx-build"
 #: (pattern, replacement): shorten long runs.
 SHORTEN = [
     (r"--trials \d+", "--trials 2"),
-    (r"--steps \d+", "--steps 20"),
+    (r"--steps (\d+)", lambda m: f"--steps {min(int(m.group(1)), 20)}"),
     (r"--workers \d+", "--workers 0"),
     (r"^nice -n \d+ ", ""),
 ]
@@ -98,13 +101,48 @@ def folders(tmp_path_factory):
     return folder
 
 
+#: Characters that make a line more than one plain command (bash runs such a block).
+SHELL_SYNTAX = re.compile(r"[$|&;<>`()*?=\\]")
+
+
+def _in_process(run: list[str]) -> list[list[str]] | None:
+    """The block's argument lists if every line is a plain ``newtonform`` command, else None."""
+    if any(SHELL_SYNTAX.search(ln) for ln in run):
+        return None
+    argvs = [shlex.split(ln) for ln in run]
+    return [a[1:] for a in argvs] if all(a and a[0] == "newtonform" for a in argvs) else None
+
+
+def _main(argv: list[str]) -> int:
+    """``newtonform ARGV`` in this process, warnings shown as a fresh interpreter shows them."""
+    from newtonform.cli import main
+
+    with warnings.catch_warnings():
+        warnings.resetwarnings()
+        warnings.simplefilter("default")
+        try:
+            return main(argv)
+        except SystemExit as exc:  # --help
+            return 0 if exc.code is None else exc.code
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(("doc", "lang", "body"), list(_blocks()))
-def test_doc_commands_run(doc, lang, body, folders):
+def test_doc_commands_run(doc, lang, body, folders, monkeypatch, capsys):
     run, skipped = _commands(lang, body)
     if not run:
         pytest.skip(f"only skipped commands: {skipped}")
     cwd = folders(doc)
+    argvs = _in_process(run)
+    if argvs is not None:
+        # plain commands run in this process: no interpreter start-up and no reloading of the
+        # compiled kernels per command (the same code as `python -m newtonform`)
+        monkeypatch.chdir(cwd)
+        for line, argv in zip(run, argvs, strict=True):
+            rc = _main(argv)
+            out = capsys.readouterr()
+            assert rc == 0, f"{doc.name}: {line}\n{out.out[-2000:]}\n{out.err[-3000:]}"
+        return
     nf = f"{shlex.quote(sys.executable)} -m newtonform"
     script = "set -e\n" + "\n".join(re.sub(r"(^|\s)newtonform(?=\s)", r"\1" + nf, ln) for ln in run)
     out = subprocess.run(
