@@ -82,7 +82,8 @@ def _loads(name: str) -> set[str]:
 
 
 def _is_slow(decorators) -> bool:
-    return any("slow" in ast.unparse(d) for d in decorators)
+    """A ``@pytest.mark.slow`` decorator (a parameter marked slow leaves the others quick)."""
+    return any(ast.unparse(d).endswith("mark.slow") for d in decorators)
 
 
 def _quick_imports(path: Path) -> set[str]:
