@@ -58,6 +58,7 @@ for name in sys.argv[1:]:
 """
 
 
+@pytest.mark.slow
 def test_every_module_imports_in_a_fresh_interpreter():
     if hasattr(os, "fork"):
         # a fresh newtonform in every child: nothing of the package is loaded before the fork
