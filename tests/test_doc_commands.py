@@ -19,6 +19,7 @@ Skipped (:data:`SKIP`), since they need the network or run long:
   exactly the README's command (once, with its gallery).
 """
 
+import functools
 import re
 import shlex
 import subprocess
@@ -168,6 +169,14 @@ def test_doc_commands_are_found_and_skips_are_few():
     assert len(skipped) <= 8, skipped
 
 
+@functools.cache
+def _script_help(script: Path) -> subprocess.CompletedProcess:
+    """``python SCRIPT --help``, once per script (several lines may name the same one)."""
+    return subprocess.run(
+        [sys.executable, str(script), "--help"], capture_output=True, text=True, timeout=300, check=False
+    )
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("line", _benchmark_lines())
 def test_doc_benchmark_commands_name_real_scripts_and_flags(line):
@@ -175,9 +184,7 @@ def test_doc_benchmark_commands_name_real_scripts_and_flags(line):
     m = re.search(r"(benchmarks/\S+\.py)(.*)$", line)
     script, flags = ROOT / m.group(1), shlex.split(m.group(2))
     assert script.is_file(), line
-    out = subprocess.run(
-        [sys.executable, str(script), "--help"], capture_output=True, text=True, timeout=300, check=False
-    )
+    out = _script_help(script)
     assert out.returncode == 0, out.stderr[-2000:]
     for flag in (f.split("=")[0] for f in flags if f.startswith("--")):
         assert flag in out.stdout, f"{line}: {flag} is not an option of {script.name}"
