@@ -1,10 +1,10 @@
 """Every shell command shown in the README and docs/ runs, shortened, in a temporary folder.
 
 The ``bash``/``sh``/``console`` blocks of ``README.md`` and ``docs/*.md`` run in order,
-one temporary folder per Markdown file: a block of plain ``newtonform ...`` lines runs
-each through ``newtonform.cli.main`` in this process (what ``python -m newtonform``
-runs, without an interpreter start per command), any other block in bash with
-``newtonform`` as this interpreter's ``python -m newtonform``. Long runs are shortened by regular expressions
+one temporary folder per Markdown file: a block of ``newtonform ...`` lines (and shell
+variables they use, expanded by bash) runs each through ``newtonform.cli.main`` in this
+process (what ``python -m newtonform`` runs, without an interpreter start per command),
+any other block in bash with ``newtonform`` as this interpreter's ``python -m newtonform``. Long runs are shortened by regular expressions
 (:data:`SHORTEN`: a few trials and steps, no Dask workers, no ``nice``). The files the
 commands name (``my-shape.yaml``, ``grid9.yaml``, ``world.yaml``, ``path.yaml``) are
 written first, from ``examples/`` and the formation file shown in docs/formation-files.md.
@@ -106,8 +106,22 @@ def folders(tmp_path_factory):
 SHELL_SYNTAX = re.compile(r"[$|&;<>`()*?=\\]")
 
 
+#: A line that only sets a shell variable (``C="--trials 2 ..."``).
+ASSIGNMENT = re.compile(r"^[A-Za-z_]\w*=")
+
+
 def _in_process(run: list[str]) -> list[list[str]] | None:
-    """The block's argument lists if every line is a plain ``newtonform`` command, else None."""
+    """The block's argument lists if every line is a plain ``newtonform`` command, else None.
+
+    A block of variable assignments and ``newtonform`` lines that use them is expanded by
+    bash (each ``newtonform`` line prints its arguments instead of running) and counts too.
+    """
+    if all(ASSIGNMENT.match(ln) or ln.startswith("newtonform ") for ln in run) and any(
+        SHELL_SYNTAX.search(ln) for ln in run
+    ):
+        script = "set -e\nnewtonform() { printf '%s\\0' \"$@\"; printf '\\n'; }\n" + "\n".join(run)
+        out = subprocess.run(["bash", "-c", script], capture_output=True, text=True, timeout=60, check=True)
+        return [ln.split("\0") for ln in out.stdout.split("\0\n")[:-1]]  # "arg\0arg\0\n" per line
     if any(SHELL_SYNTAX.search(ln) for ln in run):
         return None
     argvs = [shlex.split(ln) for ln in run]
@@ -139,7 +153,8 @@ def test_doc_commands_run(doc, lang, body, folders, monkeypatch, capsys):
         # plain commands run in this process: no interpreter start-up and no reloading of the
         # compiled kernels per command (the same code as `python -m newtonform`)
         monkeypatch.chdir(cwd)
-        for line, argv in zip(run, argvs, strict=True):
+        for argv in argvs:
+            line = shlex.join(["newtonform", *argv])
             rc = _main(argv)
             out = capsys.readouterr()
             assert rc == 0, f"{doc.name}: {line}\n{out.out[-2000:]}\n{out.err[-3000:]}"
