@@ -4,8 +4,9 @@ The ``bash``/``sh``/``console`` blocks of ``README.md`` and ``docs/*.md`` run in
 one temporary folder per Markdown file: a block of ``newtonform ...`` lines (and shell
 variables they use, expanded by bash) runs each through ``newtonform.cli.main`` in this
 process (what ``python -m newtonform`` runs, without an interpreter start per command),
-any other block in bash with ``newtonform`` as this interpreter's ``python -m newtonform``. Long runs are shortened by regular expressions
-(:data:`SHORTEN`: a few trials and steps, no Dask workers, no ``nice``). The files the
+any other block in bash with ``newtonform`` as this interpreter's ``python -m newtonform``.
+Long runs are shortened by regular expressions (:data:`SHORTEN`: a few trials and steps,
+no Dask workers, no ``nice``). The files the
 commands name (``my-shape.yaml``, ``grid9.yaml``, ``world.yaml``, ``path.yaml``) are
 written first, from ``examples/`` and the formation file shown in docs/formation-files.md.
 
