@@ -1,9 +1,12 @@
 """Every shell command shown in the README and docs/ runs, shortened, in a temporary folder.
 
 The ``bash``/``sh``/``console`` blocks of ``README.md`` and ``docs/*.md`` run in order,
-one temporary folder per Markdown file, with ``newtonform`` as this interpreter's
-``python -m newtonform``. Long runs are shortened by regular expressions
-(:data:`SHORTEN`: a few trials and steps, no Dask workers, no ``nice``). The files the
+one temporary folder per Markdown file: a block of ``newtonform ...`` lines (and shell
+variables they use, expanded by bash) runs each through ``newtonform.cli.main`` in this
+process (what ``python -m newtonform`` runs, without an interpreter start per command),
+any other block in bash with ``newtonform`` as this interpreter's ``python -m newtonform``.
+Long runs are shortened by regular expressions (:data:`SHORTEN`: a few trials and steps,
+no Dask workers, no ``nice``). The files the
 commands name (``my-shape.yaml``, ``grid9.yaml``, ``world.yaml``, ``path.yaml``) are
 written first, from ``examples/`` and the formation file shown in docs/formation-files.md.
 
@@ -17,10 +20,12 @@ Skipped (:data:`SKIP`), since they need the network or run long:
   exactly the README's command (once, with its gallery).
 """
 
+import functools
 import re
 import shlex
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import pytest
@@ -43,7 +48,7 @@ RUN_ELSEWHERE = r"sphinx-build"
 #: (pattern, replacement): shorten long runs.
 SHORTEN = [
     (r"--trials \d+", "--trials 2"),
-    (r"--steps \d+", "--steps 20"),
+    (r"--steps (\d+)", lambda m: f"--steps {min(int(m.group(1)), 20)}"),
     (r"--workers \d+", "--workers 0"),
     (r"^nice -n \d+ ", ""),
 ]
@@ -98,13 +103,63 @@ def folders(tmp_path_factory):
     return folder
 
 
+#: Characters that make a line more than one plain command (bash runs such a block).
+SHELL_SYNTAX = re.compile(r"[$|&;<>`()*?=\\]")
+
+
+#: A line that only sets a shell variable (``C="--trials 2 ..."``).
+ASSIGNMENT = re.compile(r"^[A-Za-z_]\w*=")
+
+
+def _in_process(run: list[str]) -> list[list[str]] | None:
+    """The block's argument lists if every line is a plain ``newtonform`` command, else None.
+
+    A block of variable assignments and ``newtonform`` lines that use them is expanded by
+    bash (each ``newtonform`` line prints its arguments instead of running) and counts too.
+    """
+    if all(ASSIGNMENT.match(ln) or ln.startswith("newtonform ") for ln in run) and any(
+        SHELL_SYNTAX.search(ln) for ln in run
+    ):
+        script = "set -e\nnewtonform() { printf '%s\\0' \"$@\"; printf '\\n'; }\n" + "\n".join(run)
+        out = subprocess.run(["bash", "-c", script], capture_output=True, text=True, timeout=60, check=True)
+        return [ln.split("\0") for ln in out.stdout.split("\0\n")[:-1]]  # "arg\0arg\0\n" per line
+    if any(SHELL_SYNTAX.search(ln) for ln in run):
+        return None
+    argvs = [shlex.split(ln) for ln in run]
+    return [a[1:] for a in argvs] if all(a and a[0] == "newtonform" for a in argvs) else None
+
+
+def _main(argv: list[str]) -> int:
+    """``newtonform ARGV`` in this process, warnings shown as a fresh interpreter shows them."""
+    from newtonform.cli import main
+
+    with warnings.catch_warnings():
+        warnings.resetwarnings()
+        warnings.simplefilter("default")
+        try:
+            return main(argv)
+        except SystemExit as exc:  # --help
+            return 0 if exc.code is None else exc.code
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(("doc", "lang", "body"), list(_blocks()))
-def test_doc_commands_run(doc, lang, body, folders):
+def test_doc_commands_run(doc, lang, body, folders, monkeypatch, capsys):
     run, skipped = _commands(lang, body)
     if not run:
         pytest.skip(f"only skipped commands: {skipped}")
     cwd = folders(doc)
+    argvs = _in_process(run)
+    if argvs is not None:
+        # plain commands run in this process: no interpreter start-up and no reloading of the
+        # compiled kernels per command (the same code as `python -m newtonform`)
+        monkeypatch.chdir(cwd)
+        for argv in argvs:
+            line = shlex.join(["newtonform", *argv])
+            rc = _main(argv)
+            out = capsys.readouterr()
+            assert rc == 0, f"{doc.name}: {line}\n{out.out[-2000:]}\n{out.err[-3000:]}"
+        return
     nf = f"{shlex.quote(sys.executable)} -m newtonform"
     script = "set -e\n" + "\n".join(re.sub(r"(^|\s)newtonform(?=\s)", r"\1" + nf, ln) for ln in run)
     out = subprocess.run(
@@ -130,6 +185,14 @@ def test_doc_commands_are_found_and_skips_are_few():
     assert len(skipped) <= 8, skipped
 
 
+@functools.cache
+def _script_help(script: Path) -> subprocess.CompletedProcess:
+    """``python SCRIPT --help``, once per script (several lines may name the same one)."""
+    return subprocess.run(
+        [sys.executable, str(script), "--help"], capture_output=True, text=True, timeout=300, check=False
+    )
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("line", _benchmark_lines())
 def test_doc_benchmark_commands_name_real_scripts_and_flags(line):
@@ -137,9 +200,7 @@ def test_doc_benchmark_commands_name_real_scripts_and_flags(line):
     m = re.search(r"(benchmarks/\S+\.py)(.*)$", line)
     script, flags = ROOT / m.group(1), shlex.split(m.group(2))
     assert script.is_file(), line
-    out = subprocess.run(
-        [sys.executable, str(script), "--help"], capture_output=True, text=True, timeout=300, check=False
-    )
+    out = _script_help(script)
     assert out.returncode == 0, out.stderr[-2000:]
     for flag in (f.split("=")[0] for f in flags if f.startswith("--")):
         assert flag in out.stdout, f"{line}: {flag} is not an option of {script.name}"
