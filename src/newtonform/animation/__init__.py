@@ -12,10 +12,12 @@ matplotlib is imported only when something is drawn.
 from .frames import (
     DEFAULT_MAX_FRAMES,
     DEFAULT_RADIUS_FRACTION,
+    MAX_LABELLED_ROBOTS,
     FormationFrames,
     draw_obstacles,
     edge_arrays,
     frame_indices,
+    frame_title,
     robot_radius,
 )
 from .images import save_images
@@ -27,6 +29,7 @@ from .save import (
     MissingDependencyError,
     animation_figure,
     check_animation_path,
+    fit_frame,
     freeze_static,
     offline_html,
     save_animation,
@@ -43,6 +46,9 @@ __all__ = [
     "load_run",
     "load_world",
     "animation_figure",
+    "fit_frame",
+    "frame_title",
+    "MAX_LABELLED_ROBOTS",
     "check_animation_path",
     "freeze_static",
     "offline_html",

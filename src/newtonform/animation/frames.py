@@ -10,7 +10,12 @@ A :class:`FormationFrames` draws, on one 2-D axes,
   (eq. 18) on a logarithmic scale, with a colour bar marking the convergence tolerance;
 * each robot's trail (its path up to the frame);
 * the obstacles of a world (:func:`draw_obstacles`), when there is one;
+* the robots' numbers (0 to ``n_robots - 1``, the rows of the formation), one small
+  label beside each disc, for runs of at most :data:`MAX_LABELLED_ROBOTS` robots;
 * a step counter with the largest pair error at that step.
+
+The title names the formation, the law, the vehicle (or the MuJoCo base), the step rule
+and the seed (:func:`frame_title`).
 
 ``update(r)`` moves every artist to record ``r`` of the trajectory and returns them, which
 is what :class:`matplotlib.animation.FuncAnimation` calls. 3-D runs are drawn projected on
@@ -35,12 +40,16 @@ __all__ = [
     "edge_arrays",
     "DEFAULT_MAX_FRAMES",
     "DEFAULT_RADIUS_FRACTION",
+    "MAX_LABELLED_ROBOTS",
+    "frame_title",
 ]
 
 #: Frame budget of an animation: longer runs are thinned to this many frames.
 DEFAULT_MAX_FRAMES = 200
 #: Robot radius, when the run has none, as a fraction of the formation's largest desired distance.
 DEFAULT_RADIUS_FRACTION = 0.04
+#: Runs of up to this many robots get a number beside each robot (as the final-positions figure).
+MAX_LABELLED_ROBOTS = 20
 
 
 def frame_indices(n_records: int, max_frames: int | None = DEFAULT_MAX_FRAMES) -> np.ndarray:
@@ -149,6 +158,38 @@ def _world_extent(world) -> np.ndarray | None:
     return np.array([np.min(pts, axis=0), np.max(pts, axis=0)]) if pts else None
 
 
+def frame_title(traj) -> str:
+    """The title of an animation: ``formation, law`` and a line with the vehicle, step rule and seed.
+
+    The vehicle is left out for single integrators (the paper's robots); a MuJoCo run
+    (``params["backend"] == "mujoco"``) names its base instead. A run without parameters
+    (no step rule recorded) gets the first line only.
+    """
+    from ..plotting.trajectory import run_details
+
+    name = getattr(traj.formation, "name", "formation")
+    method = getattr(traj, "method", "")
+    head = f"{name}, {method}" if method else name
+    details = run_details(traj)
+    return f"{head}\n{details}" if details else head
+
+
+def _run_world(traj):
+    """``traj.world``, else the world file named in ``traj.params["world"]`` when it exists, else None."""
+    world = getattr(traj, "world", None)
+    if world is not None:
+        return world
+    name = (getattr(traj, "params", None) or {}).get("world")
+    if isinstance(name, str):
+        from pathlib import Path
+
+        if Path(name).is_file():
+            from ..world import World
+
+            return World.from_file(name)
+    return None
+
+
 def edge_arrays(formation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The controlled pairs ``i < j`` and their desired distances: ``(I, J, d)``, each ``(n_edges,)``."""
     ii, jj = np.nonzero(np.triu(formation.adjacency))
@@ -172,7 +213,9 @@ class FormationFrames:
     ax : matplotlib Axes, optional
         A 2-D axes; a new figure when omitted (see :func:`new_figure`).
     world : optional
-        Obstacles to draw (:func:`draw_obstacles`); default ``traj.world`` if present.
+        Obstacles to draw (:func:`draw_obstacles`); default ``traj.world`` if present, else
+        the world file of the run's parameters (``params["world"]``, as ``--world``) when
+        it still exists.
     radius : float, optional
         Disc radius; default :func:`robot_radius`.
     trail : int or None
@@ -197,7 +240,7 @@ class FormationFrames:
         self.xy = pos[..., :2] if pos.shape[-1] >= 2 else np.concatenate([pos, np.zeros_like(pos)], axis=-1)
         self.steps = np.asarray(traj.steps)
         n_rec, n, dim = pos.shape
-        self.world = getattr(traj, "world", None) if world is None else world
+        self.world = _run_world(traj) if world is None else world
         self.radius = robot_radius(traj) if radius is None else float(radius)
         self.trail = trail
         headings = getattr(traj, "headings", None)
@@ -263,15 +306,19 @@ class FormationFrames:
                 color="k",
                 zorder=5,
             )
+        self.labels = []
+        if n <= MAX_LABELLED_ROBOTS:
+            self.labels = [
+                ax.text(0.0, 0.0, str(i), fontsize=8, ha="left", va="bottom", color="0.1", zorder=6)
+                for i in range(n)
+            ]
         self.counter = ax.text(
             0.02, 0.98, "", transform=ax.transAxes, va="top", ha="left", family="monospace", fontsize=9,
             bbox=dict(boxstyle="round", facecolor="white", alpha=0.8, lw=0.5), zorder=6,
         )  # fmt: skip
         self._limits()
         ax.set_aspect("equal", adjustable="box")
-        name = getattr(traj.formation, "name", "formation")
-        method = getattr(traj, "method", "")
-        ax.set_title(f"{name}, {method}" if method else name)
+        ax.set_title(frame_title(traj), fontsize=10)
         if self.thinned:
             ax.set_title(
                 f"{ax.get_title()}\n(no edges above {MAX_DRAWN_ROBOTS} robots; trails of "
@@ -311,6 +358,11 @@ class FormationFrames:
     def _segments(self, r) -> np.ndarray:
         return np.stack([self.xy[r, self.ii], self.xy[r, self.jj]], axis=1)
 
+    def label_position(self, r: int, i: int) -> tuple[float, float]:
+        """Where robot ``i``'s number sits at record ``r``: beside its disc, up and to the right."""
+        off = 0.75 * self.radius
+        return float(self.xy[r, i, 0] + off), float(self.xy[r, i, 1] + off)
+
     def _heading_vectors(self, r):
         length = 1.6 * self.radius
         th = self.headings[r]
@@ -325,14 +377,33 @@ class FormationFrames:
         if self.positions.shape[-1] == 1:  # the x1 axis in a band of a third of its length
             lo[1], hi[1] = -(hi[0] - lo[0]) / 6.0, (hi[0] - lo[0]) / 6.0
         pad = 0.05 * max(float(np.max(hi - lo)), 1e-9)
-        self.ax.set_xlim(lo[0] - pad, hi[0] + pad)
-        self.ax.set_ylim(lo[1] - pad, hi[1] + pad)
+        #: ``(x_lo, x_hi, y_lo, y_hi)``: the arena drawn, every recorded robot and obstacle in it
+        self.extent = (lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad)
+        self.reset_limits()
+
+    def reset_limits(self, box_aspect: float | None = None) -> None:
+        """Set the axes' limits to :attr:`extent`, widened about its centre to ``box_aspect``.
+
+        ``box_aspect`` is the height / width of the axes' box; with it one range grows so
+        that the arena, at equal scales, fills the whole box.
+        """
+        x0, x1, y0, y1 = self.extent
+        if box_aspect is not None and box_aspect > 0:
+            w, h = x1 - x0, y1 - y0
+            if h < box_aspect * w:
+                grow = (box_aspect * w - h) / 2.0
+                y0, y1 = y0 - grow, y1 + grow
+            else:
+                grow = (h / box_aspect - w) / 2.0
+                x0, x1 = x0 - grow, x1 + grow
+        self.ax.set_xlim(x0, x1)
+        self.ax.set_ylim(y0, y1)
 
     # -- animation --------------------------------------------------------------
     @property
     def artists(self) -> list:
         """The artists that :meth:`update` moves (the obstacles and the axes stay)."""
-        out = [*self.trails, self.edges, self.discs, self.counter]
+        out = [*self.trails, self.edges, self.discs, *self.labels, self.counter]
         return out + ([self.arrows] if self.arrows is not None else [])
 
     def update(self, r: int) -> list:
@@ -346,6 +417,8 @@ class FormationFrames:
             start = 0 if self.trail is None else max(0, r - int(self.trail))
             for i, line in zip(self.trail_robots, self.trails, strict=True):
                 line.set_data(self.xy[start : r + 1, i, 0], self.xy[start : r + 1, i, 1])
+        for i, label in enumerate(self.labels):
+            label.set_position(self.label_position(r, i))
         if self.arrows is not None:
             self.arrows.set_offsets(self.xy[r])
             self.arrows.set_UVC(*self._heading_vectors(r))

@@ -32,6 +32,7 @@ from .frames import DEFAULT_MAX_FRAMES, FormationFrames, frame_indices
 __all__ = [
     "save_animation",
     "animation_figure",
+    "fit_frame",
     "freeze_static",
     "check_animation_path",
     "offline_html",
@@ -45,6 +46,10 @@ __all__ = [
 FORMATS = {".gif": "gif", ".mp4": "mp4", ".html": "html", ".htm": "html"}
 DEFAULT_FPS = 20
 DEFAULT_DPI = 100
+#: Frame sizes in inches (:func:`fit_frame`): the width of a square arena's frame, and the bounds.
+FRAME_WIDTH = 6.4
+FRAME_WIDTH_RANGE = (4.8, 9.6)
+FRAME_HEIGHT_RANGE = (3.2, 7.2)
 #: Largest embedded HTML player, in MB (matplotlib's own default, 20 MB, drops frames silently).
 HTML_EMBED_LIMIT_MB = 1024
 
@@ -94,13 +99,15 @@ def _ffmpeg_exe() -> str:
     return imageio_ffmpeg.get_ffmpeg_exe()
 
 
-def freeze_static(fig, dynamic, *, dpi: int) -> None:
+def freeze_static(fig, dynamic, *, dpi: int, settle: bool = True) -> None:
     """Prepare ``fig`` for fast frames: draw everything but ``dynamic`` once, as a background image.
 
     Sets the figure to ``dpi`` and to an even number of pixels each way (what H.264 needs,
-    so FFMpegWriter does not resize it), fixes the layout of this first draw (no layout
-    engine, no jitter between frames), then renders the axes, ticks, labels, colour bar
-    and obstacles into an image placed behind the figure and hides them: each frame then
+    so FFMpegWriter does not resize it), fixes the layout of this draw (no layout engine,
+    no jitter between frames; with ``settle``, after one layout pass without pixels, since a
+    figure's first pass places the axis labels before it has measured the tick labels), then
+    renders the axes, ticks, labels, colour bar and obstacles into an image placed behind
+    the figure and hides them: each frame then
     draws only the artists in ``dynamic`` over that image. The frames are the full redraws
     pixel for pixel (a test checks it) and take about 40 % of their time (the axes' ticks
     and text dominate a redraw).
@@ -110,6 +117,8 @@ def freeze_static(fig, dynamic, *, dpi: int) -> None:
 
     w, h = fig.get_size_inches()
     fig.set_dpi(dpi)
+    if settle:  # the first layout misplaces the labels of ticks it had not measured
+        fig.draw_without_rendering()
     fig.set_size_inches(2 * round(w * dpi / 2) / dpi, 2 * round(h * dpi / 2) / dpi)
     dynamic = list(dynamic)
     for a in dynamic:
@@ -129,6 +138,39 @@ def freeze_static(fig, dynamic, *, dpi: int) -> None:
         else:
             child.set_visible(False)
     fig.figimage(background, zorder=-10, origin="upper")
+
+
+def fit_frame(fig, frames, *, width: float = FRAME_WIDTH) -> tuple[float, float]:
+    """Size ``fig`` so that the arena of ``frames`` (a :class:`FormationFrames`) fills its axes.
+
+    Starting ``width`` inches wide, the height is what the arena's aspect ratio needs
+    once the title, labels and colour bar have their room, within
+    :data:`FRAME_HEIGHT_RANGE`; a wide arena that would need less widens the frame, a
+    tall one that would need more narrows it (within :data:`FRAME_WIDTH_RANGE`). What
+    the bounds leave over is filled by widening the limits along one axis (the arena
+    stays centred, :meth:`FormationFrames.reset_limits`). Returns the size ``(width, height)`` in inches.
+    """
+    x0, x1, y0, y1 = frames.extent
+    aspect = (y1 - y0) / max(x1 - x0, 1e-12)
+    ax = frames.ax
+    w, h = float(width), float(fig.get_size_inches()[1])
+    fig.set_size_inches(w, h)
+    frames.reset_limits()
+    fig.draw_without_rendering()  # the layout (no pixels): the room of title, labels, colour bar
+    slot = ax.get_position(original=True)
+    deco_w, deco_h = w * (1.0 - slot.width), h * (1.0 - slot.height)
+    h = (w - deco_w) * aspect + deco_h
+    if h < FRAME_HEIGHT_RANGE[0]:
+        h = FRAME_HEIGHT_RANGE[0]
+        w = min((h - deco_h) / aspect + deco_w, FRAME_WIDTH_RANGE[1])
+    elif h > FRAME_HEIGHT_RANGE[1]:
+        h = FRAME_HEIGHT_RANGE[1]
+        w = max((h - deco_h) / aspect + deco_w, FRAME_WIDTH_RANGE[0])
+    fig.set_size_inches(w, h)
+    fig.draw_without_rendering()  # the axes' slot at this size
+    slot = ax.get_position(original=True)
+    frames.reset_limits(box_aspect=(h * slot.height) / (w * slot.width))
+    return w, h
 
 
 def animation_figure(*, figsize=(6.4, 5.6)):
@@ -165,7 +207,8 @@ def save_animation(
     fps : int
         Frames per second.
     dpi : int
-        Pixels per inch of the 6.4 x 5.6 inch frames.
+        Pixels per inch of the frames: 6.4 inches wide and as tall as the arena needs
+        (:func:`fit_frame`: 3.2 to 7.2 inches; wide arenas up to 9.6 inches wide).
     max_frames : int or None
         Frame budget; longer runs are thinned to evenly spaced records, first and last
         included. None draws every record.
@@ -196,7 +239,8 @@ def save_animation(
     frames = frame_indices(int(traj.positions.shape[0]), max_frames)
     fig, ax = animation_figure()
     drawer = FormationFrames(traj, ax, world=world, radius=radius, trail=trail)
-    freeze_static(fig, drawer.artists, dpi=dpi)
+    fit_frame(fig, drawer)  # lays the figure out twice: no need to settle it again
+    freeze_static(fig, drawer.artists, dpi=dpi, settle=False)
     anim = animation.FuncAnimation(
         fig, drawer.update, frames=frames, interval=1000.0 / fps, repeat=False, cache_frame_data=False
     )

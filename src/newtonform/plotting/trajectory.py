@@ -36,6 +36,7 @@ __all__ = [
     "drawn_robots",
     "drawn_records",
     "drawn_pairs",
+    "run_details",
 ]
 
 #: Large runs are thinned in the figures: at most this many robots' paths (and, in the
@@ -218,14 +219,21 @@ def _draw_scene(traj, ax, world, path, which) -> list:
     return artists
 
 
-def _run_label(traj) -> str:
-    """``formation, method, vehicle (unless the paper's), step rule, seed`` of a run, for titles."""
-    params = traj.params or {}
+def run_details(traj) -> str:
+    """``vehicle (unless the paper's), step rule, seed`` of a run, for titles ("" when none is known).
+
+    A MuJoCo run (``params["backend"] == "mujoco"``) names its base (``MuJoCo unicycle``)
+    instead of the pipeline's vehicle stage, which its bodies replace.
+    """
+    params = getattr(traj, "params", None) or {}
     meta = getattr(traj, "meta", None) or {}
-    parts = [traj.formation.name, traj.method]
-    vehicle = params.get("vehicle")
-    if vehicle is not None and vehicle != "single-integrator":
-        parts.append(str(vehicle))
+    parts = []
+    if params.get("backend") == "mujoco":
+        parts.append(f"MuJoCo {params.get('base', 'holonomic')}")
+    else:
+        vehicle = params.get("vehicle")
+        if vehicle is not None and vehicle != "single-integrator":
+            parts.append(str(vehicle))
     rule = params.get("step_rule")
     if rule is not None:
         parts.append(f"{rule} step")
@@ -233,6 +241,12 @@ def _run_label(traj) -> str:
     if seed is not None:
         parts.append(f"seed {seed}")
     return ", ".join(str(p) for p in parts)
+
+
+def _run_label(traj) -> str:
+    """``formation, method, vehicle (unless the paper's), step rule, seed`` of a run, for titles."""
+    details = run_details(traj)
+    return ", ".join([traj.formation.name, traj.method, *([details] if details else [])])
 
 
 def _marker_legend_handles():
@@ -392,10 +406,13 @@ def plot_distances(traj, ax=None, *, steps: slice | None = None):
     d, pairs, note = _pair_curves(traj, recs)
     t = np.asarray(traj.steps)[recs]
     artists = []
+    marker = "o" if len(t) == 1 else None  # one record (a run of 0 steps): a line of one point is invisible
     for k in range(d.shape[1]):
-        artists += ax.plot(t, d[:, k], lw=0.8)
+        artists += ax.plot(t, d[:, k], lw=0.8, marker=marker, ms=4)
     for v in _distinct(traj, pairs, note):
         artists.append(ax.axhline(v, ls="--", color="k", lw=0.8))
+    if marker is not None:
+        ax.set_xticks(t)
     ax.set_xlabel("step")
     ax.set_ylabel("distance between robots")
     mode = "adaptive step" if traj.adaptive else "fixed step"
@@ -480,7 +497,9 @@ def save_run_figures(traj, directory, filenames: dict | None = None) -> dict:
     Returns
     -------
     dict
-        Kind to the path written.
+        Kind to the path written. A run of 0 steps has no zoom figure (there are no
+        last steps to zoom on): it is not drawn, and one left in ``directory`` by an
+        earlier run is deleted.
     """
     from pathlib import Path
 
@@ -489,6 +508,9 @@ def save_run_figures(traj, directory, filenames: dict | None = None) -> dict:
     plotters = {"paths": plot_paths, "final": plot_final, "distances": plot_distances}
     written = {}
     for kind, name in filenames.items():
+        if kind == "zoom" and len(traj.steps) < 2:
+            (directory / name).unlink(missing_ok=True)  # it would show another run
+            continue
         if kind == "zoom":
             fig = zoom_figure(traj)
         else:
