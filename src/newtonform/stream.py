@@ -81,6 +81,10 @@ class FormationController:
     max_error : float or ndarray, shape (n_trials,)
         Max pair error of the positions last given to :meth:`step` (NaN before).
     converged : bool or ndarray of bool, shape (n_trials,)
+    n_filter_stops, n_filter_active, last_filter_step : int or ndarray of int, shape (n_trials,)
+        Steps so far where the safety filter stopped the robots / changed a move, and
+        the last such step (-1 before any), counted as :func:`newtonform.simulate` counts
+        them (0 and -1 without a filter).
     pipeline : newtonform.pipeline.Pipeline
     """
 
@@ -137,6 +141,9 @@ class FormationController:
         self._path_length = np.zeros((self._n_trials, self._f.n_robots))
         self._n_degenerate = np.zeros(self._n_trials, dtype=np.int64)
         self._failed = np.zeros(self._n_trials, dtype=bool)
+        self._filter_stops = np.zeros(self._n_trials, dtype=np.int64)
+        self._filter_active = np.zeros(self._n_trials, dtype=np.int64)
+        self._last_filter = np.full(self._n_trials, -1, dtype=np.int64)
 
     # ---------------------------------------------------------------- state
     @property
@@ -156,6 +163,18 @@ class FormationController:
     @property
     def max_error(self):
         return self._last_error.copy() if self._batch else float(self._last_error[0])
+
+    @property
+    def n_filter_stops(self):
+        return self._filter_stops.copy() if self._batch else int(self._filter_stops[0])
+
+    @property
+    def n_filter_active(self):
+        return self._filter_active.copy() if self._batch else int(self._filter_active[0])
+
+    @property
+    def last_filter_step(self):
+        return self._last_filter.copy() if self._batch else int(self._last_filter[0])
 
     @property
     def converged(self):
@@ -255,8 +274,13 @@ class FormationController:
         sensed = st.sense(x)
         self._note(x, sensed.max_error, sensed.min_distance)
         self._n_degenerate += sensed.law.n_degenerate
+        k = st.k
         move = st.move(x, sensed)
         self._failed |= move.failed
+        if self.pipeline.safety.name != "none":  # as simulate: no counts without a filter
+            self._filter_stops += move.stopped
+            self._filter_active += move.changed
+            self._last_filter[move.changed] = k
         disp = move.displacement
         waypoints = x + disp
         self._last = (x, waypoints, disp)
@@ -311,6 +335,9 @@ class FormationController:
             path_length=self._path_length.copy(),
             n_degenerate=self._n_degenerate.copy(),
             failed=self._failed.copy(),
+            n_filter_stops=self._filter_stops.copy(),
+            n_filter_active=self._filter_active.copy(),
+            last_filter_step=self._last_filter.copy(),
             meta=[dict(meta or {}) for _ in range(self._n_trials)],
         )
         return batch.trajectory(check_int(trial, "trial", "FormationController.trajectory", low=0))

@@ -129,7 +129,8 @@ class MujocoTrajectory(Trajectory):
 
         For unicycles these are the look-ahead points, whose formation the law reaches
         while the centres sit ``look_ahead`` behind them; for holonomic robots the
-        centres (or their stopping points with ``compensate_lag``).
+        centres (or their stopping points with ``compensate_lag``). The headings and the
+        safety filter's counters are the run's.
         """
         from ..metrics import closest_approach, path_lengths
 
@@ -148,6 +149,10 @@ class MujocoTrajectory(Trajectory):
             path_length=path_lengths(pts),
             window=self.window,
             meta=dict(self.meta),
+            headings=self.headings,
+            n_filter_stops=self.n_filter_stops,
+            n_filter_active=self.n_filter_active,
+            last_filter_step=self.last_filter_step,
         )
 
     def summary(self) -> dict:
@@ -185,6 +190,30 @@ def _max_errors(points: np.ndarray, formation) -> np.ndarray:
 
     err = np.abs(pair_distances(points) - np.asarray(formation.distances))
     return np.where(formation.adjacency, err, 0.0).max(axis=(-1, -2))
+
+
+def _filter_counts(controller) -> dict:
+    """The safety filter's counters of a :class:`~newtonform.stream.FormationController` (none for others)."""
+    names = ("n_filter_stops", "n_filter_active", "last_filter_step")
+    if not all(isinstance(getattr(controller, k, None), int) for k in names):
+        return {}
+    return {k: int(getattr(controller, k)) for k in names}
+
+
+def _path_extent(controller, formation, n_steps: int, look_ahead: float):
+    """Where the reference path of the controller's pipeline takes the robots: ``(n_points, 2)`` or None.
+
+    The path's points over the run, each widened by the formation's reach around its
+    centroid (and a unicycle's look-ahead, the centres sitting that far behind the points).
+    """
+    safety = getattr(getattr(controller, "pipeline", None), "safety", None)
+    path = getattr(safety, "path", None)
+    if path is None or getattr(path, "dim", None) != 2:
+        return None
+    ref = np.asarray(path.points(n_steps, float(safety.values["formation_speed"])), dtype=float)
+    t = np.asarray(formation.template, dtype=float)
+    reach = float(np.linalg.norm(t - t.mean(axis=0), axis=1).max()) + look_ahead
+    return np.concatenate([ref - reach, ref + reach])
 
 
 def _scene_counts(positions: np.ndarray, radius: float, world) -> dict:
@@ -339,7 +368,14 @@ def run_mujoco(
 
     t_setup = time.perf_counter()
     scene = MujocoScene(
-        x0, robot_radius=radius, base=base, headings=headings, world=w, timestep=h, servo_time=servo_time
+        x0,
+        robot_radius=radius,
+        base=base,
+        headings=headings,
+        world=w,
+        timestep=h,
+        servo_time=servo_time,
+        extent=_path_extent(controller, f, n_steps, ell if base == "unicycle" else 0.0),
     )
     t_setup = time.perf_counter() - t_setup
     from ..vehicles.transforms import look_ahead_point, si_to_unicycle
@@ -393,6 +429,7 @@ def run_mujoco(
     pipe = getattr(controller, "pipeline", None)
     if pipe is not None:
         params = {**pipe.params(), **params}
+        params.pop("vehicle", None)  # the pipeline's default stage, which the bodies replace (base)
     law = getattr(pipe, "law", None)
     return MujocoTrajectory(
         formation=f,
@@ -409,6 +446,7 @@ def run_mujoco(
         window=win,
         meta={},
         **_scene_counts(centres, radius, w),
+        **_filter_counts(controller),
         headings=heads,
         control_points=points,
         control_max_error=_max_errors(points, f),

@@ -26,6 +26,8 @@ __all__ = [
     "model_xml",
     "servo_lag",
     "MujocoScene",
+    "obstacle_corners",
+    "FLOOR_MARGIN",
 ]
 
 #: The robot bases.
@@ -38,6 +40,8 @@ DEFAULT_SERVO_TIME = 0.02
 ROBOT_MASS = 1.0
 #: A unicycle's lateral servo is this much stiffer than its forward one (no slip).
 LATERAL_GAIN_RATIO = 10.0
+#: The floor reaches this many robot radii beyond everything it covers (:func:`model_xml`).
+FLOOR_MARGIN = 4.0
 #: Half-height of the robots' and obstacles' cylinders and prisms, as a fraction of the radius.
 _HEIGHT_FRACTION = 0.5
 
@@ -96,6 +100,25 @@ def _check_xy(positions, where: str, name: str = "positions") -> np.ndarray:
     return p
 
 
+def obstacle_corners(world) -> np.ndarray:
+    """Points whose bounding box holds every obstacle of a 2-D world: ``(n_points, 2)``, maybe empty.
+
+    Circles give the corners of their bounding squares, boxes their two corners,
+    polygons their vertices.
+    """
+    from ..world import Box, Circle, Polygon
+
+    pts = [np.zeros((0, 2))]
+    for o in () if world is None else world.obstacles:
+        if isinstance(o, Circle):
+            pts.append(np.array([o.center - o.radius, o.center + o.radius]))
+        elif isinstance(o, Box):
+            pts.append(np.array([o.lo, o.hi]))
+        elif isinstance(o, Polygon):
+            pts.append(np.asarray(o.vertices))
+    return np.concatenate([np.asarray(p, dtype=float).reshape(-1, 2) for p in pts])
+
+
 def _obstacle_xml(world, hz: float) -> tuple[list[str], list[str]]:
     """Asset and worldbody lines of the obstacles of a 2-D world."""
     from ..world import Box, Circle, Polygon
@@ -143,6 +166,7 @@ def model_xml(
     world=None,
     timestep: float = DEFAULT_TIMESTEP,
     servo_time: float = DEFAULT_SERVO_TIME,
+    extent=None,
 ) -> str:
     """The MJCF model of ``n_robots`` planar robots starting at ``positions`` ``(n_robots, 2)``.
 
@@ -153,6 +177,11 @@ def model_xml(
     are ``ctrl[3 i : 3 i + 3]``: ``(vx, vy, turn rate)`` for ``holonomic``, ``(forward
     speed, lateral speed, turn rate)`` for ``unicycle`` (the lateral command stays 0).
     ``world`` is a 2-D :class:`~newtonform.world.World`; its obstacles are static geoms.
+
+    The floor (geom ``floor``, a plane that only shows: no contacts) covers the
+    bounding box of the start positions, the obstacles and the points ``extent``
+    ``(n_points, 2)`` (say, where a reference path takes the robots), with
+    :data:`FLOOR_MARGIN` robot radii to spare on every side.
     """
     where = "model_xml"
     p = _check_xy(positions, where)
@@ -197,9 +226,14 @@ def model_xml(
                 f'kv="{LATERAL_GAIN_RATIO * kv!r}"/>',
             ]
         actuators.append(f'<velocity name="w{i}" joint="t{i}" kv="{kv_yaw!r}"/>')
-    lo, hi = p.min(axis=0), p.max(axis=0)
-    size = float(max(hi - lo)) + 4 * r
+    covered = [p, obstacle_corners(world)]
+    if extent is not None:
+        covered.append(_check_xy(extent, where, "extent"))
+    covered = np.concatenate(covered)
+    lo, hi = covered.min(axis=0) - FLOOR_MARGIN * r, covered.max(axis=0) + FLOOR_MARGIN * r
+    half = (hi - lo) / 2.0
     centre = (lo + hi) / 2.0
+    size = float(max(hi - lo))
     return "\n".join(
         [
             '<mujoco model="newtonform">',
@@ -212,7 +246,7 @@ def model_xml(
             "<worldbody>",
             f'<light pos="{_fmt(centre)} {3 * size!r}" dir="0 0 -1" directional="true" '
             'diffuse="0.4 0.4 0.4"/>',
-            f'<geom name="floor" type="plane" size="{size!r} {size!r} 0.1" pos="{_fmt(centre)} 0" '
+            f'<geom name="floor" type="plane" size="{_fmt(half)} 0.1" pos="{_fmt(centre)} 0" '
             'contype="0" conaffinity="0" rgba="0.85 0.85 0.85 1"/>',
             *obstacles,
             *bodies,
@@ -240,6 +274,8 @@ class MujocoScene:
         2-D obstacles.
     timestep, servo_time : float
         Physics step and servo time constant, in seconds.
+    extent : (n_points, 2), optional
+        More points the floor must cover (:func:`model_xml`).
 
     Attributes
     ----------
@@ -262,6 +298,7 @@ class MujocoScene:
         world=None,
         timestep: float = DEFAULT_TIMESTEP,
         servo_time: float = DEFAULT_SERVO_TIME,
+        extent=None,
     ):
         mujoco = import_mujoco()
         self.mujoco = mujoco
@@ -278,7 +315,9 @@ class MujocoScene:
             world=world,
             timestep=timestep,
             servo_time=servo_time,
+            extent=extent,
         )
+        self.world = world
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         n = self.n_robots
