@@ -345,3 +345,186 @@ def test_the_code_of_docs_backends_mujoco_section_runs(mj, tmp_path, monkeypatch
         code = code.replace("n_steps=1000", "n_steps=50").replace("max_frames=100", "max_frames=2")
         exec(compile(code, "docs/backends.md", "exec"), namespace)
     assert namespace["traj"].positions.shape == (51, 6, 2)
+
+
+# -- the floor, the frames, the filter's counters, the command line ---------------------
+FIELD = __import__("pathlib").Path(__file__).resolve().parents[1] / "examples" / "obstacle-field"
+
+
+def _field_box():
+    """The bounding box of the obstacle field, from its YAML by the shapes' own formulas."""
+    import yaml
+
+    pts = []
+    for o in yaml.safe_load((FIELD / "world.yaml").read_text())["obstacles"]:
+        if o["type"] == "circle":
+            c, r = np.array(o["center"], dtype=float), float(o["radius"])
+            pts += [c - r, c + r]
+        elif o["type"] == "box":
+            pts += [np.array(o["min"], dtype=float), np.array(o["max"], dtype=float)]
+        else:
+            pts += [np.array(v, dtype=float) for v in o["vertices"]]
+    return np.min(pts, axis=0), np.max(pts, axis=0)
+
+
+def _floor(mj, model):
+    g = mj.mj_name2id(model, mj.mjtObj.mjOBJ_GEOM, "floor")
+    return model.geom_pos[g, :2] - model.geom_size[g, :2], model.geom_pos[g, :2] + model.geom_size[g, :2]
+
+
+def test_the_floor_covers_the_start_the_obstacle_field_and_the_reference_path(mj):
+    from newtonform.backends.mujoco import run_mujoco
+
+    lo, hi = _field_box()
+    assert lo[0] > 10 and hi[0] > 24  # the field lies far right of the start
+    f = nf.get_formation("paper-triangle")
+    x0 = f.template - f.template.mean(axis=0) + [2.0, 5.0]
+    # 4 steps along a path laid out at 3 units per step: its points end at x = 2 + 12 = 14
+    kw = dict(n_steps=4, robot_radius=0.4, safety="cbf", world=str(FIELD / "world.yaml"))
+    tr = run_mujoco(f, x0, path=str(FIELD / "path.yaml"), formation_speed=3.0, **kw)
+    flo, fhi = _floor(mj, tr.scene.model)
+    assert np.all(flo <= np.minimum(lo, x0.min(axis=0))) and np.all(fhi >= np.maximum(hi, x0.max(axis=0)))
+    reach = np.linalg.norm(x0 - x0.mean(axis=0), axis=1).max()
+    assert fhi[0] >= 14.0 + reach  # the formation around the path's last point
+    # without a world or a path: the start alone, with a margin of a few radii
+    bare = run_mujoco(f, x0, n_steps=1, robot_radius=0.4)
+    flo, fhi = _floor(mj, bare.scene.model)
+    assert np.all(flo < x0.min(axis=0) - 0.4) and np.all(fhi > x0.max(axis=0) + 0.4) and fhi[0] < 10
+
+
+def test_frames_show_floor_everywhere_every_obstacle_and_a_step_counter(mj):
+    from newtonform.animation import frame_indices
+    from newtonform.backends.mujoco import run_mujoco
+    from newtonform.backends.mujoco_render import draw_counter, offscreen_available, render_frames
+
+    ok, why = offscreen_available()
+    if not ok:
+        pytest.skip(why)
+    f = nf.get_formation("paper-triangle")
+    x0 = f.template - f.template.mean(axis=0) + [2.0, 5.0]
+    tr = run_mujoco(f, x0, n_steps=6, robot_radius=0.4, world=str(FIELD / "world.yaml"))
+    plain = render_frames(tr, width=160, max_frames=3, counter=False)
+    lo, hi = _field_box()
+    # the view holds the start (x = -1) and the field (to x = 25): a frame about 2.4 times wider than tall
+    assert plain[0].shape[1] == 160 and 50 <= plain[0].shape[0] <= 80
+    for im in plain:
+        assert (im.max(axis=2) < 40).mean() < 0.01  # no black background: floor, robots, obstacles
+    right = plain[0][:, int(0.75 * 160) :]  # the box at x 23.5..25 and the triangle: grey, not floor
+    assert (np.abs(right.astype(int) - right[0, -1].astype(int)).sum(axis=2) > 60).any()
+    framed = render_frames(tr, width=160, max_frames=3)
+    steps = tr.steps[frame_indices(len(tr.steps), 3)]
+    for im, bare, k in zip(framed, plain, steps, strict=True):
+        assert np.array_equal(im, draw_counter(bare, f"step {k} / 6"))
+    box = framed[0] != plain[0]
+    rows, cols = np.nonzero(box.any(axis=2))
+    assert rows.max() < 0.5 * box.shape[0] and cols.max() < 0.5 * box.shape[1]  # a box at the top left
+    a, b = (draw_counter(np.full((40, 96, 3), 200, np.uint8), f"step {k} / 6") for k in (1, 2))
+    assert not np.array_equal(a, b)  # the number is drawn
+
+
+def _safe_run(mj_run, **kw):
+    f = nf.get_formation("paper-triangle")
+    x0 = nf.random_initial_positions(f, rng=10, robot_radius=0.25)
+    return f, x0, mj_run(f, x0, n_steps=120, safety="cbf", robot_radius=0.25, **kw)
+
+
+def test_the_filter_counters_are_the_steps_where_the_filter_changed_the_laws_move(mj):
+    from newtonform.backends.mujoco import run_mujoco
+    from newtonform.stream import FormationController
+
+    f, x0, tr = _safe_run(run_mujoco)
+    # replay the driven points through the law alone and through the law with the filter
+    both = [
+        FormationController(f, record=False, robot_radius=0.25, safety=s) for s in ("cbf", "none")
+    ]
+    changed = []
+    for p in tr.control_points[:-1]:
+        filtered, nominal = (c.step(p) for c in both)
+        changed.append(np.abs(filtered - nominal).max() > 1e-9 * 0.01)
+    changed = np.array(changed)
+    assert changed.sum() > 0  # the law alone drives these robots into each other
+    assert tr.n_filter_active == changed.sum() and tr.last_filter_step == np.flatnonzero(changed)[-1]
+    assert tr.summary()["n_filter_active"] == changed.sum()
+    assert tr.driven().n_filter_active == tr.n_filter_active
+    # the controller counts as simulate does, fed its own waypoints
+    ctrl = FormationController(f, record=False, robot_radius=0.25, safety="cbf")
+    x = x0
+    for _ in range(120):
+        x = ctrl.step(x)
+    ref = nf.simulate(f, x0, n_steps=120, safety="cbf", robot_radius=0.25)
+    assert ref.n_filter_active > 0
+    assert (ctrl.n_filter_stops, ctrl.n_filter_active, ctrl.last_filter_step) == (
+        ref.n_filter_stops,
+        ref.n_filter_active,
+        ref.last_filter_step,
+    )
+    assert run_mujoco(f, x0, n_steps=3, controller=lambda p: p).n_filter_active == 0  # no filter: none
+
+
+def _yaw(quat):
+    """Rotation about z of unit quaternions ``(w, x, y, z)`` of bodies turning in the plane."""
+    return 2.0 * np.arctan2(quat[:, 3], quat[:, 0])
+
+
+def test_simulate_backend_mujoco_writes_a_run_with_the_bodies_headings(mj, tmp_path, capsys):
+    from newtonform.animation import FormationFrames, animation_figure, load_run
+    from newtonform.backends.mujoco import run_mujoco
+    from newtonform.cli import main
+
+    f = nf.get_formation("paper-triangle")
+    x0 = nf.random_initial_positions(f, rng=3, robot_radius=0.75)
+    init = tmp_path / "x0.csv"
+    from newtonform.io import write_positions_csv
+
+    write_positions_csv(x0, init)
+    out = tmp_path / "run"
+    argv = ["simulate", "--backend", "mujoco", "--formation", "paper-triangle", "--steps", "15"]
+    argv += ["--vehicle", "unicycle", "--initial-heading", "0.7", "--safety", "cbf", "--init", str(init)]
+    assert main([*argv, "--no-figures", "--output-dir", str(out)]) == 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    run = load_run(out)
+    api = run_mujoco(f, x0, n_steps=15, base="unicycle", headings=np.full(6, 0.7), safety="cbf")
+    model, data = api.scene.model, api.scene.data
+    mj.mj_kinematics(model, data)  # xquat of the final state (mj_step leaves those of the step's start)
+    yaw = _yaw(data.xquat[1 : f.n_robots + 1])  # the bodies' orientation, from MuJoCo's own state
+    assert run.headings.shape == (16, 6)
+    assert np.allclose(np.angle(np.exp(1j * (run.headings[-1] - yaw))), 0.0, atol=1e-9)
+    assert np.array_equal(run.positions, api.positions) and model.nbody == f.n_robots + 1
+    summary = __import__("json").loads((out / "summary.json").read_text())
+    assert summary["backend"] == "mujoco" and summary["base"] == "unicycle"
+    assert summary["n_filter_active"] == api.n_filter_active == run.n_filter_active
+    # what 'newtonform animate' draws: the headings as arrows, a title naming the base
+    fig, ax = animation_figure()
+    fr = FormationFrames(run, ax)
+    fr.update(15)
+    assert np.allclose(fr.arrows.U, 1.6 * fr.radius * np.cos(yaw)) and "MuJoCo unicycle" in ax.get_title()
+    assert main(["animate", str(out), "--max-frames", "2", "--dpi", "20"]) == 0
+    assert (out / "animation.gif").stat().st_size > 0
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--vehicle", "double-integrator"], "--vehicle: --backend mujoco"),
+        (["--max-wheel-speed", "0.1"], "--max-wheel-speed: --backend mujoco does not take it"),
+        (["--record-every", "5"], "--record-every"),
+        (["--look-ahead", "0.3"], "--look-ahead"),
+    ],
+)
+def test_simulate_backend_mujoco_refuses_what_it_cannot_run(mj, tmp_path, capsys, extra, match):
+    from newtonform.cli import main
+
+    argv = ["simulate", "--backend", "mujoco", "--formation", "paper-triangle", "--steps", "2"]
+    assert main([*argv, *extra, "--output-dir", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and match in err and not (tmp_path / "o").exists()
+
+
+def test_the_mujoco_flags_need_the_mujoco_backend_and_a_planar_formation(mj, tmp_path, capsys):
+    from newtonform.cli import main
+
+    base = ["simulate", "--steps", "2", "--output-dir", str(tmp_path / "o")]
+    assert main([*base, "--formation", "paper-triangle", "--control-period", "0.2"]) == 2
+    assert "--control-period is an option of --backend mujoco" in capsys.readouterr().err
+    assert main([*base, "--formation", "tetrahedron", "--backend", "mujoco"]) == 2
+    assert "planar" in capsys.readouterr().err and not (tmp_path / "o").exists()

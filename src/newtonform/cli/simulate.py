@@ -18,6 +18,7 @@ from ._common import (
     stage_arguments,
 )
 from ._flags import flags_for, option_flags
+from ._mujoco import add_backend_arguments, mujoco_stages, run_mujoco_args
 from ._progress import add_progress_argument, progress_enabled
 
 __all__ = ["add_parser", "run", "default_record_every", "FINAL_POSITIONS", "RECORD_BUDGET"]
@@ -123,6 +124,7 @@ def add_parser(sub) -> None:
         "twice the robot radius apart (default: 10)",
     )
     add_stage_arguments(p, lists=False)
+    add_backend_arguments(p)
     p.add_argument("--output-dir", required=True, metavar="DIR")
     p.add_argument(
         "--no-figures",
@@ -148,6 +150,7 @@ def run(args) -> int:
         from ..graphs import with_graph
 
         formation = with_graph(formation, args.graph, seed=seed)
+    stages = mujoco_stages(args, formation, stages)  # --backend mujoco: its flags, checked now
     if args.init:
         x0 = read_positions_csv(args.init, n_robots=formation.n_robots, dim=formation.dim)
     else:
@@ -167,26 +170,30 @@ def run(args) -> int:
 
         check_animation_path(args.animation)
     prepare_output_dir(args.output_dir)  # checked now, created once the run has succeeded
-    traj = simulate(
-        formation,
-        x0,
-        n_steps=args.steps,
-        step_size=args.step_size,
-        method=args.method,
-        seed=seed,
-        tolerance=args.tolerance,
-        window=args.window,
-        record_every=args.record_every or default_record_every(args.steps, formation.n_robots),
-        progress=progress_enabled(args),
-        meta={
-            "seed": seed,
-            "init": args.init,
-            "box": None if args.init else args.box,
-            "step_size": args.step_size,
-            "version": __version__,
-        },
-        **stages,
-    )
+    meta = {
+        "seed": seed,
+        "init": args.init,
+        "box": None if args.init else args.box,
+        "step_size": args.step_size,
+        "version": __version__,
+    }
+    if args.backend == "mujoco":
+        traj = run_mujoco_args(args, formation, x0, stages, seed, meta)
+    else:
+        traj = simulate(
+            formation,
+            x0,
+            n_steps=args.steps,
+            step_size=args.step_size,
+            method=args.method,
+            seed=seed,
+            tolerance=args.tolerance,
+            window=args.window,
+            record_every=args.record_every or default_record_every(args.steps, formation.n_robots),
+            progress=progress_enabled(args),
+            meta=meta,
+            **stages,
+        )
     out = make_output_dir(args.output_dir)
     write_trajectory_csv(traj.steps, traj.positions, out / "trajectory.csv")
     write_positions_csv(traj.final_positions, out / FINAL_POSITIONS)  # what --init reads
