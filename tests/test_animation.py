@@ -336,3 +336,125 @@ def test_navigation_animation(tmp_path):
     with Image.open(path) as im:
         # Pillow merges the identical held frames at the end into one longer frame
         assert im.n_frames == len(res.path)
+
+
+# -- robot numbers, titles, layout, runs of 0 steps -------------------------------------
+def test_each_robot_has_its_number_beside_its_disc(traj):
+    from matplotlib.text import Text
+
+    fig, ax = animation_figure()
+    fr = FormationFrames(traj, ax)
+    for r in (0, traj.positions.shape[0] - 1):
+        fr.update(r)
+        labels = [t for t in ax.texts if t.get_text().isdigit()]
+        assert len(labels) == traj.n_robots and all(isinstance(t, Text) for t in labels)
+        for t in labels:
+            i = int(t.get_text())
+            gap = np.asarray(t.get_position()) - traj.positions[r, i]
+            assert np.all(gap > 0) and np.linalg.norm(gap) <= 1.5 * fr.radius  # up and right of robot i
+        assert sorted(int(t.get_text()) for t in labels) == list(range(traj.n_robots))
+    assert all(t in fr.artists for t in labels)  # redrawn with every frame
+    f = nf.get_formation("polygon-30")
+    many = SimpleNamespace(
+        positions=np.random.default_rng(1).uniform(0, 9, (2, 30, 2)),
+        steps=np.arange(2),
+        formation=f,
+        max_error=np.ones(2),
+        tolerance=0.05,
+    )
+    _, ax = animation_figure()
+    assert FormationFrames(many, ax).labels == [] and not [t for t in ax.texts if t.get_text().isdigit()]
+
+
+def test_the_title_names_the_step_rule_vehicle_and_seed(traj):
+    _, ax = animation_figure()
+    FormationFrames(traj, ax)
+    assert f"{traj.params['step_rule']} step" in ax.get_title() and traj.method in ax.get_title()
+    run = SimpleNamespace(
+        positions=traj.positions[:2], steps=np.arange(2), formation=traj.formation, max_error=np.ones(2),
+        tolerance=0.05, method="newton-pairwise", params={"step_rule": "adaptive", "vehicle": "unicycle"},
+        meta={"seed": 7},
+    )  # fmt: skip
+    _, ax = animation_figure()
+    FormationFrames(run, ax)
+    assert ax.get_title().splitlines()[1] == "unicycle, adaptive step, seed 7"
+
+
+def _laid_out(run, dpi=40, **kw):
+    """The figure, axes and frames of ``run`` as save_animation lays them out."""
+    from newtonform.animation import fit_frame, freeze_static
+
+    fig, ax = animation_figure()
+    fr = FormationFrames(run, ax, **kw)
+    fit_frame(fig, fr)
+    freeze_static(fig, fr.artists, dpi=dpi, settle=False)
+    return fig, ax, fr
+
+
+def test_no_axis_label_is_clipped_with_negative_ticks_and_headings():
+    f = nf.get_formation("paper-triangle")
+    pos = np.random.default_rng(0).uniform([0.5, -2.5], [8.5, 6.0], (4, 6, 2))  # ticks -2 .. 6
+    run = SimpleNamespace(
+        positions=pos, steps=np.arange(4), formation=f, max_error=np.ones(4), tolerance=0.05,
+        headings=np.zeros((4, 6)),
+    )  # fmt: skip
+    # at 100 dpi a single layout pass put the x2 label 0.5 pixel outside the frame
+    for fig, ax in (_laid_out(run, dpi=100)[:2], _frozen_without_fit(run)):
+        r = fig.canvas.get_renderer()
+        box = fig.bbox
+        for text in (ax.xaxis.label, ax.yaxis.label, ax.title):
+            e = text.get_window_extent(r)
+            assert e.x0 >= box.x0 and e.x1 <= box.x1 and e.y0 >= box.y0 and e.y1 <= box.y1, text.get_text()
+
+
+def _frozen_without_fit(run):
+    from newtonform.animation import freeze_static
+
+    fig, ax = animation_figure()
+    fr = FormationFrames(run, ax)
+    freeze_static(fig, fr.artists, dpi=100)  # as the navigation animation: a settled layout
+    return fig, ax
+
+
+def test_a_wide_world_fills_the_frame_at_equal_scales():
+    world = World(2, (Box(np.array([0.0, 0.0]), np.array([1.0, 4.0])), Circle(np.array([29.0, 2.0]), 1.0)))
+    f = nf.get_formation("paper-triangle")
+    pos = np.random.default_rng(0).uniform([0.0, 0.0], [4.0, 4.0], (3, 6, 2))
+    run = SimpleNamespace(positions=pos, steps=np.arange(3), formation=f, max_error=np.ones(3), tolerance=0.1)
+    fig, ax, fr = _laid_out(run, world=world)
+    w, h = fig.get_size_inches()
+    box = ax.get_position()
+    assert w > 6.4 and h < 5.6  # wider and lower than the frame of a square arena
+    assert box.width * box.height > 0.4  # half the frame (12 % in a fixed 6.4 x 5.6 inch frame)
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    scale_x, scale_y = box.width * w / (x1 - x0), box.height * h / (y1 - y0)
+    assert scale_x == pytest.approx(scale_y, rel=0.02)  # equal scales
+    assert x0 <= -0.5 and x1 >= 30.0 and y0 <= 0.0 and y1 >= 4.0  # the whole arena
+
+
+def test_frames_draw_the_world_file_named_in_the_runs_parameters(tmp_path):
+    (tmp_path / "w.yaml").write_text("dim: 2\nobstacles:\n  - {type: circle, center: [5, 5], radius: 1}\n")
+    f = nf.get_formation("paper-triangle")
+    x0 = nf.random_initial_positions(f, rng=0, world=str(tmp_path / "w.yaml"))
+    run = nf.simulate(f, x0, n_steps=2, world=str(tmp_path / "w.yaml"), safety="cbf")
+    _, ax = animation_figure()
+    fr = FormationFrames(run, ax)
+    assert len(fr.obstacles) == 1 and fr.obstacles[0].center == (5.0, 5.0)
+
+
+def test_a_run_of_zero_steps_has_no_zoom_figure_and_shows_its_distances(tmp_path):
+    from newtonform.plotting.trajectory import RUN_FIGURES, save_run_figures
+
+    f = nf.get_formation("paper-triangle")
+    run = nf.simulate(f, nf.random_initial_positions(f, rng=0), n_steps=0)
+    (tmp_path / RUN_FIGURES["zoom"]).write_bytes(b"an earlier run's figure")
+    written = save_run_figures(run, tmp_path, {"distances": "d.png", "zoom": RUN_FIGURES["zoom"]})
+    assert set(written) == {"distances"} and not (tmp_path / RUN_FIGURES["zoom"]).exists()
+    from newtonform.plotting.trajectory import new_axes, plot_distances
+
+    ax = new_axes()
+    plot_distances(run, ax=ax)
+    points = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 1]
+    assert len(points) == len(f.edges) and all(ln.get_marker() == "o" for ln in points)
+    d = np.linalg.norm(run.positions[0][:, None] - run.positions[0][None], axis=-1)[np.triu(f.adjacency)]
+    assert np.allclose(sorted(ln.get_ydata()[0] for ln in points), np.sort(d))
