@@ -25,7 +25,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         "animate",
         help="animate a simulate run as .gif, .mp4 or .html",
-        description="Draw a 'newtonform simulate' run (robots as discs, edges coloured by "
+        description="Draw a 'newtonform simulate' run (robots as numbered discs, edges coloured by "
         "their error, trails, obstacles, step counter) and write a GIF, an MP4 (needs the 'video' extra: "
         "pip install 'newtonform[video]') or a self-contained HTML player that works offline. The format "
         "follows the extension of --output.",
@@ -52,7 +52,8 @@ def add_parser(sub) -> None:
         "--dpi",
         type=positive_int,
         default=DEFAULT_DPI,
-        help=f"pixels per inch of the 6.4 x 5.6 inch frames (default: {DEFAULT_DPI})",
+        help="pixels per inch of the frames, 6.4 inches wide and as tall as the arena needs (3.2 to 7.2 "
+        f"inches; wide arenas up to 9.6 inches wide) (default: {DEFAULT_DPI})",
     )
     p.add_argument(
         "--trail",
@@ -73,7 +74,8 @@ def add_parser(sub) -> None:
         "--world",
         metavar="FILE.yaml",
         default=None,
-        help="obstacles to draw (world file; default: RUN_DIR/world.yaml when present)",
+        help="obstacles to draw (world file; default: RUN_DIR/world.yaml when present, else the run's "
+        "own --world file if it still exists)",
     )
     add_progress_argument(p)
     p.set_defaults(run=run)
