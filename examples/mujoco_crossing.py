@@ -11,8 +11,9 @@ Run::
 
     python examples/mujoco_crossing.py [--base unicycle] [--steps 6500] [--gif OUT.gif]
 
-It prints MuJoCo's contact counts, the deepest contact, the clearances and where the
-formation ended; ``--gif`` writes offscreen MuJoCo frames where EGL or OSMesa works.
+It prints MuJoCo's contact counts, the deepest contact, the safety filter's activity, the
+clearances and where the formation ended; ``--gif`` writes offscreen MuJoCo frames (every
+obstacle over the floor, with a step counter) where EGL or OSMesa works.
 """
 
 from __future__ import annotations
@@ -56,6 +57,9 @@ def main(argv=None) -> int:
     traj = run(args.steps, base=args.base)
     print(f"robot-robot contacts: {traj.n_robot_contacts}, with obstacles: {traj.n_obstacle_contacts}")
     print(f"deepest contact: {traj.max_penetration:.3g}")
+    print(
+        f"safety filter: changed the move at {traj.n_filter_active} steps, stopped at {traj.n_filter_stops}"
+    )
     print(f"min clearance: {traj.min_clearance:.3g}, from obstacles: {traj.min_obstacle_clearance:.3g}")
     print(f"final centre of the formation: {traj.final_positions.mean(axis=0).round(2).tolist()}")
     print(f"final max pair error of the driven points: {traj.driven().final_max_error:.3g}")
