@@ -183,7 +183,8 @@ def test_zero_steps_figures_without_warnings(tmp_path, capsys):
     argv = ["simulate", "--formation", "paper-triangle", "--steps", "0", "--output-dir", str(tmp_path)]
     assert main(argv) == 0
     assert "Warning" not in capsys.readouterr().err
-    assert (tmp_path / "distances_zoom.png").exists()
+    # a run of 0 steps has no last steps to zoom on: no zoom figure, the distances as dots
+    assert (tmp_path / "distances.png").exists() and not (tmp_path / "distances_zoom.png").exists()
 
 
 @pytest.mark.parametrize("flag", [[], ["--no-progress"]])

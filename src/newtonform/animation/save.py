@@ -148,17 +148,16 @@ def fit_frame(fig, frames, *, width: float = FRAME_WIDTH) -> tuple[float, float]
     :data:`FRAME_HEIGHT_RANGE`; a wide arena that would need less widens the frame, a
     tall one that would need more narrows it (within :data:`FRAME_WIDTH_RANGE`). What
     the bounds leave over is filled by widening the limits along one axis (the arena
-    stays centred, :meth:`FormationFrames.reset_limits`). Returns the size ``(width, height)`` in inches.
+    stays centred, :meth:`FormationFrames.reset_limits`). Returns the size
+    ``(width, height)`` in inches.
     """
     x0, x1, y0, y1 = frames.extent
     aspect = (y1 - y0) / max(x1 - x0, 1e-12)
-    ax = frames.ax
     w, h = float(width), float(fig.get_size_inches()[1])
     fig.set_size_inches(w, h)
     frames.reset_limits()
-    fig.draw_without_rendering()  # the layout (no pixels): the room of title, labels, colour bar
-    slot = ax.get_position(original=True)
-    deco_w, deco_h = w * (1.0 - slot.width), h * (1.0 - slot.height)
+    fig.draw_without_rendering()  # a first layout (no pixels) misplaces what it has not measured yet
+    deco_w, deco_h = _decorations(fig, frames.ax)
     h = (w - deco_w) * aspect + deco_h
     if h < FRAME_HEIGHT_RANGE[0]:
         h = FRAME_HEIGHT_RANGE[0]
@@ -167,10 +166,29 @@ def fit_frame(fig, frames, *, width: float = FRAME_WIDTH) -> tuple[float, float]
         h = FRAME_HEIGHT_RANGE[1]
         w = max((h - deco_h) / aspect + deco_w, FRAME_WIDTH_RANGE[0])
     fig.set_size_inches(w, h)
-    fig.draw_without_rendering()  # the axes' slot at this size
-    slot = ax.get_position(original=True)
-    frames.reset_limits(box_aspect=(h * slot.height) / (w * slot.width))
+    deco_w, deco_h = _decorations(fig, frames.ax)  # the colour bar's share follows the size
+    frames.reset_limits(box_aspect=(h - deco_h) / max(w - deco_w, 1e-9))
     return w, h
+
+
+def _decorations(fig, ax) -> tuple[float, float]:
+    """Inches across and up the figure taken by all but the axes' box (titles, labels, colour bar, pads).
+
+    Across: everything the figure draws (the colour bar sits right of the axes); up: the
+    axes' own title, labels and ticks (the colour bar spans the axes' slot, not its box).
+    """
+    fig.draw_without_rendering()
+    renderer = fig.canvas.get_renderer()
+    tight = fig.get_tightbbox(renderer)  # inches
+    own = ax.get_tightbbox(renderer)  # pixels
+    w, h = fig.get_size_inches()
+    box = ax.get_position()
+    engine = fig.get_layout_engine()
+    pads = engine.get() if engine is not None and hasattr(engine, "get") else {}
+    pad_w, pad_h = 2.0 * pads.get("w_pad", 0.0), 2.0 * pads.get("h_pad", 0.0)
+    deco_w = (box.x0 * w - tight.x0) + (tight.x1 - box.x1 * w) + pad_w
+    deco_h = (box.y0 * h - own.y0 / fig.dpi) + (own.y1 / fig.dpi - box.y1 * h) + pad_h
+    return float(deco_w), float(deco_h)
 
 
 def animation_figure(*, figsize=(6.4, 5.6)):
@@ -239,7 +257,7 @@ def save_animation(
     frames = frame_indices(int(traj.positions.shape[0]), max_frames)
     fig, ax = animation_figure()
     drawer = FormationFrames(traj, ax, world=world, radius=radius, trail=trail)
-    fit_frame(fig, drawer)  # lays the figure out twice: no need to settle it again
+    fit_frame(fig, drawer)  # has laid the figure out: no need to settle it again
     freeze_static(fig, drawer.artists, dpi=dpi, settle=False)
     anim = animation.FuncAnimation(
         fig, drawer.update, frames=frames, interval=1000.0 / fps, repeat=False, cache_frame_data=False
