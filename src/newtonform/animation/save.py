@@ -156,8 +156,7 @@ def fit_frame(fig, frames, *, width: float = FRAME_WIDTH) -> tuple[float, float]
     w, h = float(width), float(fig.get_size_inches()[1])
     fig.set_size_inches(w, h)
     frames.reset_limits()
-    fig.draw_without_rendering()  # a first layout (no pixels) misplaces what it has not measured yet
-    deco_w, deco_h = _decorations(fig, frames.ax)
+    deco_w, deco_h = _decorations(fig, frames.ax)  # a first layout: the axis labels a little off
     h = (w - deco_w) * aspect + deco_h
     if h < FRAME_HEIGHT_RANGE[0]:
         h = FRAME_HEIGHT_RANGE[0]
@@ -166,7 +165,7 @@ def fit_frame(fig, frames, *, width: float = FRAME_WIDTH) -> tuple[float, float]
         h = FRAME_HEIGHT_RANGE[1]
         w = max((h - deco_h) / aspect + deco_w, FRAME_WIDTH_RANGE[0])
     fig.set_size_inches(w, h)
-    deco_w, deco_h = _decorations(fig, frames.ax)  # the colour bar's share follows the size
+    deco_w, deco_h = _decorations(fig, frames.ax)  # settled, at this size (the colour bar's follows it)
     frames.reset_limits(box_aspect=(h - deco_h) / max(w - deco_w, 1e-9))
     return w, h
 
