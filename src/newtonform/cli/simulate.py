@@ -19,6 +19,7 @@ from ._common import (
     prepare_output_dir,
     stage_arguments,
 )
+from ._mujoco import add_backend_arguments, mujoco_stages, run_mujoco_args
 from ._progress import add_progress_argument, progress_enabled
 
 __all__ = [
@@ -149,6 +150,7 @@ def add_parser(sub) -> None:
         "twice the robot radius apart (default: 10)",
     )
     add_stage_arguments(p, lists=False)
+    add_backend_arguments(p)
     p.add_argument("--output-dir", required=True, metavar="DIR")
     p.add_argument(
         "--no-figures",
@@ -178,13 +180,19 @@ def scenario_from_args(args) -> Scenario:
 
 def run(args) -> int:
     scenario = scenario_from_args(args)  # refuses bad input before any output
+    stages = mujoco_stages(args, scenario.formation, scenario.stage_keywords())  # --backend mujoco
     if args.animation is not None:
         from ..animation import check_animation_path
 
         check_animation_path(args.animation)
     prepare_output_dir(args.output_dir)  # checked now, created once the run has succeeded
-    traj = scenario.simulate(progress=progress_enabled(args))
-    out = write_run_directory(traj, args.output_dir, figures=not args.no_figures, scenario=scenario)
+    if args.backend == "mujoco":
+        traj = run_mujoco_args(args, scenario, stages)
+        # scenario.yaml describes a run of the builtin engine: a MuJoCo run has none
+        out = write_run_directory(traj, args.output_dir, figures=not args.no_figures)
+    else:
+        traj = scenario.simulate(progress=progress_enabled(args))
+        out = write_run_directory(traj, args.output_dir, figures=not args.no_figures, scenario=scenario)
     print(f"{traj.message}")
     print(f"wrote {out}")
     if args.animation is not None:
