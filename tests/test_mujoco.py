@@ -434,9 +434,7 @@ def test_the_filter_counters_are_the_steps_where_the_filter_changed_the_laws_mov
 
     f, x0, tr = _safe_run(run_mujoco)
     # replay the driven points through the law alone and through the law with the filter
-    both = [
-        FormationController(f, record=False, robot_radius=0.25, safety=s) for s in ("cbf", "none")
-    ]
+    both = [FormationController(f, record=False, robot_radius=0.25, safety=s) for s in ("cbf", "none")]
     changed = []
     for p in tr.control_points[:-1]:
         filtered, nominal = (c.step(p) for c in both)
@@ -506,7 +504,10 @@ def test_simulate_backend_mujoco_writes_a_run_with_the_bodies_headings(mj, tmp_p
     ("extra", "match"),
     [
         (["--vehicle", "double-integrator"], "--vehicle: --backend mujoco"),
-        (["--max-wheel-speed", "0.1"], "--max-wheel-speed: --backend mujoco does not take it"),
+        (
+            ["--vehicle", "unicycle", "--max-wheel-speed", "0.1"],
+            "--max-wheel-speed: --backend mujoco does not take it",
+        ),
         (["--record-every", "5"], "--record-every"),
         (["--look-ahead", "0.3"], "--look-ahead"),
     ],
