@@ -133,14 +133,14 @@ def test_simulate_formation_file(tmp_path):
     "extra, fragment",
     [
         (["--formation", "hexagon"], "unknown formation 'hexagon'"),
-        (["--formation", "paper-triangle", "--step-size", "0"], "--step-size: must be a finite number > 0"),
+        (["--formation", "paper-triangle", "--step-size", "0"], "--step-size: must be a number in (0, 1e+30]. Got '0' instead"),
         (["--formation", "paper-triangle", "--step-size", "inf"], "--step-size"),
-        (["--formation", "paper-triangle", "--steps", "-5"], "--steps: must be a whole number >= 0"),
+        (["--formation", "paper-triangle", "--steps", "-5"], "--steps: must be an integer in [0, 2147483647]. Got '-5'"),
         (["--formation", "paper-triangle", "--method", "magic"], "invalid choice: 'magic'"),
-        (["--formation", "paper-triangle", "--seed", "x"], "--seed: must be a whole number"),
+        (["--formation", "paper-triangle", "--seed", "x"], "--seed: must be an integer in [0, "),
         (
             ["--formation", "paper-triangle", "--method", "consensus", "--weighting", "sum"],
-            "takes no option 'weighting'",
+            "law 'consensus' takes no option --weighting; its options are: --gain",
         ),
         (["--formation", "missing.yaml"], "does not exist"),
     ],
@@ -269,7 +269,7 @@ def test_negative_seed_is_bad_input(tmp_path, capsys):
     err = _one_line_error(
         capsys, ["simulate", "--formation", "paper-triangle", "--seed", "-1", "--output-dir", str(tmp_path)]
     )
-    assert "--seed: must be a whole number >= 0" in err
+    assert "--seed: must be an integer in [0, 9223372036854775807]. Got '-1' instead." in err
 
 
 def test_too_many_steps_to_record_is_refused_before_any_work(tmp_path, capsys):
@@ -280,7 +280,7 @@ def test_too_many_steps_to_record_is_refused_before_any_work(tmp_path, capsys):
             "--formation",
             "paper-triangle",
             "--steps",
-            "100000000000",
+            "2000000000",
             "--no-figures",
             "--output-dir",
             str(tmp_path),

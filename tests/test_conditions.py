@@ -300,13 +300,13 @@ def test_sweep_with_conditions_is_the_same_on_any_number_of_workers(tmp_path):
 @pytest.mark.parametrize(
     ("option", "value", "fragment"),
     [
-        ("noise_std", -0.1, "'noise_std' option of sensing 'standard' must be a number in [0, inf)"),
+        ("noise_std", -0.1, "'noise_std' option of sensing 'standard' must be a number in [0, 1e+30]"),
         ("range_noise_std", float("nan"), "'range_noise_std' option"),
-        ("delay_steps", -1, "'delay_steps' option of sensing 'standard' must be an integer in [0, inf)"),
+        ("delay_steps", -1, "'delay_steps' option of sensing 'standard' must be an integer in [0, 2147483647]"),
         ("delay_steps", 2.5, "'delay_steps' option"),
         ("loss_prob", 1.5, "'loss_prob' option of sensing 'standard' must be a number in [0, 1]"),
         ("update_prob", -0.2, "'update_prob' option of schedule 'bernoulli' must be a number in [0, 1]"),
-        ("sensing_radius", 0.0, "'sensing_radius' option of sensing 'standard' must be a number in (0, inf)"),
+        ("sensing_radius", 0.0, "'sensing_radius' option of sensing 'standard' must be a number in (0, 1e+30] or inf"),
         ("noise_std", "big", "'noise_std' option"),
     ],
 )
@@ -326,12 +326,12 @@ def test_noise_and_range_noise_together_are_refused(triangle):
 @pytest.mark.parametrize(
     ("flag", "value", "fragment"),
     [
-        ("--noise-std", "-1", "--noise-std must be a number in [0, inf)"),
-        ("--delay-steps", "-3", "--delay-steps must be an integer in [0, inf)"),
+        ("--noise-std", "-1", "--noise-std must be a number in [0, 1e+30]"),
+        ("--delay-steps", "-3", "--delay-steps must be an integer in [0, 2147483647]"),
         ("--loss-prob", "2", "--loss-prob must be a number in [0, 1]"),
         ("--update-prob", "1.01", "--update-prob must be a number in [0, 1]"),
-        ("--sensing-radius", "0", "--sensing-radius must be a number in (0, inf)"),
-        ("--noise-std", "abc", "--noise-std: 'abc' is not a number"),
+        ("--sensing-radius", "0", "--sensing-radius must be a number in (0, 1e+30] or inf"),
+        ("--noise-std", "abc", "--noise-std must be a number in [0, 1e+30]. Got 'abc' instead."),
     ],
 )
 def test_bad_condition_flags_are_one_line_exit_2(tmp_path, capsys, flag, value, fragment):

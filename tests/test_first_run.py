@@ -116,7 +116,7 @@ def test_sweep_errors_name_the_flag(tmp_path, capsys, flags, flag):
 
 def test_simulate_option_errors_name_the_flag(tmp_path, capsys):
     argv = ["simulate", "--formation", "paper-triangle", "--output-dir", str(tmp_path), "--noise-std", "-1"]
-    assert "error: --noise-std must be a number in [0, inf)" in _error(capsys, argv)
+    assert "error: --noise-std must be a number in [0, 1e+30]" in _error(capsys, argv)
 
 
 def test_unknown_formation_lists_families_with_their_sizes(capsys):

@@ -319,7 +319,7 @@ def test_options_reach_the_cli(tmp_path, capsys):
     ]
     assert main(bad) == 2
     err = capsys.readouterr().err.strip()
-    assert "look_ahead" in err and "\n" not in err
+    assert "takes no option --look-ahead" in err and "\n" not in err
 
 
 def test_vehicle_is_a_sweep_axis(tmp_path):

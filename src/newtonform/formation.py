@@ -23,7 +23,7 @@ import numpy as np
 
 from ._tolerances import MAX_COORDINATE
 from .adjacency import DENSE_ADJACENCY_MAX, EdgeAdjacency
-from .exceptions import FormationError
+from .exceptions import FormationError, InputError
 
 __all__ = [
     "Formation",
@@ -329,10 +329,12 @@ class Formation:
                 f"distance_storage must be one of {', '.join(map(repr, DISTANCE_STORAGES))}; "
                 f"got {distance_storage!r}"
             )
+        from ._validation import real_array
+
         try:
-            pts = np.asarray(points, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise FormationError(f"formation points must be numbers: {exc}") from None
+            pts = real_array(points, "points", "Formation.from_points")
+        except InputError as exc:
+            raise FormationError(str(exc)) from None
         if pts.ndim != 2 or pts.shape[0] < 2 or pts.shape[1] < 1:
             raise FormationError(
                 f"formation points must be a list of at least 2 coordinate lists of equal "
@@ -396,10 +398,12 @@ class Formation:
             non-finite or non-positive entries, a violated triangle inequality, or a
             matrix that needs more than ``dim`` dimensions (classical MDS).
         """
+        from ._validation import real_array
+
         try:
-            d = np.asarray(distances, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise FormationError(f"distances must be a square matrix of numbers: {exc}") from None
+            d = real_array(distances, "distances", "Formation.from_distances")
+        except InputError as exc:
+            raise FormationError(str(exc)) from None
         if d.ndim != 2 or d.shape[0] != d.shape[1]:
             raise FormationError(f"distances must be a square matrix; got shape {d.shape}")
         n = d.shape[0]
@@ -478,6 +482,14 @@ class Formation:
         :class:`~newtonform.adjacency.EdgeAdjacency` above ``DENSE_ADJACENCY_MAX`` robots."""
         if edges is None:
             return ~np.eye(n, dtype=bool)
+        try:
+            return Formation._edge_adjacency(n, edges)
+        except FormationError as exc:
+            exc.key = "edges"  # a formation file names this key in the error
+            raise
+
+    @staticmethod
+    def _edge_adjacency(n: int, edges):
         if isinstance(edges, (str, bytes, dict)) or not hasattr(edges, "__iter__"):
             raise FormationError(f"edges must be a list of [i, j] robot index pairs; got {edges!r}")
         pairs = []
@@ -628,7 +640,7 @@ def _read_formation_file(path, distance_storage: str = "matrix") -> Formation:
                 _matrix(data["distances"], where, "distances"), dim=dim or 2, name=name, edges=edges
             )
     except FormationError as exc:
-        key = "points" if "points" in data else "distances"
+        key = getattr(exc, "key", None) or ("points" if "points" in data else "distances")
         msg = str(exc)
         if msg.startswith(where):
             raise

@@ -30,7 +30,8 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from .exceptions import InputError
+from ._tolerances import MAX_COORDINATE
+from .exceptions import InputError, ParameterError, UnknownOptionError
 
 __all__ = [
     "Option",
@@ -38,6 +39,8 @@ __all__ = [
     "Registry",
     "STAGE_KINDS",
     "parse_option_text",
+    "MAX_FLOAT",
+    "MAX_INT",
 ]
 
 #: The pipeline's stage kinds, in the order of one step, with the keyword that
@@ -45,9 +48,32 @@ __all__ = [
 STAGE_KINDS = ("sensing", "law", "safety", "vehicle", "schedule", "step_rule")
 
 
+#: Largest magnitude of a finite number option unless its declaration is tighter: products
+#: of a few such values (lengths, gains, noise) stay finite in float64. The same bound as
+#: on coordinates (:data:`newtonform._tolerances.MAX_COORDINATE`).
+MAX_FLOAT = MAX_COORDINATE
+
+#: Largest magnitude of an integer option unless its declaration says otherwise: every
+#: such value fits the compiled kernels' integers (and NumPy's sizes) before it reaches them.
+MAX_INT = 2**31 - 1
+
+_KINDS = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}
+
+
+def _is_bool(value) -> bool:
+    return isinstance(value, bool) or type(value).__name__ == "bool_"
+
+
 @dataclass(frozen=True)
 class Option:
-    """One option of a stage: its name, type, default and allowed values.
+    """One option of a stage or one number of the command line: name, type, default, range.
+
+    Every range is bounded: a number option without ``low`` / ``high`` is limited to
+    ``[-MAX_FLOAT, MAX_FLOAT]`` (``[-MAX_INT, MAX_INT]`` for integers), NaN is refused,
+    and infinity only where ``allow_inf`` says it means "no limit". So a declared
+    option cannot overflow the arithmetic it feeds, and :meth:`check` is the one place
+    where a value's range is checked (the Python API, the command line and sweep
+    files all call it). Its errors are :class:`~newtonform.exceptions.ParameterError`.
 
     Parameters
     ----------
@@ -62,8 +88,11 @@ class Option:
         One line for ``--help`` and the docs.
     low, high : float, optional
         Allowed range (numbers); ``low_open`` / ``high_open`` exclude the bound.
+        Unset, they are ``-MAX_FLOAT`` / ``MAX_FLOAT`` (``MAX_INT`` for integers).
     choices : tuple, optional
         Allowed values (strings).
+    allow_inf : bool
+        Whether ``inf`` is accepted (beyond ``high``), as "no limit".
     """
 
     name: str
@@ -81,57 +110,82 @@ class Option:
     def flag(self) -> str:
         return "--" + self.name.replace("_", "-")
 
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """The effective ``(low, high)`` of a number option (the declared ones or the defaults)."""
+        limit = MAX_INT if self.type is int else MAX_FLOAT
+        low = -limit if self.low is None else self.low
+        high = limit if self.high is None else self.high
+        return low, high
+
     def describe_range(self) -> str:
         if self.choices is not None:
             return "one of " + ", ".join(map(repr, self.choices))
-        lo = "-inf" if self.low is None else f"{self.low:g}"
-        hi = "inf" if self.high is None else f"{self.high:g}"
-        left = "(" if self.low_open or self.low is None else "["
-        right = ")" if self.high_open or self.high is None else "]"
-        kind = {float: "a number", int: "an integer", bool: "true or false", str: "a string"}[self.type]
-        if self.type in (float, int) and (self.low is not None or self.high is not None):
-            return f"{kind} in {left}{lo}, {hi}{right}"
-        return kind
+        kind = _KINDS[self.type]
+        if self.type not in (float, int):
+            return kind
+        lo, hi = self.bounds
+        fmt = (lambda v: str(int(v))) if self.type is int else (lambda v: f"{v:g}")
+        left = "(" if self.low_open else "["
+        right = ")" if self.high_open else "]"
+        tail = " or inf" if self.allow_inf else ""
+        return f"{kind} in {left}{fmt(lo)}, {fmt(hi)}{right}{tail}"
 
-    def check(self, value, where: str):
-        """``value`` converted to the option's type, or InputError naming the option and the range."""
+    def error(self, value, where: str | None, *, noun: str = "option") -> ParameterError:
+        """The error for a ``value`` outside this option's range (the one message template).
+
+        ``where=None`` names the option by its flag (``--noise-std must be ...``).
+        """
+        param = self.flag if where is None else self.name
+        return ParameterError(param, where, f"must be {self.describe_range()}", value, noun=noun)
+
+    def check(self, value, where: str | None, *, noun: str = "option"):
+        """``value`` converted to the option's type, or ParameterError naming the option and the range."""
         if value is None and self.default is None:
             return None
-        msg = f"The '{self.name}' option of {where} must be {self.describe_range()}. Got {value!r} instead."
         if self.type is bool:
-            if not isinstance(value, bool) and type(value).__name__ != "bool_":
-                raise InputError(msg)
+            if not _is_bool(value):
+                raise self.error(value, where, noun=noun)
             return bool(value)
         if self.type is str:
-            if not isinstance(value, str):
-                raise InputError(msg)
-            if self.choices is not None and value not in self.choices:
-                raise InputError(msg)
+            if not isinstance(value, str) or (self.choices is not None and value not in self.choices):
+                raise self.error(value, where, noun=noun)
             return value
-        if isinstance(value, bool) or type(value).__name__ == "bool_":
-            raise InputError(msg)
+        if _is_bool(value) or not isinstance(value, numbers.Real):
+            raise self.error(value, where, noun=noun)
         if self.type is int:
             if not isinstance(value, numbers.Integral):
-                if isinstance(value, numbers.Real) and float(value).is_integer():
-                    value = int(value)
-                else:
-                    raise InputError(msg)
+                if not (math.isfinite(float(value)) and float(value).is_integer()):
+                    raise self.error(value, where, noun=noun)
             v = int(value)
         else:
-            if not isinstance(value, numbers.Real):
-                raise InputError(msg)
             v = float(value)
-            if math.isnan(v) or (math.isinf(v) and not (self.allow_inf and v > 0)):
-                raise InputError(msg)
-        if self.low is not None and (v < self.low or (self.low_open and v == self.low)):
-            raise InputError(msg)
-        if self.high is not None and (v > self.high or (self.high_open and v == self.high)):
-            raise InputError(msg)
+            if math.isnan(v):
+                raise self.error(value, where, noun=noun)
+            if math.isinf(v):
+                if self.allow_inf and v > 0:
+                    return v
+                raise self.error(value, where, noun=noun)
+        low, high = self.bounds
+        if v < low or (self.low_open and v == low) or v > high or (self.high_open and v == high):
+            raise self.error(value, where, noun=noun)
         return v
+
+    def parse(self, text: str):
+        """The value written as ``text`` (command line, YAML string), checked; errors name :attr:`flag`."""
+        value = parse_option_text(self, text)
+        try:
+            return self.check(value, None)
+        except ParameterError:
+            raise self.error(text.strip(), None) from None  # shows what was typed
 
 
 def parse_option_text(option: Option, text: str):
-    """The value of ``option`` written as command-line or YAML text (``"0.05"``, ``"1e-2"``, ``"inf"``)."""
+    """The value of ``option`` written as command-line or YAML text (``"0.05"``, ``"1e-2"``, ``"inf"``).
+
+    Only converts (the range is :meth:`Option.check`'s); text that is not of the
+    option's type raises ParameterError naming the flag.
+    """
     t = text.strip()
     if option.type is str:
         return t
@@ -141,11 +195,11 @@ def parse_option_text(option: Option, text: str):
             return True
         if low in ("false", "no", "0", "off"):
             return False
-        raise InputError(f"{option.flag}: {t!r} is not true or false")
+        raise option.error(t, None)
     try:
         return int(t) if option.type is int else float(t)
     except ValueError:
-        raise InputError(f"{option.flag}: {t!r} is not {option.describe_range()}") from None
+        raise option.error(t, None) from None
 
 
 class Stage(ABC):  # noqa: B024 - abstract through its subclasses' hooks
@@ -169,10 +223,7 @@ class Stage(ABC):  # noqa: B024 - abstract through its subclasses' hooks
         declared = {o.name: o for o in self.options}
         unknown = [k for k in values if k not in declared]
         if unknown:
-            raise InputError(
-                f"{self.kind} {self.name!r} takes no option {unknown[0]!r}; its options are: "
-                f"{', '.join(declared) or 'none'}"
-            )
+            raise UnknownOptionError(unknown[0], f"{self.kind} {self.name!r}", list(declared))
         where = f"{self.kind} {self.name!r}"
         self.values = {
             o.name: o.check(values[o.name], where) if o.name in values else o.default for o in self.options

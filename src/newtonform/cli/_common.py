@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import tempfile
 from pathlib import Path
 
-from ..exceptions import InputError
+from ..exceptions import InputError, ParameterError
 from ..formation import Formation
+from ..options import Option
 from ..shapes import get_formation
 
 __all__ = [
@@ -17,6 +17,8 @@ __all__ = [
     "positive_int",
     "nonneg_int",
     "int_arg",
+    "seed_int",
+    "option_type",
     "formation_arg",
     "add_storage_argument",
     "prepare_output_dir",
@@ -26,45 +28,26 @@ __all__ = [
 ]
 
 
-def positive_float(text: str) -> float:
-    """argparse type: a finite float > 0."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number > 0; got {text!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0; got {text!r}")
-    return v
+def option_type(option: Option):
+    """An argparse ``type`` that parses and checks a flag's text with ``option`` (its one range check)."""
+
+    def parse(text: str):
+        try:
+            return option.parse(text)
+        except ParameterError as exc:
+            raise argparse.ArgumentTypeError(exc.render(lambda name: "").strip()) from None
+
+    parse.__name__ = option.type.__name__  # argparse names the type in some messages
+    return parse
 
 
-def positive_int(text: str) -> int:
-    """argparse type: an int >= 1."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1; got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1; got {text!r}")
-    return v
-
-
-def nonneg_int(text: str) -> int:
-    """argparse type: an int >= 0."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 0; got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 0; got {text!r}")
-    return v
-
-
-def int_arg(text: str) -> int:
-    """argparse type: any int."""
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number; got {text!r}") from None
+#: argparse types of the common kinds of flag (every one finite and bounded, see :class:`Option`).
+positive_float = option_type(Option("value", float, None, "", low=0.0, low_open=True))
+positive_int = option_type(Option("value", int, None, "", low=1))
+nonneg_int = option_type(Option("value", int, None, "", low=0))
+int_arg = option_type(Option("value", int, None, ""))
+#: A seed of ``numpy.random.default_rng`` / ``SeedSequence``: any int64 >= 0.
+seed_int = option_type(Option("seed", int, None, "", low=0, high=2**63 - 1))
 
 
 def formation_arg(value: str, distance_storage: str = "matrix") -> Formation:
@@ -166,7 +149,6 @@ def add_stage_arguments(parser, *, lists: bool) -> None:
 
 def stage_arguments(args, *, lists: bool) -> dict:
     """The stage choices and options given on the command line, parsed (lists split at commas)."""
-    from ..options import parse_option_text
     from ..pipeline import STAGE_KEYWORDS, option_table
 
     out = {}
@@ -183,7 +165,9 @@ def stage_arguments(args, *, lists: bool) -> dict:
         text = getattr(args, name, None)
         if text is None:
             continue
-        items = [s for s in text.split(",")] if lists else [text]
-        values = [parse_option_text(opt, s) for s in items]
+        items = text.split(",") if lists else [text]
+        if lists and not all(s.strip() for s in items):
+            raise InputError(f"{opt.flag}: expected a comma-separated list; got {text!r}")
+        values = [opt.parse(s) for s in items]
         out[name] = values if lists else values[0]
     return out

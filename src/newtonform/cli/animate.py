@@ -4,19 +4,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._common import nonneg_int, positive_float, positive_int
+from ..options import Option
+from ._common import nonneg_int, option_type, positive_float
 from ._progress import add_progress_argument, progress_enabled
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "run", "MAX_DPI"]
 
+#: Largest ``--dpi``: the frames are 6.4 x 5.6 inches, so 300 dpi is 1920 x 1680 pixels, and a
+#: GIF or MP4 holds up to ``--max-frames`` of them.
+MAX_DPI = 300
 
-def _max_frames(text: str) -> int:
-    import argparse
-
-    v = positive_int(text)
-    if v < 2:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 2 (first and last step); got {text!r}")
-    return v
+_max_frames = option_type(Option("max_frames", int, None, "", low=2))
+_fps = option_type(Option("fps", int, None, "", low=1, high=1000))
+_dpi = option_type(Option("dpi", int, None, "", low=10, high=MAX_DPI))
 
 
 def add_parser(sub) -> None:
@@ -46,13 +46,13 @@ def add_parser(sub) -> None:
         f"(default: {DEFAULT_MAX_FRAMES})",
     )
     p.add_argument(
-        "--fps", type=positive_int, default=DEFAULT_FPS, help=f"frames per second (default: {DEFAULT_FPS})"
+        "--fps", type=_fps, default=DEFAULT_FPS, help=f"frames per second (default: {DEFAULT_FPS})"
     )
     p.add_argument(
         "--dpi",
-        type=positive_int,
+        type=_dpi,
         default=DEFAULT_DPI,
-        help=f"pixels per inch of the 6.4 x 5.6 inch frames (default: {DEFAULT_DPI})",
+        help=f"pixels per inch of the 6.4 x 5.6 inch frames, 10 to {MAX_DPI} (default: {DEFAULT_DPI})",
     )
     p.add_argument(
         "--trail",

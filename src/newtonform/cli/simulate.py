@@ -15,6 +15,7 @@ from ._common import (
     positive_float,
     positive_int,
     prepare_output_dir,
+    seed_int,
     stage_arguments,
 )
 from ._flags import flags_for, option_flags
@@ -108,7 +109,7 @@ def add_parser(sub) -> None:
     )
     p.add_argument(
         "--seed",
-        type=nonneg_int,
+        type=seed_int,
         default=None,
         metavar="S",
         help="seed of the random start (numpy.random.default_rng(S), unless --init) and of the random "

@@ -87,7 +87,9 @@ class CbfFilter(SceneStage):
             "cbf: speed polytope with faces at the step size (outer) or vertices on it (inner)",
             choices=("outer", "inner"),
         ),
-        Option("n_faces", int, None, "cbf: faces of the speed polytope (default 8 in 2-D, 26 in 3-D)", low=3),
+        Option(
+            "n_faces", int, None, "cbf: faces of the speed polytope (default 8 in 2-D, 26 in 3-D)", low=3, high=1000
+        ),
         Option("max_sweeps", int, 10_000, "cbf: cap on the QP solver's sweeps per step", low=1),
     )
 

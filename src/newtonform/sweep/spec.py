@@ -37,11 +37,16 @@ _WHERE = "SweepSpec"
 
 
 class SpecError(InputError):
-    """An invalid :class:`SweepSpec` field; ``key`` names it."""
+    """An invalid :class:`SweepSpec` field; ``key`` names it.
 
-    def __init__(self, key: str, message: str):
-        super().__init__(message)
+    ``message`` is a text or the error it rewords (kept as ``detail``, so that the
+    command line can name the flag from its parts).
+    """
+
+    def __init__(self, key: str, message):
+        super().__init__(str(message))
         self.key = key
+        self.detail = message if isinstance(message, InputError) else None
 
 
 @dataclass(frozen=True)
@@ -122,7 +127,7 @@ class SweepSpec:
             except SpecError:
                 raise
             except InputError as exc:
-                raise SpecError(key, str(exc)) from None
+                raise SpecError(key, exc) from None
         object.__setattr__(self, "grid", _check_grid(self.grid, self.methods))
         resolved = tuple(_resolve_formation(n) for n in _expand_formations(self.formations, self.sizes))
         _check_distinct_names([f.name for f in resolved])
@@ -183,7 +188,9 @@ class SweepSpec:
         try:
             return cls(**data)
         except SpecError as exc:
-            raise SpecError(exc.key, f"{source}: key {exc.key!r}: {exc}") from None
+            err = SpecError(exc.key, f"{source}: key {exc.key!r}: {exc}")
+            err.detail = exc.detail
+            raise err from None
 
     @classmethod
     def split(cls, data: dict) -> dict:
@@ -398,13 +405,13 @@ def _check_grid(grid, methods) -> dict:
             try:
                 out[key] = _names(value, key, choices=regs[keyword_kind[key]])
             except InputError as exc:
-                raise SpecError(key, str(exc)) from None
+                raise SpecError(key, exc) from None
         elif key in table:
             opt = table[key][1]
             try:
                 out[key] = _distinct([opt.check(v, _WHERE) for v in _items(value, key)], key)
             except InputError as exc:
-                raise SpecError(key, str(exc)) from None
+                raise SpecError(key, exc) from None
         else:
             raise SpecError(key, f"{_WHERE} has no axis {key!r}; the axes are: {', '.join(grid_keys())}")
     for key in out:  # an option axis must apply to at least one cell

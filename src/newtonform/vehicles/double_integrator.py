@@ -27,6 +27,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from ..exceptions import ParameterError
 from ..options import Option
 from ._options import TIME_STEP
 from .base import Vehicle, VehicleState, _fresh
@@ -101,6 +102,19 @@ class DoubleIntegrator(Vehicle):
             allow_inf=True,
         ),
     )
+
+    def __init__(self, **values):
+        super().__init__(**values)
+        a = self.values["omega_n"] * self.values["time_step"]
+        if a >= 1.0:  # the sampled loop z' = A z (docs/vehicles.md) has a root of modulus >= 1
+            raise ParameterError(
+                "omega_n",
+                f"vehicle {self.name!r}",
+                f"times the time step must be below 1, where the sampled tracking loop is stable "
+                f"(omega_n x time_step = {a:g}; the tracking error would grow every step)",
+                self.values["omega_n"],
+                noun="option",
+            )
 
     def init_state(self, positions: np.ndarray, keys: np.ndarray) -> VehicleState:
         """At rest on the waypoints: bodies and waypoints ``positions``, velocities 0."""
