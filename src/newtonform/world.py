@@ -126,6 +126,51 @@ _KEYS = {
 _DIMS = {"circle": (2,), "sphere": (3,), "polygon": (2,), "box": (2, 3)}
 
 
+def _crossing_edges(v: np.ndarray) -> tuple[int, int] | None:
+    """Two non-adjacent edges of the closed polygon ``v`` that cross or touch, or None.
+
+    Edge ``k`` runs from vertex ``k`` to ``k + 1``. Only called once a polygon failed a
+    check (O(m^2) pairs), to name a self-intersection as such.
+    """
+    m = v.shape[0]
+    a, b = v, np.roll(v, -1, axis=0)
+    i, j = np.triu_indices(m, k=2)
+    keep = ~((i == 0) & (j == m - 1))  # the first and the last edge share vertex 0
+    i, j = i[keep], j[keep]
+
+    def orient(p, q, r):
+        return np.sign((q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0]))
+
+    p1, p2, q1, q2 = a[i], b[i], a[j], b[j]
+    d1, d2 = orient(p1, p2, q1), orient(p1, p2, q2)
+    d3, d4 = orient(q1, q2, p1), orient(q1, q2, p2)
+    cross = (d1 * d2 <= 0) & (d3 * d4 <= 0)
+    # collinear pairs count only when their extents overlap
+    both = (d1 == 0) & (d2 == 0)
+    lo = np.minimum(p1, p2)
+    hi = np.maximum(p1, p2)
+    qlo = np.minimum(q1, q2)
+    qhi = np.maximum(q1, q2)
+    overlap = np.all((lo <= qhi) & (qlo <= hi), axis=1)
+    cross &= ~both | overlap
+    if not np.any(cross):
+        return None
+    k = int(np.argmax(cross))
+    return int(i[k]), int(j[k])
+
+
+def _self_intersection(v: np.ndarray, path: str) -> None:
+    """Raise InputError naming two crossing edges of ``v`` if it crosses itself."""
+    hit = _crossing_edges(v)
+    if hit is not None:
+        m = v.shape[0]
+        (a, b) = hit
+        raise InputError(
+            f"{path}: the polygon crosses itself: edge {v[a].tolist()}-{v[(a + 1) % m].tolist()} meets "
+            f"edge {v[b].tolist()}-{v[(b + 1) % m].tolist()}; list the vertices in order around the polygon."
+        )
+
+
 def _check_polygon(v: np.ndarray, path: str) -> np.ndarray:
     """Return the vertices counter-clockwise, or raise for fewer than 3, repeated or non-convex ones."""
     m = v.shape[0]
@@ -139,6 +184,7 @@ def _check_polygon(v: np.ndarray, path: str) -> np.ndarray:
         raise InputError(f"{path}: vertices {k} and {(k + 1) % m} coincide at {v[k].tolist()}.")
     area2 = float(np.sum(v[:, 0] * np.roll(v[:, 1], -1) - np.roll(v[:, 0], -1) * v[:, 1]))
     if abs(area2) <= _GEOM_TOL * scale * scale:
+        _self_intersection(v, path)
         raise InputError(f"{path}: the polygon has zero area (all vertices on a line).")
     if area2 < 0:
         v = v[::-1].copy()
@@ -149,6 +195,7 @@ def _check_polygon(v: np.ndarray, path: str) -> np.ndarray:
     cross = e[:, 0] * en[:, 1] - e[:, 1] * en[:, 0]
     bad = cross <= _GEOM_TOL * lengths * np.roll(lengths, -1)
     if np.any(bad):
+        _self_intersection(v, path)
         k = (int(np.argmax(bad)) + 1) % m
         what = "a reflex (inward) turn" if cross[k - 1] < 0 else "a straight angle (collinear neighbours)"
         raise InputError(
@@ -158,6 +205,7 @@ def _check_polygon(v: np.ndarray, path: str) -> np.ndarray:
     # A strictly convex turn everywhere with total turning 2*pi; a star polygon turns 4*pi or more.
     ang = np.arctan2(cross, np.sum(e * en, axis=1))
     if np.sum(ang) > 2.0 * np.pi + 1e-6:
+        _self_intersection(v, path)
         raise InputError(f"{path}: the polygon crosses itself (its edges wind around more than once).")
     return v
 

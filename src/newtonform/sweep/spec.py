@@ -206,24 +206,10 @@ class SweepSpec:
         Numbers written as YAML strings (PyYAML reads ``1e-2`` as a string) are
         accepted in the float fields.
         """
-        import yaml
+        from .._yaml import read_yaml_file
 
         path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise InputError(f"sweep config {str(path)!r} does not exist") from None
-        except UnicodeDecodeError as exc:
-            raise InputError(
-                f"sweep config {str(path)!r} is not UTF-8 text: {exc.reason} at byte {exc.start}"
-            ) from None
-        except OSError as exc:
-            raise InputError(f"cannot read sweep config {str(path)!r}: {exc.strerror or exc}") from None
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise InputError(f"{path}: not valid YAML: {first}") from None
+        data = read_yaml_file(path, f"sweep config {str(path)!r}")
         if isinstance(data, dict):
             numeric = {name for name, (_, opt) in option_table().items() if opt.type in (float, int)}
             for key in ("step_sizes", "boxes", "tolerance", *numeric):
@@ -409,7 +395,8 @@ def _check_grid(grid, methods) -> dict:
         elif key in table:
             opt = table[key][1]
             try:
-                out[key] = _distinct([opt.check(v, _WHERE) for v in _items(value, key)], key)
+                items = [_numeric_strings(v) if opt.type is float else v for v in _items(value, key)]
+                out[key] = _distinct([opt.check(v, _WHERE) for v in items], key)
             except InputError as exc:
                 raise SpecError(key, exc) from None
         else:
@@ -498,8 +485,15 @@ def _numeric_strings(value):
 
 
 def _plain(value):
+    """JSON-ready: tuples as lists, infinity (an option's "no limit") as the text ``"inf"``.
+
+    ``"inf"`` reads back as infinity (:func:`_numeric_strings`), so a spec survives
+    its manifest and a YAML config written from it.
+    """
     if isinstance(value, tuple):
         return [_plain(v) for v in value]
+    if isinstance(value, float) and value == float("inf"):
+        return "inf"
     return value
 
 
