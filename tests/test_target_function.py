@@ -73,7 +73,7 @@ def test_newton_converges_quadratically_near_a_target():
 
 
 def test_shared_coordinate_is_a_clear_error():
-    with pytest.raises(TargetFunctionError, match=r"targets 0 .* and 1 .* share coordinate x1"):
+    with pytest.raises(TargetFunctionError, match=r"targets Z_1 .* and Z_2 .* share coordinate x1"):
         TargetFunction([[1.0, 2.0], [1.0, 5.0]])
     # the last coordinate is no interpolation node: sharing it is fine
     TargetFunction([[1.0, 2.0], [3.0, 2.0]])

@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._tolerances import DEFAULT_SINGULAR_TOL
+from ._tolerances import DEFAULT_SINGULAR_TOL, MAX_COORDINATE
 from ._validation import check_array, check_float
-from .exceptions import SingularJacobianError, TargetFunctionError
+from .exceptions import InputError, SingularJacobianError, TargetFunctionError
 
 __all__ = ["TargetFunction", "pairwise_newton_step"]
 
@@ -64,7 +64,12 @@ class TargetFunction:
     """
 
     def __init__(self, targets, *, distinct_tol: float = 0.0):
-        z = np.asarray(targets, dtype=float)
+        from ._validation import real_array
+
+        try:
+            z = real_array(targets, "targets", "TargetFunction")
+        except InputError as exc:
+            raise TargetFunctionError(str(exc)) from None
         if z.ndim == 1:
             z = z[None, :]
         if z.ndim != 2 or z.shape[1] < 2 or z.shape[0] < 1:
@@ -73,6 +78,12 @@ class TargetFunction:
             )
         if not np.all(np.isfinite(z)):
             raise TargetFunctionError(f"targets must be finite; got {z.tolist()}")
+        if float(np.abs(z).max()) > MAX_COORDINATE:
+            k = int(np.argmax(np.abs(z).max(axis=1)))
+            raise TargetFunctionError(
+                f"target Z_{k + 1} {z[k].tolist()} has a coordinate beyond the limit {MAX_COORDINATE:g} "
+                "(the target function overflows there)"
+            )
         distinct_tol = check_float(distinct_tol, "distinct_tol", "TargetFunction", low=0.0)
         m, n = z.shape
         # The nodes of P_j are coordinate j-1 (0-based: column c-1 for P of column c).
@@ -82,8 +93,8 @@ class TargetFunction:
             gaps[np.diag_indices(m)] = np.inf
             if np.any(gaps <= distinct_tol):
                 a, b = np.unravel_index(np.argmin(gaps), gaps.shape)
-                raise TargetFunctionError(
-                    f"targets {a} {z[a].tolist()} and {b} {z[b].tolist()} share coordinate "
+                raise TargetFunctionError(  # numbered Z_1..Z_m, as in the paper
+                    f"targets Z_{a + 1} {z[a].tolist()} and Z_{b + 1} {z[b].tolist()} share coordinate "
                     f"x{c} = {float(nodes[a])!r}; the interpolating polynomial P_{c + 1} needs distinct "
                     f"x{c} values (eq. 2-4)"
                 )
@@ -92,16 +103,23 @@ class TargetFunction:
         self.m, self.n = m, n
         weights = np.empty((n - 1, m))
         coeffs = np.zeros((n - 1, m))
-        for c in range(1, n):
-            nodes, values = z[:, c - 1], z[:, c]
-            for i in range(m):
-                others = np.delete(nodes, i)
-                weights[c - 1, i] = values[i] / np.prod(nodes[i] - others)
-                coeffs[c - 1] += weights[c - 1, i] * np.atleast_1d(np.poly(others))
+        try:
+            with np.errstate(over="raise", invalid="raise"):
+                for c in range(1, n):
+                    nodes, values = z[:, c - 1], z[:, c]
+                    for i in range(m):
+                        others = np.delete(nodes, i)
+                        weights[c - 1, i] = values[i] / np.prod(nodes[i] - others)
+                        coeffs[c - 1] += weights[c - 1, i] * np.atleast_1d(np.poly(others))
+                q = np.poly(z[:, 0])  # Q(x) = prod (x - z_{i,1}), degree m
+                self.f1_coeffs = np.polysub(np.polymul(coeffs[0], [1.0, 0.0]), q)
+        except FloatingPointError:
+            raise TargetFunctionError(
+                f"the polynomials of the target function overflow for the targets {z.tolist()} "
+                "(products of their coordinates exceed float64); rescale the targets"
+            ) from None
         self.lagrange_weights = weights
         self.poly_coeffs = coeffs
-        q = np.poly(z[:, 0])  # Q(x) = prod (x - z_{i,1}), degree m
-        self.f1_coeffs = np.polysub(np.polymul(coeffs[0], [1.0, 0.0]), q)
         self._q = q
         for arr in (self.lagrange_weights, self.poly_coeffs, self.f1_coeffs, self._q):
             arr.flags.writeable = False

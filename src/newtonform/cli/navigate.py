@@ -17,11 +17,17 @@ PLOT_LIMIT = 1e12
 
 
 def _points(text: str, what: str):
-    try:
-        pts = [[float(v) for v in p.split(",")] for p in text.split(";") if p.strip()]
-    except ValueError:
-        raise InputError(f"{what} must be numbers like '1,1;2,3'; got {text!r}") from None
-    if not pts or len({len(p) for p in pts}) != 1:
+    """The points written as ``'1,1;2,3'``; errors number them from 1, as the docs and the paper do."""
+    items = text.split(";")
+    pts = []
+    for k, item in enumerate(items, start=1):
+        if not item.strip():
+            raise InputError(f"{what}: point {k} of {len(items)} is empty in {text!r} (write 'X,Y;X,Y;...')")
+        try:
+            pts.append([float(v) for v in item.split(",")])
+        except ValueError:
+            raise InputError(f"{what}: point {k} ({item.strip()!r}) must be numbers like '1,1'; got {text!r}") from None
+    if len({len(p) for p in pts}) != 1:
         raise InputError(f"{what} must be points of equal dimension like '1,1;2,3'; got {text!r}")
     return pts
 
