@@ -79,6 +79,10 @@ def real_array(value, name: str, where: str, dtype=float) -> np.ndarray:
                 break
     if bad is not None:
         raise ParameterError(name, where, f"must hold real numbers; it holds {bad}")
+    if raw.dtype != np.dtype(dtype):  # the conversion copies (a broadcast view too)
+        from ._memory import check_fits
+
+        check_fits(raw.size * np.dtype(dtype).itemsize, f"the {name!r} parameter of {where}")
     try:
         return np.asarray(raw, dtype=dtype)
     except (TypeError, ValueError) as exc:

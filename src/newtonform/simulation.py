@@ -37,6 +37,7 @@ the step rule see what the robots measure.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -287,7 +288,18 @@ def simulate_batch(
     if record_every is not None:
         record_every = check_int(record_every, "record_every", where, low=1)
     tail = min(check_int(tail, "tail", where, low=0), n_steps)
-    x = check_array(initial_positions, "initial_positions", where, shape=(None, f.n_robots, f.dim)).copy()
+    from ._memory import check_fits
+
+    # a broadcast start (np.broadcast_to) is a view of any size: refuse it before reading or
+    # copying it, with room for the positions, the moves and the sensing state of every trial
+    size = math.prod(np.shape(initial_positions)) if isinstance(initial_positions, np.ndarray) else 0
+    check_fits(
+        4.0 * 8 * size,
+        f"{size // max(1, f.n_robots * f.dim)} trial(s) of {f.n_robots} robots in {f.dim}-D",
+        "run fewer trials per call (a sweep splits them into chunks)",
+    )
+    x = check_array(initial_positions, "initial_positions", where, shape=(None, f.n_robots, f.dim))
+    x = x.copy()
     if check_rigidity:
         _warn_if_not_rigid(f, stacklevel=3)
     n_trials = x.shape[0]
@@ -416,6 +428,21 @@ def _scene(pipe: Pipeline, f: Formation, x: np.ndarray, n_steps: int) -> _Scene:
         f = f.with_robot_radius(safety.robot_radius(f))
     except FormationError as exc:
         raise InputError(str(exc)) from None
+    if f.robot_radius > 0:  # robots that start overlapping each other: refused like starts in obstacles
+        from ._points import first_pair_within
+
+        reach = 2.0 * f.robot_radius * (1.0 - 1e-12)  # touching discs are allowed
+        for t in range(x.shape[0]):
+            pair = first_pair_within(x[t], reach)
+            if pair is not None:
+                i, j = pair
+                gap = float(np.linalg.norm(x[t, i] - x[t, j]))
+                where = f"trial {t}: " if x.shape[0] > 1 else ""
+                raise InputError(
+                    f"{where}robots {i} and {j} start {gap:.6g} apart, closer than twice the robot radius "
+                    f"{f.robot_radius:g}: their discs overlap (the safety filter could not separate them); "
+                    "start them at least 2 x radius apart"
+                )
     world = safety.world
     if world is not None:
         if world.dim != f.dim:

@@ -18,6 +18,7 @@ __all__ = [
     "nonneg_int",
     "int_arg",
     "seed_int",
+    "path_arg",
     "option_type",
     "formation_arg",
     "add_storage_argument",
@@ -50,6 +51,13 @@ int_arg = option_type(Option("value", int, None, ""))
 seed_int = option_type(Option("seed", int, None, "", low=0, high=2**63 - 1))
 
 
+def path_arg(text: str) -> str:
+    """argparse type of a file or directory flag: any path but an empty one (which means ``.``)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"must be a path; got {text!r} (write '.' for the current directory)")
+    return text
+
+
 def formation_arg(value: str, distance_storage: str = "matrix") -> Formation:
     """A built-in formation name, or a path to a YAML formation file, with that distance storage."""
     p = Path(value)
@@ -80,6 +88,10 @@ def prepare_output_dir(path: str) -> Path:
     must be a writable directory. Call :func:`make_output_dir` once the inputs have
     validated and the results are ready to write, so a refusal leaves nothing behind.
     """
+    if not str(path).strip():
+        raise InputError(
+            f"output directory {str(path)!r} is empty: give a directory name ('.' for the current directory)"
+        )
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise InputError(f"output directory {str(out)!r} is not writable: it is a file")

@@ -7,7 +7,7 @@ import numpy as np
 from ..exceptions import InputError
 from ..io import write_json, write_positions_csv
 from ..navigation import navigate
-from ._common import make_output_dir, nonneg_int, positive_float, prepare_output_dir
+from ._common import make_output_dir, nonneg_int, path_arg, positive_float, prepare_output_dir
 
 __all__ = ["add_parser", "run"]
 
@@ -56,7 +56,7 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--max-steps", type=nonneg_int, default=100)
     p.add_argument("--tolerance", type=positive_float, default=1e-9)
-    p.add_argument("--output-dir", required=True, metavar="DIR")
+    p.add_argument("--output-dir", required=True, type=path_arg, metavar="DIR")
     p.set_defaults(run=run)
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..reproduce import reproduce_paper
-from ._common import make_output_dir, prepare_output_dir
+from ._common import make_output_dir, path_arg, prepare_output_dir
 from ._progress import add_progress_argument, progress_enabled
 
 __all__ = ["add_parser", "run"]
@@ -18,7 +18,7 @@ def add_parser(sub) -> None:
         "report.md comparing each claim with the measurement, plus the success fraction "
         "over seeded random starts.",
     )
-    p.add_argument("--output-dir", required=True, metavar="DIR")
+    p.add_argument("--output-dir", required=True, type=path_arg, metavar="DIR")
     p.add_argument(
         "--trials", type=int, default=100, metavar="N", help="seeded random starts per run (default: 100)"
     )

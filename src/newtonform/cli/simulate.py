@@ -12,6 +12,7 @@ from ._common import (
     formation_arg,
     make_output_dir,
     nonneg_int,
+    path_arg,
     positive_float,
     positive_int,
     prepare_output_dir,
@@ -124,7 +125,7 @@ def add_parser(sub) -> None:
         "twice the robot radius apart (default: 10)",
     )
     add_stage_arguments(p, lists=False)
-    p.add_argument("--output-dir", required=True, metavar="DIR")
+    p.add_argument("--output-dir", required=True, type=path_arg, metavar="DIR")
     p.add_argument(
         "--no-figures",
         action="store_true",

@@ -13,7 +13,7 @@ from ..exceptions import InputError
 from ..laws import LAWS
 from ..sweep.run import SpecError, SweepSpec, run_sweep, sweep_status
 from ..sweep.store import CORRUPT
-from ._common import add_stage_arguments, stage_arguments
+from ._common import add_stage_arguments, path_arg, stage_arguments
 from ._flags import flag_message, flags_for
 from ._progress import progress_enabled
 
@@ -115,7 +115,7 @@ def add_parser(sub) -> None:
     )
     add_stage_arguments(p, lists=True)
     p.add_argument("--config", metavar="FILE.yaml", help="read the sweep from a YAML file")
-    p.add_argument("--results", required=True, metavar="DIR", help="results directory")
+    p.add_argument("--results", required=True, type=path_arg, metavar="DIR", help="results directory")
     where = p.add_mutually_exclusive_group()
     where.add_argument(
         "--workers",
