@@ -80,7 +80,27 @@ def check_animation_path(path) -> tuple[Path, str]:
         )
     if kind == "mp4":
         _ffmpeg_exe()
+    _check_writable_parent(path)
     return path, kind
+
+
+def _check_writable_parent(path: Path) -> None:
+    """Refuse ``path`` unless its nearest existing ancestor is a writable directory.
+
+    Missing parent directories are created when the animation is written (as for an
+    output directory); a parent that is a file is refused here, before any drawing.
+    """
+    import os
+
+    if path.is_dir():
+        raise InputError(f"cannot write an animation to {str(path)!r}: it is a directory")
+    probe = path.parent
+    while not probe.exists() and probe.parent != probe:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise InputError(f"cannot write an animation to {str(path)!r}: {str(probe)!r} is a file, not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise InputError(f"cannot write an animation to {str(path)!r}: permission denied on {str(probe)!r}")
 
 
 def _ffmpeg_exe() -> str:

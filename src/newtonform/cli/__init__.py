@@ -48,7 +48,9 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in argv
     try:
-        args = build_parser().parse_args(argv)
+        parser = build_parser()
+        _check_flags(parser, argv)
+        args = parser.parse_args(argv)
         return int(args.run(args) or 0)
     except CLIError as exc:
         print(str(exc), file=sys.stderr)
@@ -72,6 +74,37 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 1
+
+
+def _check_flags(parser: argparse.ArgumentParser, argv: list[str]) -> None:
+    """Refuse a missing command, and an unknown flag with the nearest known one.
+
+    argparse reports a mistyped required flag (``--formaton``) as the required one
+    missing, and offers no suggestion for others (``--nois-std``): this check runs first.
+    """
+    import difflib
+
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
+    words = [a for a in argv if a != "--debug"]
+    if not words:
+        raise CLIError(
+            f"usage: newtonform [--version] [--debug] COMMAND ... with COMMAND one of {', '.join(commands)}; "
+            "see 'newtonform --help' and 'newtonform COMMAND --help'"
+        )
+    command = next((a for a in words if not a.startswith("-")), None)
+    if command not in commands:
+        return  # argparse names the unknown command and lists the valid ones
+    sub = commands[command]
+    known = sorted(o for o in sub._option_string_actions if o.startswith("--"))
+    for word in argv[argv.index(command) + 1 :]:
+        if word == "--":
+            break
+        flag = word.split("=", 1)[0]
+        if not flag.startswith("--") or flag in known or any(k.startswith(flag) for k in known):
+            continue  # a value, a known flag or an abbreviation argparse accepts
+        near = difflib.get_close_matches(flag, known, n=1, cutoff=0.6)
+        hint = f"; did you mean {near[0]}?" if near else ""
+        raise CLIError(f"newtonform {command}: unknown option {flag}{hint} (see 'newtonform {command} --help')")
 
 
 def _one_line(exc: BaseException) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..exceptions import InputError
 from ..options import Option
 from ._common import nonneg_int, option_type, positive_float
 from ._progress import add_progress_argument, progress_enabled
@@ -93,6 +94,9 @@ def run(args) -> int:
         world = getattr(traj, "world", None)
         if world is None:
             world = load_world(args.run_dir)
+    dim = traj.positions.shape[-1]
+    if world is not None and world.dim != dim:  # as simulate refuses the same pair
+        raise InputError(f"the world is {world.dim}-D but the run in {args.run_dir!r} is {dim}-D")
     path = save_animation(
         traj,
         output,
