@@ -133,9 +133,15 @@ def test_simulate_formation_file(tmp_path):
     "extra, fragment",
     [
         (["--formation", "hexagon"], "unknown formation 'hexagon'"),
-        (["--formation", "paper-triangle", "--step-size", "0"], "--step-size: must be a number in (0, 1e+30]. Got '0' instead"),
+        (
+            ["--formation", "paper-triangle", "--step-size", "0"],
+            "--step-size: must be a number in (0, 1e+30]. Got '0' instead",
+        ),
         (["--formation", "paper-triangle", "--step-size", "inf"], "--step-size"),
-        (["--formation", "paper-triangle", "--steps", "-5"], "--steps: must be an integer in [0, 2147483647]. Got '-5'"),
+        (
+            ["--formation", "paper-triangle", "--steps", "-5"],
+            "--steps: must be an integer in [0, 2147483647]. Got '-5'",
+        ),
         (["--formation", "paper-triangle", "--method", "magic"], "invalid choice: 'magic'"),
         (["--formation", "paper-triangle", "--seed", "x"], "--seed: must be an integer in [0, "),
         (

@@ -302,11 +302,19 @@ def test_sweep_with_conditions_is_the_same_on_any_number_of_workers(tmp_path):
     [
         ("noise_std", -0.1, "'noise_std' option of sensing 'standard' must be a number in [0, 1e+30]"),
         ("range_noise_std", float("nan"), "'range_noise_std' option"),
-        ("delay_steps", -1, "'delay_steps' option of sensing 'standard' must be an integer in [0, 2147483647]"),
+        (
+            "delay_steps",
+            -1,
+            "'delay_steps' option of sensing 'standard' must be an integer in [0, 2147483647]",
+        ),
         ("delay_steps", 2.5, "'delay_steps' option"),
         ("loss_prob", 1.5, "'loss_prob' option of sensing 'standard' must be a number in [0, 1]"),
         ("update_prob", -0.2, "'update_prob' option of schedule 'bernoulli' must be a number in [0, 1]"),
-        ("sensing_radius", 0.0, "'sensing_radius' option of sensing 'standard' must be a number in (0, 1e+30] or inf"),
+        (
+            "sensing_radius",
+            0.0,
+            "'sensing_radius' option of sensing 'standard' must be a number in (0, 1e+30] or inf",
+        ),
         ("noise_std", "big", "'noise_std' option"),
     ],
 )

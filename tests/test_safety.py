@@ -512,7 +512,7 @@ def test_bad_input_messages():
     lam = np.full((1, 2), 0.1)
     with pytest.raises(
         InputError,
-        match=r"'gamma' parameter of filter_moves must be a float in the range \(0.0, 1.0\]. Got 1.5",
+        match=r"'gamma' parameter of filter_moves must be a number in \(0, 1\]. Got 1.5",
     ):
         filter_moves(p, u, lam, robot_radius=R, gamma=1.5)
     with pytest.raises(InputError, match=r"'nominal' parameter of filter_moves must have shape \(1, 2, 2\)"):

@@ -159,7 +159,7 @@ def test_3d_formation_runs(rng):
         ({"n_steps": -1}, "'n_steps' parameter of simulate must be an int"),
         (
             {"n_steps": 10, "step_size": -0.1},
-            r"'step_size' parameter of simulate must be a float in the range \(0.0, inf\). Got -0.1",
+            r"'step_size' parameter of simulate must be a number in \(0, 1e\+30\]. Got -0.1",
         ),
         ({"n_steps": 10, "step_size": float("nan")}, "step_size"),
         ({"n_steps": 10, "step_size": [0.1, 0.2]}, "must be a float or have shape"),

@@ -46,7 +46,7 @@ from ._memory import available_memory as _available_memory
 from ._rng import trial_keys
 from ._tolerances import DEFAULT_TOLERANCE, MAX_COORDINATE
 from ._validation import check_array, check_float, check_int
-from .exceptions import FormationError, InputError
+from .exceptions import FormationError, InputError, ParameterError
 from .formation import Formation
 from .pipeline import Pipeline, build_pipeline
 from .stepping import Stepper, true_stats
@@ -318,7 +318,7 @@ def simulate_batch(
         **options,
     )
     pipe.vehicle.check_dim(f.dim)
-    scene = _scene(pipe, f, x, n_steps)
+    scene = _scene(pipe, f, x, n_steps, lam)
     f = scene.formation
     keys = trial_keys(seed, n_trials) if pipe.draws_random_numbers else np.zeros(n_trials, dtype=np.uint64)
 
@@ -419,8 +419,12 @@ class _Scene:
         return self.radius > 0 or self.world is not None or self.reference is not None
 
 
-def _scene(pipe: Pipeline, f: Formation, x: np.ndarray, n_steps: int) -> _Scene:
-    """The scene of the safety stage's options, checked against the formation and the starts."""
+def _scene(pipe: Pipeline, f: Formation, x: np.ndarray, n_steps: int, lam=None) -> _Scene:
+    """The scene of the safety stage's options, checked against the formation and the starts.
+
+    ``lam`` (the initial step sizes) bounds ``formation_speed``: a reference that moves
+    farther per step than every robot can would leave the formation behind.
+    """
     safety = pipe.safety
     if not hasattr(safety, "robot_radius"):  # a safety stage of another kind: no scene
         return _Scene(f)
@@ -455,6 +459,25 @@ def _scene(pipe: Pipeline, f: Formation, x: np.ndarray, n_steps: int) -> _Scene:
                 raise InputError(f"{where}{exc}") from None
     ref = None
     path = safety.path
+    speed = float(safety.values["formation_speed"])
+    if speed > 0 and path is None:
+        raise ParameterError(
+            "formation_speed",
+            f"safety {safety.name!r}",
+            "moves the reference along a path: give {0} too",
+            speed,
+            noun="option",
+            names=("path",),
+        )
+    if speed > 0 and lam is not None and speed > float(np.max(lam)):
+        raise ParameterError(
+            "formation_speed",
+            f"safety {safety.name!r}",
+            f"must be at most the step size {float(np.max(lam)):g}: a robot moves at most its step size "
+            "per step, so a faster reference leaves the formation behind",
+            speed,
+            noun="option",
+        )
     if path is not None:
         if path.dim != f.dim:
             raise InputError(f"the path is {path.dim}-D but formation {f.name!r} is {f.dim}-D")

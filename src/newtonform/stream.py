@@ -174,7 +174,7 @@ class FormationController:
         pipe = self.pipeline
         if getattr(pipe.safety, "path", None) is not None and self._n_steps is None:
             raise InputError("a reference path (safety option 'path') needs n_steps in FormationController")
-        scene = _scene(pipe, self._f, x, self._n_steps or 0)
+        scene = _scene(pipe, self._f, x, self._n_steps or 0, self._lam0)
         self._f = scene.formation
         if self._n_steps is not None:
             _check_reach(x, self._lam0, self._n_steps, "FormationController")

@@ -104,7 +104,9 @@ def _check_flags(parser: argparse.ArgumentParser, argv: list[str]) -> None:
             continue  # a value, a known flag or an abbreviation argparse accepts
         near = difflib.get_close_matches(flag, known, n=1, cutoff=0.6)
         hint = f"; did you mean {near[0]}?" if near else ""
-        raise CLIError(f"newtonform {command}: unknown option {flag}{hint} (see 'newtonform {command} --help')")
+        raise CLIError(
+            f"newtonform {command}: unknown option {flag}{hint} (see 'newtonform {command} --help')"
+        )
 
 
 def _one_line(exc: BaseException) -> str:

@@ -54,7 +54,9 @@ seed_int = option_type(Option("seed", int, None, "", low=0, high=2**63 - 1))
 def path_arg(text: str) -> str:
     """argparse type of a file or directory flag: any path but an empty one (which means ``.``)."""
     if not text.strip():
-        raise argparse.ArgumentTypeError(f"must be a path; got {text!r} (write '.' for the current directory)")
+        raise argparse.ArgumentTypeError(
+            f"must be a path; got {text!r} (write '.' for the current directory)"
+        )
     return text
 
 

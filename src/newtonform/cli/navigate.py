@@ -26,7 +26,9 @@ def _points(text: str, what: str):
         try:
             pts.append([float(v) for v in item.split(",")])
         except ValueError:
-            raise InputError(f"{what}: point {k} ({item.strip()!r}) must be numbers like '1,1'; got {text!r}") from None
+            raise InputError(
+                f"{what}: point {k} ({item.strip()!r}) must be numbers like '1,1'; got {text!r}"
+            ) from None
     if len({len(p) for p in pts}) != 1:
         raise InputError(f"{what} must be points of equal dimension like '1,1;2,3'; got {text!r}")
     return pts

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from .._tolerances import DEFAULT_TOLERANCE
 from .._version import __version__
+from ..exceptions import InputError
 from ..io import read_positions_csv, write_json, write_positions_csv, write_trajectory_csv
 from ..simulation import DEFAULT_WINDOW, random_initial_positions, simulate
 from ._common import (
@@ -26,6 +27,9 @@ __all__ = ["add_parser", "run", "default_record_every", "FINAL_POSITIONS", "RECO
 
 #: The last positions of a run, in the CSV format of ``--init`` (to continue the run).
 FINAL_POSITIONS = "final_positions.csv"
+
+#: ``--box``'s default: random starts uniform in ``[0, 10]^dim``.
+DEFAULT_BOX = 10.0
 
 #: Robot-steps recorded by default: a longer run records every ``ceil(steps x robots / budget)``
 #: steps (``--record-every``), so a 20,000-robot run does not store every step.
@@ -119,10 +123,10 @@ def add_parser(sub) -> None:
     p.add_argument(
         "--box",
         type=positive_float,
-        default=10.0,
+        default=None,
         metavar="L",
         help="random starts are uniform in [0, L]^dim, outside the obstacles of --world and at least "
-        "twice the robot radius apart (default: 10)",
+        "twice the robot radius apart; not with --init (default: 10)",
     )
     add_stage_arguments(p, lists=False)
     p.add_argument("--output-dir", required=True, type=path_arg, metavar="DIR")
@@ -150,13 +154,16 @@ def run(args) -> int:
         from ..graphs import with_graph
 
         formation = with_graph(formation, args.graph, seed=seed)
+    if args.init and args.box is not None:
+        raise InputError("--box sets the box of random starts; --init gives the starts: use one of them")
+    box = DEFAULT_BOX if args.box is None else args.box
     if args.init:
         x0 = read_positions_csv(args.init, n_robots=formation.n_robots, dim=formation.dim)
     else:
         x0 = random_initial_positions(
             formation,
             rng=seed,
-            box=(0.0, args.box),
+            box=(0.0, box),
             world=stages.get("world"),
             robot_radius=stages.get("robot_radius"),
         )
@@ -169,26 +176,35 @@ def run(args) -> int:
 
         check_animation_path(args.animation)
     prepare_output_dir(args.output_dir)  # checked now, created once the run has succeeded
-    traj = simulate(
-        formation,
-        x0,
-        n_steps=args.steps,
-        step_size=args.step_size,
-        method=args.method,
-        seed=seed,
-        tolerance=args.tolerance,
-        window=args.window,
-        record_every=args.record_every or default_record_every(args.steps, formation.n_robots),
-        progress=progress_enabled(args),
-        meta={
-            "seed": seed,
-            "init": args.init,
-            "box": None if args.init else args.box,
-            "step_size": args.step_size,
-            "version": __version__,
-        },
-        **stages,
-    )
+    run_flags = {
+        **option_flags(),
+        "step_size": "--step-size",
+        "n_steps": "--steps",
+        "tolerance": "--tolerance",
+        "window": "--window",
+        "record_every": "--record-every",
+    }
+    with flags_for(run_flags):  # the run's own checks (scene, reach) name flags too
+        traj = simulate(
+            formation,
+            x0,
+            n_steps=args.steps,
+            step_size=args.step_size,
+            method=args.method,
+            seed=seed,
+            tolerance=args.tolerance,
+            window=args.window,
+            record_every=args.record_every or default_record_every(args.steps, formation.n_robots),
+            progress=progress_enabled(args),
+            meta={
+                "seed": seed,
+                "init": args.init,
+                "box": None if args.init else box,
+                "step_size": args.step_size,
+                "version": __version__,
+            },
+            **stages,
+        )
     out = make_output_dir(args.output_dir)
     write_trajectory_csv(traj.steps, traj.positions, out / "trajectory.csv")
     write_positions_csv(traj.final_positions, out / FINAL_POSITIONS)  # what --init reads

@@ -88,7 +88,12 @@ class CbfFilter(SceneStage):
             choices=("outer", "inner"),
         ),
         Option(
-            "n_faces", int, None, "cbf: faces of the speed polytope (default 8 in 2-D, 26 in 3-D)", low=3, high=1000
+            "n_faces",
+            int,
+            None,
+            "cbf: faces of the speed polytope (default 8 in 2-D, 26 in 3-D)",
+            low=3,
+            high=1000,
         ),
         Option("max_sweeps", int, 10_000, "cbf: cap on the QP solver's sweeps per step", low=1),
     )

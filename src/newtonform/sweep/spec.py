@@ -413,6 +413,12 @@ def _check_grid(grid, methods) -> dict:
                 f"The '{key}' parameter of {_WHERE} applies to the {kind.replace('_', ' ')} stage(s) "
                 f"{', '.join(takers)}, and none is in this sweep ({', '.join(names)}).",
             )
+    # An axis of the default alone is the sweep without that axis (docs/sweep.md): dropped,
+    # so that writing a default out (--weighting error) names the same sweep, and resumes it.
+    for key in list(out):
+        default = regs[keyword_kind[key]].default if key in keyword_kind else table[key][1].default
+        if out[key] == (default,):
+            del out[key]
     return out
 
 
