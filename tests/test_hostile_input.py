@@ -16,6 +16,13 @@ TRIANGLE = "points: [[0, 0], [1, 0], [0.5, 0.8]]\n"
 CSV3 = "x1,x2\n0,0\n1,0\n0,1\n"
 WORLD = "obstacles:\n  - type: circle\n    center: [5, 5]\n    radius: 1\n"
 
+DEEP = "[" * 40 + "]" * 40
+HUGE_YAML = "# " + "x" * (17 * 2**20) + "\n" + TRIANGLE  # above the 16 MiB input-file limit
+CLOSE3 = "x1,x2\n0,0\n0.01,0\n3,3\n"  # robots 0 and 1 overlap with radius 0.1
+PATH = "waypoints: [[0, 0], [5, 5]]\n"
+CFG = "methods: [newton-pairwise]\nformations: [polygon-3]\n"
+CBF = ("--safety", "cbf", "--robot-radius", "0.01")
+
 SIM = ["simulate", "--formation", "polygon-3", "--steps", "2", "--no-figures", "--output-dir", "{out}"]
 SWEEP = ["sweep", "--methods", "newton-pairwise", "--formations", "polygon-3", "--trials", "1",
          "--steps", "2", "--workers", "0", "--results", "{out}"]  # fmt: skip
@@ -297,6 +304,121 @@ CASES = [
     # -- the command line itself -----------------------------------------------------------------
     ("no-command", {}, []),
     ("unknown-command", {}, ["fly"]),
+    # -- issue 22: every range checked where it enters ------------------------------------------
+    ("sim-n-faces-huge", {}, sim(*CBF, "--n-faces", "99999999999999999999999999")),
+    ("sim-n-faces-big", {}, sim(*CBF, "--n-faces", "2147483647")),
+    ("sim-max-sweeps-huge", {}, sim(*CBF, "--max-sweeps", "99999999999999999999999999")),
+    ("sweep-max-sweeps-huge", {}, sweep(*CBF, "--max-sweeps", "99999999999999999999999999")),
+    ("sweep-n-faces-huge", {}, sweep(*CBF, "--n-faces", "99999999999999999999999999")),
+    ("sim-omega-n-huge", {}, sim("--vehicle", "double-integrator", "--omega-n", "1e308")),
+    ("sim-omega-n-1e26", {}, sim("--vehicle", "double-integrator", "--omega-n", "1e26")),
+    ("sim-omega-n-unstable", {}, sim("--vehicle", "double-integrator", "--omega-n", "1.5")),
+    (
+        "sim-omega-n-time-step",
+        {},
+        sim("--vehicle", "double-integrator", "--omega-n", "0.5", "--time-step", "2"),
+    ),  # fmt: skip
+    ("sim-noise-huge", {}, sim("--noise-std", "1e308")),
+    ("sim-range-noise-huge", {}, sim("--range-noise-std", "1e308")),
+    ("sim-gain-huge", {}, sim("--gain", "1e308", "--method", "consensus")),
+    ("sim-look-ahead-huge", {}, sim("--vehicle", "unicycle", "--look-ahead", "1e308")),
+    ("sim-tracking-gain-huge", {}, sim("--tracking-gain", "1e308")),
+    ("sim-max-speed-huge-int", {}, sim("--vehicle", "unicycle", "--max-speed", "9" * 400)),
+    ("sim-delay-steps-overflow", {}, sim("--delay-steps", "99999999999999999999999999")),
+    ("sim-seed-huge", {}, sim("--seed", "99999999999999999999999999")),
+    ("sim-window-huge", {}, sim("--window", "99999999999999999999999999")),
+    ("sim-record-every-huge", {}, sim("--record-every", "99999999999999999999999999")),
+    ("sim-tolerance-huge", {}, sim("--tolerance", "1e308")),
+    ("sweep-trials-overflow", {}, sweep("--trials", "99999999999999999999999999")),
+    ("sweep-seed-overflow", {}, sweep("--seed", "99999999999999999999999999")),
+    ("sweep-noise-huge", {}, sweep("--noise-std", "0,1e308")),
+    ("sweep-sensing-radius-minus-inf", {}, sweep("--sensing-radius", "-inf")),
+    ("sweep-sensing-radius-nan", {}, sweep("--sensing-radius", "5,nan")),
+    (
+        "sweep-config-noise-huge",
+        {"c.yaml": CFG + "noise_std: [1.0e308]\n"},
+        SWEEP[:1] + ["--config", "{tmp}/c.yaml", "--results", "{out}"],
+    ),
+    ("nav-max-steps-overflow", {}, nav("--max-steps", "99999999999999999999999999")),
+    ("nav-tol-huge", {}, nav("--tolerance", "1e308")),
+    (
+        "report-failed-overflow",
+        {"r/.keep": ""},
+        ["report", "{tmp}/r", "--failed-examples", "9" * 30, "-o", "{out}"],
+    ),
+    # -- issue 22: output paths and navigate targets ---------------------------------------------
+    ("sim-out-empty", {}, SIM[:-1] + [""]),
+    ("sim-out-blank", {}, SIM[:-1] + ["  "]),
+    ("nav-out-empty", {}, NAV[:-1] + [""]),
+    ("sweep-results-empty", {}, SWEEP[:-1] + [""]),
+    ("reproduce-out-empty", {}, ["reproduce", "--output-dir", ""]),
+    ("nav-targets-trailing-empty", {}, nav("--targets", "1,1;2,3;")),
+    ("nav-targets-middle-empty", {}, nav("--targets", "1,1;;2,3")),
+    ("nav-targets-huge-three", {}, nav("--targets", "1e200,1;2,3;3,8")),
+    (
+        "nav-targets-overflow-poly",
+        {},
+        nav("--targets", ";".join(f"{5 * k}e28,{k % 3}" for k in range(1, 15))),
+    ),
+    # -- issue 22: animate -----------------------------------------------------------------------
+    ("anim-dpi-overflow", {"run/.keep": ""}, ["animate", "{tmp}/run", "--dpi", "1" + "0" * 26]),
+    ("anim-dpi-100000", {"run/.keep": ""}, ["animate", "{tmp}/run", "--dpi", "100000"]),
+    ("anim-fps-huge", {"run/.keep": ""}, ["animate", "{tmp}/run", "--fps", "99999999999999999999"]),
+    ("anim-radius-huge", {"run/.keep": ""}, ["animate", "{tmp}/run", "--robot-radius", "1e308"]),
+    ("anim-frames-huge", {"run/.keep": ""}, ["animate", "{tmp}/run", "--max-frames", "9" * 30]),
+    ("anim-output-empty", {"run/.keep": ""}, ["animate", "{tmp}/run", "--output", ""]),
+    # -- issue 22: input files read safely -------------------------------------------------------
+    ("sim-form-deep", form("points: " + DEEP + "\n"), sim(formation="{tmp}/f.yaml")),
+    (
+        "sim-form-deep-block",
+        form("a:\n" + "".join(" " * k + "b:\n" for k in range(1, 60))),
+        sim(formation="{tmp}/f.yaml"),
+    ),
+    ("sim-world-deep", {"w.yaml": "obstacles: " + DEEP + "\n"}, sim("--world", "{tmp}/w.yaml")),
+    ("sim-path-deep", {"p.yaml": "waypoints: " + DEEP + "\n"}, sim("--path", "{tmp}/p.yaml")),
+    (
+        "sweep-config-deep",
+        {"c.yaml": CFG + "trials: " + DEEP + "\n"},
+        SWEEP[:1] + ["--config", "{tmp}/c.yaml", "--results", "{out}"],
+    ),
+    ("formations-deep", form("points: " + DEEP + "\n"), ["formations", "--check", "{tmp}/f.yaml"]),
+    ("sim-form-too-large", form(HUGE_YAML), sim(formation="{tmp}/f.yaml")),
+    ("sim-world-too-large", {"w.yaml": HUGE_YAML}, sim("--world", "{tmp}/w.yaml")),
+    ("formations-too-large", form(HUGE_YAML), ["formations", "--check", "{tmp}/f.yaml"]),
+    ("sim-form-points-twice", form(TRIANGLE + TRIANGLE), sim(formation="{tmp}/f.yaml")),
+    ("sim-form-name-twice", form("name: a\n" + TRIANGLE + "name: b\n"), sim(formation="{tmp}/f.yaml")),
+    ("formations-points-twice", form(TRIANGLE + TRIANGLE), ["formations", "--check", "{tmp}/f.yaml"]),
+    (
+        "sim-world-radius-twice",
+        {"w.yaml": WORLD + "    radius: 2\n"},
+        sim("--world", "{tmp}/w.yaml"),
+    ),  # fmt: skip
+    ("sim-world-obstacles-twice", {"w.yaml": WORLD + WORLD}, sim("--world", "{tmp}/w.yaml")),
+    ("sim-path-waypoints-twice", {"p.yaml": PATH + PATH}, sim("--path", "{tmp}/p.yaml")),
+    (
+        "sweep-config-trials-twice",
+        {"c.yaml": CFG + "trials: 1\ntrials: 2\n"},
+        ["sweep", "--config", "{tmp}/c.yaml", "--results", "{out}"],
+    ),  # fmt: skip
+    (
+        "sim-world-bowtie",
+        {"w.yaml": "obstacles:\n  - type: polygon\n    vertices: [[0, 0], [1, 1], [1, 0], [0, 1]]\n"},
+        sim("--world", "{tmp}/w.yaml"),
+    ),  # fmt: skip
+    # -- issue 22: starts, geometry and the four decisions ---------------------------------------
+    ("sim-init-overlap", {"x.csv": CLOSE3}, sim("--init", "{tmp}/x.csv", "--robot-radius", "0.1")),
+    ("sim-init-with-box", {"x.csv": CSV3}, sim("--init", "{tmp}/x.csv", "--box", "5")),
+    ("sim-speed-no-path", {}, sim("--formation-speed", "0.001")),
+    (
+        "sim-speed-above-step",
+        {"p.yaml": PATH},
+        sim("--path", "{tmp}/p.yaml", "--formation-speed", "0.5", "--step-size", "0.01"),
+    ),  # fmt: skip
+    # -- issue 23: typos -------------------------------------------------------------------------
+    ("sim-typo-formation", {}, ["simulate", "--formaton", "polygon-3", "--output-dir", "{out}"]),
+    ("sim-typo-noise", {}, sim("--nois-std", "1")),
+    ("sweep-typo-trials", {}, sweep("--trails", "1")),
+    ("debug-only", {}, ["--debug"]),
 ]
 
 
@@ -325,7 +447,7 @@ def test_hostile_input_is_refused_cleanly(tmp_path, capsys, files, argv):
 
 
 def test_the_corpus_is_large():
-    assert len(CASES) >= 120
+    assert len(CASES) >= 280
     assert len({c[0] for c in CASES}) == len(CASES)
 
 
@@ -370,3 +492,205 @@ def test_numeric_strings_in_formation_files(tmp_path):
     p.write_text("points: [['0', 0], [1e0, 0], [0.5, '8e-1']]\nrobot_radius: '1e-1'\ndim: '2'\n")
     f = Formation.from_file(p)
     assert f.n_robots == 3 and f.robot_radius == 0.1 and f.template[2, 1] == 0.8
+
+
+# -- issue 22 and 23: what the refusals say, and the inputs that must be accepted -------------------
+
+
+def _refusal(capsys, argv) -> str:
+    """The one stderr line of a refused command (exit 2, no traceback)."""
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    return err.strip()
+
+
+def test_every_declared_option_is_finite_and_bounded():
+    """The bound is part of the declaration: no registered option accepts an overflowing value."""
+    from newtonform.exceptions import ParameterError
+    from newtonform.options import MAX_FLOAT, MAX_INT, Option
+    from newtonform.pipeline import option_table
+
+    numbers = [(n, o) for n, (_, o) in option_table().items() if o.type in (float, int)]
+    assert len(numbers) >= 20
+    for name, opt in numbers:
+        huge = "1e308" if opt.type is float else "9" * 30
+        for text in (huge, "-" + huge, "nan", "9" * 400):
+            with pytest.raises(ParameterError, match=opt.flag):
+                opt.parse(text)
+        with pytest.raises(ParameterError, match=f"'{name}' option of here"):
+            opt.check(1e308 if opt.type is float else 10**30, "here")
+        assert opt.parse("inf") == float("inf") if opt.allow_inf else True
+    # a new option with no range at all is still bounded
+    bare = Option("x", float, 0.0, "")
+    assert bare.check(-MAX_FLOAT, "w") == -MAX_FLOAT and bare.check(MAX_FLOAT, "w") == MAX_FLOAT
+    for bad in (MAX_FLOAT * 1.0001, float("inf"), float("nan"), 1 + 2j, "1", True):
+        with pytest.raises(ParameterError):
+            bare.check(bad, "w")
+    count = Option("n", int, 0, "")
+    assert count.check(MAX_INT, "w") == MAX_INT
+    with pytest.raises(ParameterError, match=r"must be an integer in \[-2147483647, 2147483647\]"):
+        count.check(MAX_INT + 1, "w")
+
+
+def test_the_library_checks_use_the_same_template():
+    from newtonform._validation import check_float, check_int
+    from newtonform.exceptions import ParameterError
+    from newtonform.options import Option
+
+    opt = Option("step_size", float, 0.01, "", low=0.0, low_open=True)
+    for value in (-1.0, 1e31, float("inf")):
+        with pytest.raises(ParameterError) as lib:
+            check_float(value, "step_size", "simulate", low=0.0, low_open=True)
+        with pytest.raises(ParameterError) as decl:
+            opt.check(value, "simulate", noun="parameter")
+        assert str(lib.value) == str(decl.value)
+    with pytest.raises(ParameterError) as err:
+        check_int(10**12, "n_steps", "simulate", low=0)
+    assert err.value.render(lambda n: "--steps") == (
+        "--steps must be an integer in [0, 2147483647]. Got 1000000000000 instead."
+    )
+
+
+@pytest.mark.parametrize(
+    "axis", [["--sensing-radius", "inf"], ["--sensing-radius", "5,inf"], ["--config", "{tmp}/c.yaml"]]
+)
+def test_an_infinite_sensing_radius_sweeps_and_resumes(tmp_path, capsys, axis):
+    """Issue 22 item 1: inf (the default, "no limit") is hashed and written into the manifest."""
+    import json
+
+    (tmp_path / "c.yaml").write_text(CFG + "trials: 1\nn_steps: 2\nsensing_radius: [5, .inf]\n")
+    base = [a.format(out=tmp_path / "out") for a in SWEEP]
+    if axis[0] == "--config":
+        base = ["sweep", "--workers", "0", "--results", str(tmp_path / "out")]
+    argv = base + [a.format(tmp=tmp_path) for a in axis]
+    assert main(argv) == 0, capsys.readouterr().err
+    manifest = json.loads((tmp_path / "out" / "_sweep.json").read_text())
+    assert "inf" in json.dumps(manifest["spec"])
+    capsys.readouterr()
+    assert main(argv) == 0  # the resume recognises its own sweep
+    assert "0 run now" in capsys.readouterr().out
+
+
+def test_a_default_written_out_is_the_same_sweep(tmp_path, capsys):
+    """Decision: ``--weighting error`` (the default) resumes the sweep run without it."""
+    argv = [a.format(out=tmp_path / "out") for a in SWEEP]
+    assert main(argv) == 0
+    capsys.readouterr()
+    assert main(argv + ["--weighting", "error", "--sensing", "standard", "--noise-std", "0"]) == 0
+    assert "0 run now, 1 already there" in capsys.readouterr().out
+    err = _refusal(capsys, argv + ["--weighting", "sum"])
+    assert "different sweep" in err
+
+
+def test_unstable_omega_n_is_refused_before_anything_is_written(tmp_path, capsys):
+    out = tmp_path / "out"
+    err = _refusal(
+        capsys, [a.format(out=out) for a in sim("--vehicle", "double-integrator", "--omega-n", "1e26")]
+    )
+    assert not out.exists()
+    assert "--omega-n times the time step must be below 1" in err and "procrustes" not in err
+    argv = [a.format(out=out) for a in sim("--vehicle", "double-integrator", "--omega-n", "0.99")]
+    assert main(argv) == 0  # just below the bound runs
+    assert (out / "summary.json").exists()
+
+
+def test_refusals_name_the_flag_and_the_key(tmp_path, capsys):
+    """Issue 23 items 4, 5, 7, 8 and issue 22 items 10, 11: what the one line says."""
+    out = str(tmp_path / "out")
+    f = tmp_path / "f.yaml"
+    f.write_text(TRIANGLE + "edges: [[0, 1], [1, 5]]\n")
+    assert "key 'edges': edge [1, 5]" in _refusal(capsys, ["formations", "--check", str(f)])
+    f.write_text(TRIANGLE + "edges: [[0, 1]]\n")
+    assert "key 'edges': robot 2 has no edge" in _refusal(capsys, ["formations", "--check", str(f)])
+    f.write_text("name: a\n" + TRIANGLE + "name: b\n")
+    assert "repeats the key 'name' at line 3 (first at line 1)" in _refusal(
+        capsys, ["formations", "--check", str(f)]
+    )
+    nav_err = _refusal(capsys, ["navigate", "--targets", "1,1;1,3", "--output-dir", out])
+    assert "Z_1 [1.0, 1.0] and Z_2 [1.0, 3.0]" in nav_err
+    assert "point 3 of 3 is empty" in _refusal(
+        capsys, ["navigate", "--targets", "1,1;2,3;", "--output-dir", out]
+    )
+    assert "did you mean --formation?" in _refusal(
+        capsys, ["simulate", "--formaton", "x", "--output-dir", out]
+    )
+    assert "did you mean --noise-std?" in _refusal(
+        capsys, [a.format(out=out) for a in sim("--nois-std", "1")]
+    )
+    bare = _refusal(capsys, [])
+    assert bare.startswith("usage: newtonform") and "newtonform --help" in bare
+    err = _refusal(capsys, [a.format(out=out) for a in sim("--gain", "1")])
+    assert "takes no option --gain; its options are: --weighting, --singular-tol" in err
+    err = _refusal(capsys, [a.format(out=out) for a in sim("--gain-rule", "x", "--method", "consensus")])
+    assert err.startswith("newtonform: error: --gain-rule must be one of") and "gain_rule" not in err
+    w = tmp_path / "w.yaml"
+    w.write_text("obstacles:\n  - type: polygon\n    vertices: [[0, 0], [1, 1], [1, 0], [0, 1]]\n")
+    assert "the polygon crosses itself" in _refusal(
+        capsys, [a.format(out=out) for a in sim("--world", str(w))]
+    )
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("bad", ["complex", "text"])
+def test_the_library_refuses_complex_and_text_positions(bad):
+    import numpy as np
+
+    import newtonform as nf
+    from newtonform.stream import FormationController
+
+    f = nf.get_formation("polygon-3")
+    x0 = nf.random_initial_positions(f, rng=0)
+    x = x0 + 1j if bad == "complex" else x0.astype(str)
+    word = "complex numbers" if bad == "complex" else "text"
+    calls = [
+        lambda: nf.simulate(f, x, n_steps=1),
+        lambda: nf.simulate_batch(f, x[None], n_steps=1),
+        lambda: FormationController(f).step(x),
+        lambda: nf.Formation.from_points(x),
+    ]
+    for call in calls:
+        with pytest.raises(nf.InputError, match=f"must hold real numbers; it holds {word}"):
+            call()
+    assert np.isrealobj(x0)
+
+
+def test_a_huge_broadcast_start_is_refused_up_front():
+    import numpy as np
+
+    import newtonform as nf
+
+    f = nf.get_formation("polygon-3")
+    x0 = nf.random_initial_positions(f, rng=0)
+    for dtype in (float, int):
+        big = np.broadcast_to(x0.astype(dtype), (10**13, 3, 2))  # a view: 480 TB if copied
+        with pytest.raises(nf.InputError, match="10000000000000 trial"):
+            nf.simulate_batch(f, big, n_steps=1)
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    """A finished two-step 2-D run directory (what ``newtonform animate`` reads)."""
+    d = tmp_path_factory.mktemp("run")
+    assert main([a.format(out=d) for a in SIM]) == 0
+    return d
+
+
+def test_animate_refuses_what_simulate_refuses(run_dir, tmp_path, capsys):
+    capsys.readouterr()
+    w = tmp_path / "w3.yaml"
+    w.write_text("dim: 3\nobstacles:\n  - type: sphere\n    center: [5, 5, 5]\n    radius: 1\n")
+    before = {p.name for p in run_dir.iterdir()}
+    err = _refusal(capsys, ["animate", str(run_dir), "--world", str(w), "--output", str(tmp_path / "a.gif")])
+    assert "the world is 3-D but the run" in err
+    err = _refusal(capsys, ["animate", str(run_dir), "--output", str(run_dir / "summary.json" / "x.gif")])
+    assert "summary.json' is a file, not a directory" in err
+    assert {p.name for p in run_dir.iterdir()} == before and not (tmp_path / "a.gif").exists()
+
+
+def test_an_animation_creates_its_missing_parent_directories(run_dir, tmp_path, capsys):
+    """Decision: like an output directory, the parents of --output / --animation are created."""
+    out = tmp_path / "new" / "dir" / "a.gif"
+    assert main(["animate", str(run_dir), "--output", str(out), "--max-frames", "2", "--dpi", "20"]) == 0
+    assert out.stat().st_size > 0

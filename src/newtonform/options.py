@@ -197,9 +197,12 @@ def parse_option_text(option: Option, text: str):
             return False
         raise option.error(t, None)
     try:
-        return int(t) if option.type is int else float(t)
+        value = int(t) if option.type is int else float(t)
     except ValueError:
         raise option.error(t, None) from None
+    if option.type is float and math.isinf(value) and t.lower().lstrip("+-") not in ("inf", "infinity"):
+        raise option.error(t, None)  # a finite number too large for float64, not "no limit"
+    return value
 
 
 class Stage(ABC):  # noqa: B024 - abstract through its subclasses' hooks
