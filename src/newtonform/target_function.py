@@ -81,8 +81,9 @@ class TargetFunction:
         if float(np.abs(z).max()) > MAX_COORDINATE:
             k = int(np.argmax(np.abs(z).max(axis=1)))
             raise TargetFunctionError(
-                f"target Z_{k + 1} {z[k].tolist()} has a coordinate beyond the limit {MAX_COORDINATE:g} "
-                "(the target function overflows there)"
+                f"The 'targets' parameter of TargetFunction must have coordinates of magnitude at most "
+                f"{MAX_COORDINATE:g} (beyond it the target function overflows). Got Z_{k + 1} = "
+                f"{z[k].tolist()} instead."
             )
         distinct_tol = check_float(distinct_tol, "distinct_tol", "TargetFunction", low=0.0)
         m, n = z.shape

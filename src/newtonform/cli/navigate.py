@@ -8,6 +8,7 @@ from ..exceptions import InputError
 from ..io import write_json, write_positions_csv
 from ..navigation import navigate
 from ._common import make_output_dir, nonneg_int, path_arg, positive_float, prepare_output_dir
+from ._flags import flags_for
 
 __all__ = ["add_parser", "run"]
 
@@ -66,9 +67,13 @@ def run(args) -> int:
     targets = _points(args.targets, "--targets")
     (start,) = _points(args.start, "--start")[:1]
     prepare_output_dir(args.output_dir)  # checked now, created once the navigation has run
-    res = navigate(
-        targets, start, step_size=args.step_size, tolerance=args.tolerance, max_steps=args.max_steps
-    )
+    flags = {
+        n: "--" + n.replace("_", "-") for n in ("targets", "start", "step_size", "max_steps", "tolerance")
+    }
+    with flags_for(flags):
+        res = navigate(
+            targets, start, step_size=args.step_size, tolerance=args.tolerance, max_steps=args.max_steps
+        )
     out = make_output_dir(args.output_dir)
     write_positions_csv(res.path, out / "path.csv")
     write_json(
