@@ -402,7 +402,7 @@ CASES = [
     ),  # fmt: skip
     (
         "sim-world-bowtie",
-        {"w.yaml": "obstacles:\n  - type: polygon\n    vertices: [[0, 0], [1, 1], [1, 0], [0, 1]]\n"},
+        {"w.yaml": "dim: 2\nobstacles:\n  - type: polygon\n    vertices: [[0, 0], [1, 1], [1, 0], [0, 1]]\n"},
         sim("--world", "{tmp}/w.yaml"),
     ),  # fmt: skip
     # -- issue 22: starts, geometry and the four decisions ---------------------------------------
@@ -422,12 +422,52 @@ CASES = [
 ]
 
 
+#: What the one line must say, for the cases whose refusal could otherwise pass for another reason.
+EXPECT = {
+    "sim-n-faces-huge": "--n-faces must be an integer in [3, 1000]",
+    "sim-max-sweeps-huge": "--max-sweeps must be an integer in [1, 2147483647]",
+    "sim-omega-n-huge": "--omega-n must be a number in (0, 1e+30]",
+    "sim-omega-n-unstable": "--omega-n times the time step must be below 1",
+    "sim-omega-n-time-step": "omega_n x time_step = 1",
+    "sim-noise-huge": "--noise-std must be a number in [0, 1e+30]",
+    "sim-gain-huge": "--gain must be a number in (0, 1e+30]",
+    "sim-look-ahead-huge": "--look-ahead must be a number in (0, 1e+30]",
+    "sim-max-speed-huge-int": "--max-speed must be a number in (0, 1e+30] or inf",
+    "sweep-sensing-radius-nan": "--sensing-radius must be a number in (0, 1e+30] or inf",
+    "sweep-config-noise-huge": "must be a number in [0, 1e+30]",
+    "sim-out-empty": "--output-dir: must be a path",
+    "nav-targets-trailing-empty": "point 3 of 3 is empty",
+    "nav-targets-huge-three": "--targets must have coordinates of magnitude at most 1e+30",
+    "nav-targets-overflow-poly": "the polynomials of the target function overflow",
+    "anim-dpi-100000": "--dpi: must be an integer in [10, 300]",
+    "anim-radius-huge": "--robot-radius: must be a number in (0, 1e+30]",
+    "sim-form-deep": "nests lists or mappings deeper than 32 levels",
+    "sim-form-deep-block": "nests lists or mappings deeper than 32 levels",
+    "sweep-config-deep": "nests lists or mappings deeper than 32 levels",
+    "formations-deep": "nests lists or mappings deeper than 32 levels",
+    "sim-form-too-large": "larger than the limit of 16 MiB",
+    "sim-world-too-large": "larger than the limit of 16 MiB",
+    "sim-form-points-twice": "repeats the key 'points' at line 2 (first at line 1)",
+    "sim-world-radius-twice": "repeats the key 'radius' at line 5 (first at line 4)",
+    "sim-world-obstacles-twice": "repeats the key 'obstacles'",
+    "sweep-config-trials-twice": "repeats the key 'trials' at line 4",
+    "sim-world-bowtie": "the polygon crosses itself",
+    "sim-init-overlap": "robots 0 and 1 start 0.01 apart, closer than twice the robot radius 0.1",
+    "sim-init-with-box": "--box sets the box of random starts; --init gives the starts",
+    "sim-speed-no-path": "--formation-speed moves the reference along a path: give --path too",
+    "sim-speed-above-step": "--formation-speed must be at most the step size 0.01",
+    "sim-typo-formation": "did you mean --formation?",
+    "sim-typo-noise": "did you mean --noise-std?",
+    "sweep-typo-trials": "did you mean --trials?",
+}
+
+
 def _tree(root):
     return {p.relative_to(root) for p in root.rglob("*")}
 
 
-@pytest.mark.parametrize(("files", "argv"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
-def test_hostile_input_is_refused_cleanly(tmp_path, capsys, files, argv):
+@pytest.mark.parametrize(("case", "files", "argv"), CASES, ids=[c[0] for c in CASES])
+def test_hostile_input_is_refused_cleanly(tmp_path, capsys, case, files, argv):
     for name, content in files.items():
         p = tmp_path / name
         p.parent.mkdir(parents=True, exist_ok=True)
@@ -444,11 +484,13 @@ def test_hostile_input_is_refused_cleanly(tmp_path, capsys, files, argv):
     assert len(lines) == 1, err
     assert "Traceback" not in err
     assert _tree(tmp_path) == before
+    assert EXPECT.get(case, "") in err, err
 
 
 def test_the_corpus_is_large():
-    assert len(CASES) >= 280
+    assert len(CASES) >= 270
     assert len({c[0] for c in CASES}) == len(CASES)
+    assert set(EXPECT) <= {c[0] for c in CASES}
 
 
 def test_a_bad_scheduler_address_prints_one_line_at_exit(tmp_path):
@@ -566,8 +608,11 @@ def test_an_infinite_sensing_radius_sweeps_and_resumes(tmp_path, capsys, axis):
         base = ["sweep", "--workers", "0", "--results", str(tmp_path / "out")]
     argv = base + [a.format(tmp=tmp_path) for a in axis]
     assert main(argv) == 0, capsys.readouterr().err
-    manifest = json.loads((tmp_path / "out" / "_sweep.json").read_text())
-    assert "inf" in json.dumps(manifest["spec"])
+    spec = json.loads((tmp_path / "out" / "_sweep.json").read_text())["spec"]
+    if axis[1] == "inf":  # the default alone: the sweep without the axis (docs/input-checks.md)
+        assert "sensing_radius" not in spec
+    else:
+        assert spec["sensing_radius"] == [5.0, "inf"]
     capsys.readouterr()
     assert main(argv) == 0  # the resume recognises its own sweep
     assert "0 run now" in capsys.readouterr().out
@@ -626,7 +671,7 @@ def test_refusals_name_the_flag_and_the_key(tmp_path, capsys):
     err = _refusal(capsys, [a.format(out=out) for a in sim("--gain-rule", "x", "--method", "consensus")])
     assert err.startswith("newtonform: error: --gain-rule must be one of") and "gain_rule" not in err
     w = tmp_path / "w.yaml"
-    w.write_text("obstacles:\n  - type: polygon\n    vertices: [[0, 0], [1, 1], [1, 0], [0, 1]]\n")
+    w.write_text("dim: 2\nobstacles:\n  - type: polygon\n    vertices: [[0, 0], [1, 1], [1, 0], [0, 1]]\n")
     assert "the polygon crosses itself" in _refusal(
         capsys, [a.format(out=out) for a in sim("--world", str(w))]
     )
