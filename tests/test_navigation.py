@@ -60,8 +60,8 @@ def test_coordinates_beyond_the_limit_are_refused():
         nf.navigate([[1, 1], [1e300, 3]], [0, 0])
     with pytest.raises(nf.InputError, match="'step_size'"):
         nf.navigate([[1, 1], [2, 3]], [0, 0], step_size=1e300)
-    with pytest.raises(nf.InputError, match="max_steps = 10000000000 .* GB"):
-        nf.navigate([[1, 1], [2, 3]], [0, 0], step_size=1e-9, max_steps=10**10)
+    with pytest.raises(nf.InputError, match="max_steps = 2000000000 .* GB"):
+        nf.navigate([[1, 1], [2, 3]], [0, 0], step_size=1e-9, max_steps=2 * 10**9)
 
 
 def test_nearest_target():
