@@ -406,6 +406,7 @@ CASES = [
         sim("--world", "{tmp}/w.yaml"),
     ),  # fmt: skip
     # -- issue 22: starts, geometry and the four decisions ---------------------------------------
+    ("sim-init-too-large", {"x.csv": CSV3 + "0,0\n" * (9 * 2**20)}, sim("--init", "{tmp}/x.csv")),
     ("sim-init-overlap", {"x.csv": CLOSE3}, sim("--init", "{tmp}/x.csv", "--robot-radius", "0.1")),
     ("sim-init-with-box", {"x.csv": CSV3}, sim("--init", "{tmp}/x.csv", "--box", "5")),
     ("sim-speed-no-path", {}, sim("--formation-speed", "0.001")),
@@ -452,6 +453,7 @@ EXPECT = {
     "sim-world-obstacles-twice": "repeats the key 'obstacles'",
     "sweep-config-trials-twice": "repeats the key 'trials' at line 4",
     "sim-world-bowtie": "the polygon crosses itself",
+    "sim-init-too-large": "more than the 16,777,216 its positions can need",
     "sim-init-overlap": "robots 0 and 1 start 0.01 apart, closer than twice the robot radius 0.1",
     "sim-init-with-box": "--box sets the box of random starts; --init gives the starts",
     "sim-speed-no-path": "--formation-speed moves the reference along a path: give --path too",

@@ -56,8 +56,18 @@ def read_positions_csv(path, *, n_robots: int | None = None, dim: int | None = N
         Naming the file and line: missing file, bad header, a non-number or
         non-finite cell, a wrong number of robots or coordinates.
     """
+    from ._yaml import MAX_YAML_BYTES
+
     path = Path(path)
     where = f"positions file {str(path)!r}"
+    # the input-file limit, or 100 bytes a cell when the formation needs more (a float is <= 24)
+    limit = max(MAX_YAML_BYTES, 100 * ((n_robots or 0) + 1) * (dim or 3))
+    try:
+        size = path.stat().st_size if path.is_file() else 0
+    except OSError:
+        size = 0
+    if size > limit:
+        raise InputError(f"{where} has {size:,} bytes, more than the {limit:,} its positions can need")
     try:
         with path.open(newline="", encoding="utf-8") as fh:
             rows = [r for r in csv.reader(fh) if any(c.strip() for c in r)]
