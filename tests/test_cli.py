@@ -287,6 +287,8 @@ def test_too_many_steps_to_record_is_refused_before_any_work(tmp_path, capsys):
             "paper-triangle",
             "--steps",
             "2000000000",
+            "--record-every",
+            "1",
             "--no-figures",
             "--output-dir",
             str(tmp_path),
