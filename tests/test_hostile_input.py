@@ -732,7 +732,7 @@ def test_animate_refuses_what_simulate_refuses(run_dir, tmp_path, capsys):
     err = _refusal(capsys, ["animate", str(run_dir), "--world", str(w), "--output", str(tmp_path / "a.gif")])
     assert "the world is 3-D but the run" in err
     err = _refusal(capsys, ["animate", str(run_dir), "--output", str(run_dir / "summary.json" / "x.gif")])
-    assert "summary.json' is a file, not a directory" in err
+    assert "summary.json' is not a directory" in err
     assert {p.name for p in run_dir.iterdir()} == before and not (tmp_path / "a.gif").exists()
 
 

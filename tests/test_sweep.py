@@ -235,7 +235,7 @@ def test_family_sizes_expand():
         ({"formations": ["polygon-N"], "sizes": [0]}, "sizes", "positive ints"),
         ({"formations": ["polygon-N", "polygon-4"], "sizes": [4]}, "formations", "twice"),
         ({"step_sizes": [0.01, -0.1]}, "step_sizes", "Got -0.1"),
-        ({"boxes": [0]}, "boxes", "range (0.0, inf)"),
+        ({"boxes": [0]}, "boxes", "in (0, 1e+30]"),
         ({"trials": 0}, "trials", "Got 0"),
         ({"trials": 2.5}, "trials", "must be an int"),
         ({"n_steps": 0}, "n_steps", "Got 0"),

@@ -98,9 +98,7 @@ def _check_writable_parent(path: Path) -> None:
     while not probe.exists() and probe.parent != probe:
         probe = probe.parent
     if not probe.is_dir():
-        raise InputError(
-            f"cannot write an animation to {str(path)!r}: {str(probe)!r} is a file, not a directory"
-        )
+        raise InputError(f"cannot write an animation to {str(path)!r}: {str(probe)!r} is not a directory")
     if not os.access(probe, os.W_OK | os.X_OK):
         raise InputError(f"cannot write an animation to {str(path)!r}: permission denied on {str(probe)!r}")
 

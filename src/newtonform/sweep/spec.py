@@ -209,7 +209,7 @@ class SweepSpec:
         from .._yaml import read_yaml_file
 
         path = Path(path)
-        data = read_yaml_file(path, f"sweep config {str(path)!r}")
+        data = read_yaml_file(path, str(path))  # errors start with the file, as those of its keys
         if isinstance(data, dict):
             numeric = {name for name, (_, opt) in option_table().items() if opt.type in (float, int)}
             for key in ("step_sizes", "boxes", "tolerance", *numeric):
