@@ -296,7 +296,7 @@ def test_animate_cli_errors(run_dir, tmp_path, capsys):
     (d / "summary.json").write_text('{"formation": "my-shape"}')
     assert "not a built-in" in _one_line_error(capsys, ["animate", str(d)])
     assert main(["animate", str(run_dir), "--max-frames", "1"]) == 2
-    assert ">= 2" in capsys.readouterr().err
+    assert "--max-frames: must be an integer in [2, " in capsys.readouterr().err
 
 
 def test_animate_mp4_without_the_extra(run_dir, tmp_path, capsys, monkeypatch):
