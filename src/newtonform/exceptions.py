@@ -73,7 +73,8 @@ class ParameterError(InputError):
             subject = display(self.param)
             names = [display(n) for n in self.names]
         got = "" if self.value is ParameterError._UNSET else f" Got {self.value!r} instead."
-        return f"{subject} {self.requirement.format(*names)}.{got}"
+        requirement = self.requirement.format(*names) if names else self.requirement
+        return f"{subject} {requirement}.{got}"
 
 
 class UnknownOptionError(ParameterError):
