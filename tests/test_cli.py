@@ -312,8 +312,12 @@ def test_overflowing_step_size_is_one_clean_line(tmp_path, capsys):
             str(tmp_path),
         ],
     )
+    # refused as the flag is read: beyond the bound of every number option
+    assert "--step-size: must be a number in (0, 1e+30]" in err and "\r" not in err
+    argv = ["simulate", "--formation", "paper-triangle", "--step-size", "1e29", "--steps", "100"]
+    err = _one_line_error(capsys, [*argv, "--output-dir", str(tmp_path)])
     # refused before the run: the step size times the steps would leave the coordinate range
-    assert "'step_size'" in err and "1e+30" in err and "\r" not in err
+    assert "--step-size is too large" in err and "1e+30" in err and "'step_size'" not in err
 
 
 def test_navigate_divergence_writes_valid_json(tmp_path, capsys):
