@@ -51,8 +51,23 @@ def read_formation_file(path) -> Formation:
     return Formation.from_file(path)
 
 
-def _read_number_table(path: Path, where: str, last: str | None = None) -> tuple[list[str], np.ndarray]:
-    """The header and the finite numbers of a positions CSV; ``last`` may end the header."""
+def _read_number_table(
+    path: Path, where: str, last: str | None = None, n_robots: int | None = None, dim: int | None = None
+) -> tuple[list[str], np.ndarray]:
+    """The header and the finite numbers of a positions CSV; ``last`` may end the header.
+
+    A file larger than its positions can need is refused before it is read: the
+    input-file limit, or 100 bytes a cell when the formation needs more (a float is <= 24).
+    """
+    from ._yaml import MAX_YAML_BYTES
+
+    limit = max(MAX_YAML_BYTES, 100 * ((n_robots or 0) + 1) * ((dim or 3) + 1))
+    try:
+        size = path.stat().st_size if path.is_file() else 0
+    except OSError:
+        size = 0
+    if size > limit:
+        raise InputError(f"{where} has {size:,} bytes, more than the {limit:,} its positions can need")
     try:
         with path.open(newline="", encoding="utf-8") as fh:
             rows = [r for r in csv.reader(fh) if any(c.strip() for c in r)]
@@ -103,7 +118,7 @@ def read_positions_csv(path, *, n_robots: int | None = None, dim: int | None = N
     """
     path = Path(path)
     where = f"positions file {str(path)!r}"
-    header, out = _read_number_table(path, where)
+    header, out = _read_number_table(path, where, n_robots=n_robots, dim=dim)
     _check_counts(where, len(header), out.shape[0], n_robots, dim)
     return out
 
@@ -129,7 +144,7 @@ def read_initial_state_csv(
     """
     path = Path(path)
     where = f"positions file {str(path)!r}"
-    header, out = _read_number_table(path, where, last="heading")
+    header, out = _read_number_table(path, where, last="heading", n_robots=n_robots, dim=dim)
     if header[-1] != "heading":
         _check_counts(where, len(header), out.shape[0], n_robots, dim)
         return out, None

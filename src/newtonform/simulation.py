@@ -37,6 +37,7 @@ the step rule see what the robots measure.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,7 +46,7 @@ from ._memory import available_memory as _available_memory
 from ._rng import trial_keys
 from ._tolerances import DEFAULT_TOLERANCE, MAX_COORDINATE
 from ._validation import check_array, check_float, check_int
-from .exceptions import FormationError, InputError
+from .exceptions import FormationError, InputError, ParameterError
 from .formation import Formation
 from .pipeline import Pipeline, build_pipeline
 from .stepping import Stepper, true_stats
@@ -308,7 +309,18 @@ def simulate_batch(
     if record_every is not None:
         record_every = check_int(record_every, "record_every", where, low=1)
     tail = min(check_int(tail, "tail", where, low=0), n_steps)
-    x = check_array(initial_positions, "initial_positions", where, shape=(None, f.n_robots, f.dim)).copy()
+    from ._memory import check_fits
+
+    # a broadcast start (np.broadcast_to) is a view of any size: refuse it before reading or
+    # copying it, with room for the positions, the moves and the sensing state of every trial
+    size = math.prod(np.shape(initial_positions)) if isinstance(initial_positions, np.ndarray) else 0
+    check_fits(
+        4.0 * 8 * size,
+        f"{size // max(1, f.n_robots * f.dim)} trial(s) of {f.n_robots} robots in {f.dim}-D",
+        "run fewer trials per call (a sweep splits them into chunks)",
+    )
+    x = check_array(initial_positions, "initial_positions", where, shape=(None, f.n_robots, f.dim))
+    x = x.copy()
     if check_rigidity:
         _warn_if_not_rigid(f, stacklevel=3)
     n_trials = x.shape[0]
@@ -347,7 +359,7 @@ def simulate_batch(
             )
     pipe.vehicle.check_dim(f.dim)
     headings = _initial_headings(initial_headings, pipe, n_trials, f.n_robots, where)
-    scene = _scene(pipe, f, x, n_steps)
+    scene = _scene(pipe, f, x, n_steps, lam)
     f = scene.formation
     keys = trial_keys(seed, n_trials) if pipe.draws_random_numbers else np.zeros(n_trials, dtype=np.uint64)
 
@@ -486,8 +498,12 @@ class _Scene:
         return self.radius > 0 or self.world is not None or self.reference is not None
 
 
-def _scene(pipe: Pipeline, f: Formation, x: np.ndarray, n_steps: int) -> _Scene:
-    """The scene of the safety stage's options, checked against the formation and the starts."""
+def _scene(pipe: Pipeline, f: Formation, x: np.ndarray, n_steps: int, lam=None) -> _Scene:
+    """The scene of the safety stage's options, checked against the formation and the starts.
+
+    ``lam`` (the initial step sizes) bounds ``formation_speed``: a reference that moves
+    farther per step than every robot can would leave the formation behind.
+    """
     safety = pipe.safety
     if not hasattr(safety, "robot_radius"):  # a safety stage of another kind: no scene
         return _Scene(f)
@@ -495,6 +511,21 @@ def _scene(pipe: Pipeline, f: Formation, x: np.ndarray, n_steps: int) -> _Scene:
         f = f.with_robot_radius(safety.robot_radius(f))
     except FormationError as exc:
         raise InputError(str(exc)) from None
+    if f.robot_radius > 0:  # robots that start overlapping each other: refused like starts in obstacles
+        from ._points import first_pair_within
+
+        reach = 2.0 * f.robot_radius * (1.0 - 1e-12)  # touching discs are allowed
+        for t in range(x.shape[0]):
+            pair = first_pair_within(x[t], reach)
+            if pair is not None:
+                i, j = pair
+                gap = float(np.linalg.norm(x[t, i] - x[t, j]))
+                where = f"trial {t}: " if x.shape[0] > 1 else ""
+                raise InputError(
+                    f"{where}robots {i} and {j} start {gap:.6g} apart, closer than twice the robot radius "
+                    f"{f.robot_radius:g}: their discs overlap (the safety filter could not separate them); "
+                    "start them at least 2 x radius apart"
+                )
     world = safety.world
     if world is not None:
         if world.dim != f.dim:
@@ -507,6 +538,25 @@ def _scene(pipe: Pipeline, f: Formation, x: np.ndarray, n_steps: int) -> _Scene:
                 raise InputError(f"{where}{exc}") from None
     ref = None
     path = safety.path
+    speed = float(safety.values["formation_speed"])
+    if speed > 0 and path is None:
+        raise ParameterError(
+            "formation_speed",
+            f"safety {safety.name!r}",
+            "moves the reference along a path: give {0} too",
+            speed,
+            noun="option",
+            names=("path",),
+        )
+    if speed > 0 and lam is not None and speed > float(np.max(lam)):
+        raise ParameterError(
+            "formation_speed",
+            f"safety {safety.name!r}",
+            f"must be at most the step size {float(np.max(lam)):g}: a robot moves at most its step size "
+            "per step, so a faster reference leaves the formation behind",
+            speed,
+            noun="option",
+        )
     if path is not None:
         if path.dim != f.dim:
             raise InputError(f"the path is {path.dim}-D but formation {f.name!r} is {f.dim}-D")

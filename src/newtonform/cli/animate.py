@@ -4,19 +4,20 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ._common import nonneg_int, positive_float, positive_int
+from ..exceptions import InputError
+from ..options import Option
+from ._common import nonneg_int, option_type, positive_float
 from ._progress import add_progress_argument, progress_enabled
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "run", "MAX_DPI"]
 
+#: Largest ``--dpi``: the frames are 6.4 x 5.6 inches, so 300 dpi is 1920 x 1680 pixels, and a
+#: GIF or MP4 holds up to ``--max-frames`` of them.
+MAX_DPI = 300
 
-def _max_frames(text: str) -> int:
-    import argparse
-
-    v = positive_int(text)
-    if v < 2:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 2 (first and last step); got {text!r}")
-    return v
+_max_frames = option_type(Option("max_frames", int, None, "", low=2))
+_fps = option_type(Option("fps", int, None, "", low=1, high=1000))
+_dpi = option_type(Option("dpi", int, None, "", low=10, high=MAX_DPI))
 
 
 def add_parser(sub) -> None:
@@ -46,14 +47,14 @@ def add_parser(sub) -> None:
         f"(default: {DEFAULT_MAX_FRAMES})",
     )
     p.add_argument(
-        "--fps", type=positive_int, default=DEFAULT_FPS, help=f"frames per second (default: {DEFAULT_FPS})"
+        "--fps", type=_fps, default=DEFAULT_FPS, help=f"frames per second (default: {DEFAULT_FPS})"
     )
     p.add_argument(
         "--dpi",
-        type=positive_int,
+        type=_dpi,
         default=DEFAULT_DPI,
         help="pixels per inch of the frames, 6.4 inches wide and as tall as the arena needs (3.2 to 7.2 "
-        f"inches; wide arenas up to 9.6 inches wide) (default: {DEFAULT_DPI})",
+        f"inches; wide arenas up to 9.6 inches wide), 10 to {MAX_DPI} (default: {DEFAULT_DPI})",
     )
     p.add_argument(
         "--trail",
@@ -95,6 +96,9 @@ def run(args) -> int:
         world = getattr(traj, "world", None)
         if world is None:
             world = load_world(args.run_dir)
+    dim = traj.positions.shape[-1]
+    if world is not None and world.dim != dim:  # as simulate refuses the same pair
+        raise InputError(f"the world is {world.dim}-D but the run in {args.run_dir!r} is {dim}-D")
     path = save_animation(
         traj,
         output,

@@ -8,7 +8,8 @@ from .._atomic import staged_directory
 from ..exceptions import InputError
 from ..io import write_json, write_positions_csv
 from ..navigation import navigate
-from ._common import nonneg_int, positive_float, prepare_output_dir
+from ._common import nonneg_int, path_arg, positive_float, prepare_output_dir
+from ._flags import flags_for
 
 __all__ = ["add_parser", "run"]
 
@@ -18,11 +19,19 @@ PLOT_LIMIT = 1e12
 
 
 def _points(text: str, what: str):
-    try:
-        pts = [[float(v) for v in p.split(",")] for p in text.split(";") if p.strip()]
-    except ValueError:
-        raise InputError(f"{what} must be numbers like '1,1;2,3'; got {text!r}") from None
-    if not pts or len({len(p) for p in pts}) != 1:
+    """The points written as ``'1,1;2,3'``; errors number them from 1, as the docs and the paper do."""
+    items = text.split(";")
+    pts = []
+    for k, item in enumerate(items, start=1):
+        if not item.strip():
+            raise InputError(f"{what}: point {k} of {len(items)} is empty in {text!r} (write 'X,Y;X,Y;...')")
+        try:
+            pts.append([float(v) for v in item.split(",")])
+        except ValueError:
+            raise InputError(
+                f"{what}: point {k} ({item.strip()!r}) must be numbers like '1,1'; got {text!r}"
+            ) from None
+    if len({len(p) for p in pts}) != 1:
         raise InputError(f"{what} must be points of equal dimension like '1,1;2,3'; got {text!r}")
     return pts
 
@@ -51,7 +60,7 @@ def add_parser(sub) -> None:
     )
     p.add_argument("--max-steps", type=nonneg_int, default=100)
     p.add_argument("--tolerance", type=positive_float, default=1e-9)
-    p.add_argument("--output-dir", required=True, metavar="DIR")
+    p.add_argument("--output-dir", required=True, type=path_arg, metavar="DIR")
     p.set_defaults(run=run)
 
 
@@ -59,9 +68,13 @@ def run(args) -> int:
     targets = _points(args.targets, "--targets")
     (start,) = _points(args.start, "--start")[:1]
     prepare_output_dir(args.output_dir)  # checked now, created once the navigation has run
-    res = navigate(
-        targets, start, step_size=args.step_size, tolerance=args.tolerance, max_steps=args.max_steps
-    )
+    flags = {
+        n: "--" + n.replace("_", "-") for n in ("targets", "start", "step_size", "max_steps", "tolerance")
+    }
+    with flags_for(flags):
+        res = navigate(
+            targets, start, step_size=args.step_size, tolerance=args.tolerance, max_steps=args.max_steps
+        )
     with staged_directory(args.output_dir) as stage:  # every file or none
         write_positions_csv(res.path, stage.path("path.csv"))
         write_json(

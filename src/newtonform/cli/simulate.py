@@ -14,11 +14,14 @@ from ._common import (
     add_stage_arguments,
     add_storage_argument,
     nonneg_int,
+    path_arg,
     positive_float,
     positive_int,
     prepare_output_dir,
+    seed_int,
     stage_arguments,
 )
+from ._flags import flags_for, option_flags
 from ._mujoco import add_backend_arguments, mujoco_stages, run_mujoco_args
 from ._progress import add_progress_argument, progress_enabled
 
@@ -135,7 +138,7 @@ def add_parser(sub) -> None:
     )
     p.add_argument(
         "--seed",
-        type=nonneg_int,
+        type=seed_int,
         default=None,
         metavar="S",
         help="seed of the random start (numpy.random.default_rng(S), unless --init) and of the random "
@@ -147,11 +150,11 @@ def add_parser(sub) -> None:
         default=None,
         metavar="L",
         help="random starts are uniform in [0, L]^dim, outside the obstacles of --world and at least "
-        "twice the robot radius apart (default: 10)",
+        "twice the robot radius apart; not with --init (default: 10)",
     )
     add_stage_arguments(p, lists=False)
     add_backend_arguments(p)
-    p.add_argument("--output-dir", required=True, metavar="DIR")
+    p.add_argument("--output-dir", required=True, type=path_arg, metavar="DIR")
     p.add_argument(
         "--no-figures",
         action="store_true",
@@ -186,13 +189,22 @@ def run(args) -> int:
 
         check_animation_path(args.animation)
     prepare_output_dir(args.output_dir)  # checked now, created once the run has succeeded
-    if args.backend == "mujoco":
-        traj = run_mujoco_args(args, scenario, stages)
-        # scenario.yaml describes a run of the builtin engine: a MuJoCo run has none
-        out = write_run_directory(traj, args.output_dir, figures=not args.no_figures)
-    else:
-        traj = scenario.simulate(progress=progress_enabled(args))
-        out = write_run_directory(traj, args.output_dir, figures=not args.no_figures, scenario=scenario)
+    run_flags = {
+        **option_flags(),
+        "step_size": "--step-size",
+        "n_steps": "--steps",
+        "tolerance": "--tolerance",
+        "window": "--window",
+        "record_every": "--record-every",
+    }
+    with flags_for(run_flags):  # the run's own checks (scene, reach) name flags too
+        if args.backend == "mujoco":
+            traj = run_mujoco_args(args, scenario, stages)
+        else:
+            traj = scenario.simulate(progress=progress_enabled(args))
+    # scenario.yaml reruns the builtin engine: a MuJoCo run directory has none
+    keep = None if args.backend == "mujoco" else scenario
+    out = write_run_directory(traj, args.output_dir, figures=not args.no_figures, scenario=keep)
     print(f"{traj.message}")
     print(f"wrote {out}")
     if args.animation is not None:

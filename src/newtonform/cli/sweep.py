@@ -13,7 +13,7 @@ from ..exceptions import InputError
 from ..laws import LAWS
 from ..sweep.run import SpecError, SweepSpec, run_sweep, sweep_status
 from ..sweep.store import CORRUPT
-from ._common import add_stage_arguments, stage_arguments
+from ._common import add_stage_arguments, path_arg, stage_arguments
 from ._flags import flag_message, flags_for
 from ._progress import progress_enabled
 
@@ -115,9 +115,12 @@ def add_parser(sub) -> None:
     )
     add_stage_arguments(p, lists=True)
     p.add_argument("--config", metavar="FILE.yaml", help="read the sweep from a YAML file")
-    p.add_argument("--results", metavar="DIR", help="results directory (required, unless --resume)")
+    p.add_argument(
+        "--results", type=path_arg, metavar="DIR", help="results directory (required, unless --resume)"
+    )
     p.add_argument(
         "--resume",
+        type=path_arg,
         metavar="DIR",
         default=None,
         help="finish the sweep recorded in the results directory DIR (its _sweep.json): compute the "

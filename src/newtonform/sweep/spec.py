@@ -38,11 +38,16 @@ _WHERE = "SweepSpec"
 
 
 class SpecError(InputError):
-    """An invalid :class:`SweepSpec` field; ``key`` names it."""
+    """An invalid :class:`SweepSpec` field; ``key`` names it.
 
-    def __init__(self, key: str, message: str):
-        super().__init__(message)
+    ``message`` is a text or the error it rewords (kept as ``detail``, so that the
+    command line can name the flag from its parts).
+    """
+
+    def __init__(self, key: str, message):
+        super().__init__(str(message))
         self.key = key
+        self.detail = message if isinstance(message, InputError) else None
 
 
 @dataclass(frozen=True)
@@ -130,7 +135,7 @@ class SweepSpec:
             except SpecError:
                 raise
             except InputError as exc:
-                raise SpecError(key, str(exc)) from None
+                raise SpecError(key, exc) from None
         object.__setattr__(self, "grid", _check_grid(self.grid, self.methods))
         resolved = tuple(_resolve_formation(n) for n in _expand_formations(self.formations, self.sizes))
         _check_distinct_names([f.name for f in resolved])
@@ -223,7 +228,9 @@ class SweepSpec:
         try:
             return cls(**data)
         except SpecError as exc:
-            raise SpecError(exc.key, f"{source}: key {exc.key!r}: {exc}") from None
+            err = SpecError(exc.key, f"{source}: key {exc.key!r}: {exc}")
+            err.detail = exc.detail
+            raise err from None
 
     @classmethod
     def split(cls, data: dict) -> dict:
@@ -239,24 +246,10 @@ class SweepSpec:
         Numbers written as YAML strings (PyYAML reads ``1e-2`` as a string) are
         accepted in the float fields.
         """
-        import yaml
+        from .._yaml import read_yaml_file
 
         path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise InputError(f"sweep config {str(path)!r} does not exist") from None
-        except UnicodeDecodeError as exc:
-            raise InputError(
-                f"sweep config {str(path)!r} is not UTF-8 text: {exc.reason} at byte {exc.start}"
-            ) from None
-        except OSError as exc:
-            raise InputError(f"cannot read sweep config {str(path)!r}: {exc.strerror or exc}") from None
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise InputError(f"{path}: not valid YAML: {first}") from None
+        data = read_yaml_file(path, str(path))  # errors start with the file, as those of its keys
         if isinstance(data, dict):
             numeric = {name for name, (_, opt) in option_table().items() if opt.type in (float, int)}
             for key in ("step_sizes", "step_size", "boxes", "box", "tolerance", "initial_headings", *numeric):
@@ -438,13 +431,14 @@ def _check_grid(grid, methods) -> dict:
             try:
                 out[key] = _names(value, key, choices=regs[keyword_kind[key]])
             except InputError as exc:
-                raise SpecError(key, str(exc)) from None
+                raise SpecError(key, exc) from None
         elif key in table:
             opt = table[key][1]
             try:
-                out[key] = _distinct([opt.check(v, _WHERE) for v in _items(value, key)], key)
+                items = [_numeric_strings(v) if opt.type is float else v for v in _items(value, key)]
+                out[key] = _distinct([opt.check(v, _WHERE) for v in items], key)
             except InputError as exc:
-                raise SpecError(key, str(exc)) from None
+                raise SpecError(key, exc) from None
         else:
             raise SpecError(key, f"{_WHERE} has no axis {key!r}; the axes are: {', '.join(grid_keys())}")
     for key in out:  # an option axis must apply to at least one cell
@@ -459,6 +453,12 @@ def _check_grid(grid, methods) -> dict:
                 f"The '{key}' parameter of {_WHERE} applies to the {kind.replace('_', ' ')} stage(s) "
                 f"{', '.join(takers)}, and none is in this sweep ({', '.join(names)}).",
             )
+    # An axis of the default alone is the sweep without that axis (docs/sweep.md): dropped,
+    # so that writing a default out (--weighting error) names the same sweep, and resumes it.
+    for key in list(out):
+        default = regs[keyword_kind[key]].default if key in keyword_kind else table[key][1].default
+        if out[key] == (default,):
+            del out[key]
     return out
 
 
@@ -537,8 +537,15 @@ def _numeric_strings(value):
 
 
 def _plain(value):
+    """JSON-ready: tuples as lists, infinity (an option's "no limit") as the text ``"inf"``.
+
+    ``"inf"`` reads back as infinity (:func:`_numeric_strings`), so a spec survives
+    its manifest and a YAML config written from it.
+    """
     if isinstance(value, tuple):
         return [_plain(v) for v in value]
+    if isinstance(value, float) and value == float("inf"):
+        return "inf"
     return value
 
 
