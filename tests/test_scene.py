@@ -294,6 +294,45 @@ def test_callable_path():
     assert traj.tracking_error[-1] < 0.05 and traj.params["path"] == "diagonal"
 
 
+def _window_rule(max_error, tolerance, window):
+    """The window rule from the recorded errors: (converged, first step of the final run below)."""
+    below = np.asarray(max_error) < tolerance
+    bad = np.flatnonzero(~below)
+    k = 0 if bad.size == 0 else int(bad[-1]) + 1
+    ok = bool(below[-window:].all())
+    return ok, (k if ok else None)
+
+
+def test_a_moving_run_converges_by_the_window_rule(tmp_path):
+    # a perturbed triangle chased around a square: the fixed-step error oscillates about
+    # 0.01 to the end, so at tolerance 0.012 it is below at the final step but not over
+    # the whole last window (the old final-step rule said "converged")
+    path = ReferencePath([[0, 0], [3, 0], [3, 3], [0, 3], [0, 0], [3, 0]], name="square")
+    x0 = TRI.template - TRI.template.mean(axis=0) + np.random.default_rng(1).normal(0, 0.3, (6, 2))
+    kw = dict(n_steps=400, step_size=0.01, path=path, formation_speed=0.006, window=50)
+    batch = nf.simulate_batch(TRI, np.stack([x0, x0 + 0.05]), tolerance=0.012, **kw)
+    for t in range(2):
+        e = batch.max_error[t]
+        want_ok, want_k = _window_rule(e, 0.012, 50)
+        assert bool(batch.converged[t]) == want_ok
+        traj = batch.trajectory(t)
+        assert traj.moving and traj.convergence_window == 50
+        assert traj.converged == want_ok and traj.convergence_step == want_k
+    traj = batch.trajectory(0)
+    e = traj.max_error
+    assert e[-1] < 0.012 <= e[-50:].max()  # the case the final-step rule got wrong
+    assert traj.status != "converged"
+    assert f"maximum {e[-50:].max():.3g} >= 0.012" in traj.message
+    assert f"{int((e[-50:] >= 0.012).sum())} of the 50 steps" in traj.message
+    # the same run at a tolerance above the oscillation converges, from the step the rule gives
+    traj = nf.simulate(TRI, x0, tolerance=0.05, **kw)
+    assert (traj.converged, traj.convergence_step) == _window_rule(traj.max_error, 0.05, 50)
+    assert traj.converged
+    # saved and loaded, the run keeps its rule
+    back = nf.Trajectory.load(batch.trajectory(0).save(tmp_path / "t.npz"))
+    assert back.moving and not back.converged
+
+
 # ---------------------------------------------------------------------- command line and sweeps
 @pytest.fixture
 def scene_files(tmp_path):

@@ -233,7 +233,7 @@ def convergence_steps(max_error: np.ndarray, tolerance: float, window: int = 1) 
     window : int, default 1
         Also -1 unless the error stays below tolerance for at least the last
         ``window`` steps (the convergence step is ``<= n_steps + 1 - window``); the
-        criterion for runs with noisy observations.
+        criterion for runs with noisy observations or a moving target (the window rule).
 
     Returns
     -------
@@ -659,7 +659,7 @@ def failure_columns(res, batch: bool = False) -> dict:
     wpos, span = final_window(res.steps, res.positions, res.n_steps, res.window, tail)
     lam = res.step_sizes[(*lead, 0)].max(axis=-1)
     status = res.status
-    fine = convergence_steps(res.max_error, FINE_TOLERANCE, res.window if res.stochastic else 1)
+    fine = convergence_steps(res.max_error, FINE_TOLERANCE, res.convergence_window)
     fine = np.where(res.failed, -1, fine)
     conv = res.convergence_step
     conv = np.asarray(-1 if conv is None else conv)

@@ -104,6 +104,21 @@ class Pipeline:
         """Whether the observations are noisy (the error then never settles at zero)."""
         return bool(getattr(self.sensing, "is_stochastic", False))
 
+    @property
+    def moves_target(self) -> bool:
+        """Whether the formation follows a reference path (its target moves every step)."""
+        return getattr(self.safety, "values", {}).get("path") is not None
+
+    @property
+    def needs_window(self) -> bool:
+        """Whether convergence is the window rule: noisy observations or a moving target.
+
+        The max pair error then need not settle, so a run converges only if it stays
+        below the tolerance over the whole last ``window`` steps
+        (:attr:`newtonform.trajectory.Trajectory.convergence_window`).
+        """
+        return self.is_stochastic or self.moves_target
+
     def params(self) -> dict:
         """Stage names and the value of every registered option (None where not taken)."""
         out = {STAGE_KEYWORDS[k]: s.name for k, s in self.stages().items()}

@@ -382,6 +382,7 @@ def simulate_batch(
         tolerance=tolerance,
         window=window,
         stochastic=pipe.is_stochastic,
+        moving=pipe.moves_target,
         steps=np.array(rec_steps),
         meta=list(meta) if meta is not None else [{} for _ in range(n_trials)],
         **arrays,

@@ -159,7 +159,7 @@ class FormationController:
 
     @property
     def converged(self):
-        need = self.window if self.pipeline.is_stochastic else 1
+        need = self.window if self.pipeline.needs_window else 1
         ok = (self._below >= need) & ~self._failed
         return ok if self._batch else bool(ok[0])
 
@@ -303,6 +303,7 @@ class FormationController:
             tolerance=self.tolerance,
             window=self.window,
             stochastic=pipe.is_stochastic,
+            moving=pipe.moves_target,
             steps=np.arange(n_rec),
             positions=pos,
             step_sizes=np.stack(h["step_sizes"], axis=1),

@@ -4,9 +4,11 @@ Convergence is defined on the maximum pair error ``max_ij xi_ij(k)`` over the
 formation's controlled pairs (eq. 18), from the true positions: a run has
 converged when that maximum is below ``tolerance`` at the final step, and its
 convergence step is the first step ``K`` from which it stays below
-``tolerance`` to the end. With sensing noise the error never settles at zero,
-so a noisy run converges only if it stays below ``tolerance`` for the whole of
-the last ``window`` steps (``K <= n_steps - window + 1``). The default
+``tolerance`` to the end. Where the error need not settle, with sensing noise
+(it never settles at zero) or a moving target (a reference path: the formation
+is chased along and its error can swing to the end), a run converges only if it
+stays below ``tolerance`` for the whole of the last ``window`` steps
+(``K <= n_steps - window + 1``; :attr:`Trajectory.convergence_window`). The default
 tolerance is :data:`~newtonform._tolerances.DEFAULT_TOLERANCE` = 0.05 (five
 times the paper's ``lambda = 0.01``, above the fixed-step oscillation of about
 ``lambda``).
@@ -56,6 +58,11 @@ STATUS_MESSAGES = {
     "stalled": "stalled: the max pair error is stuck at {err:.3g} > tolerance {tol:g} without the safety "
     "filter acting (a local minimum or a persistent oscillation of the law){advice}",
 }
+
+
+def _convergence_window(res) -> int:
+    """``res.window`` where the error need not settle (noise, a moving target), else 1."""
+    return int(res.window) if (res.stochastic or res.moving) else 1
 
 
 def classify_status(max_error, tolerance: float, window: int, converged, failed, last_filter_step):
@@ -135,9 +142,12 @@ class Trajectory:
     meta : dict
         Free metadata (seed, initial box, ...), saved with the trajectory.
     window : int
-        Final steps of the steady-state statistics (and of the noisy convergence test).
+        Final steps of the steady-state statistics (and of the window rule of
+        convergence, see :attr:`convergence_window`).
     stochastic : bool
         Whether the observations were noisy (see the module docstring).
+    moving : bool
+        Whether the formation followed a reference path (see the module docstring).
     n_collisions, n_colliding_pairs, first_collision_step, n_obstacle_collisions : int
         Contacts against ``formation.robot_radius`` (:data:`newtonform.metrics.SCENE_METRICS`).
     min_obstacle_clearance : float
@@ -173,6 +183,7 @@ class Trajectory:
     meta: dict = field(default_factory=dict)
     window: int = 100
     stochastic: bool = False
+    moving: bool = False
     n_collisions: int = 0
     n_colliding_pairs: int = 0
     first_collision_step: int = -1
@@ -218,11 +229,20 @@ class Trajectory:
     def convergence_step(self) -> int | None:
         """First step from which the max error stays below tolerance, or None.
 
-        With noisy observations, None unless that step is at most
+        With noisy observations or a moving target, None unless that step is at most
         ``n_steps - window + 1`` (below tolerance for the whole last window).
         """
-        k = int(convergence_steps(self.max_error, self.tolerance, self.window if self.stochastic else 1))
+        k = int(convergence_steps(self.max_error, self.tolerance, self.convergence_window))
         return None if k < 0 else k
+
+    @property
+    def convergence_window(self) -> int:
+        """Final steps that must all be below tolerance for the run to converge.
+
+        ``window`` with noisy observations or a moving target (the window rule), else 1
+        (below tolerance from some step to the end).
+        """
+        return _convergence_window(self)
 
     @property
     def adaptive(self) -> bool:
@@ -265,14 +285,10 @@ class Trajectory:
     def message(self) -> str:
         """A sentence on the status and what to do about it."""
         status = self.status
-        if self.stochastic and status in ("not_converged", "stalled"):
-            mean, p95 = self.steady_error
-            return (
-                "not converged: with noisy observations the max pair error must stay below "
-                f"{self.tolerance:g} for the last {self.window} steps; over them its mean is {mean:.3g} and "
-                "its 95th percentile "
-                f"{p95:.3g} (the noise floor); run more steps, lower the noise or raise the tolerance"
-            )
+        below_at_end = self.final_max_error < self.tolerance
+        window_failed = status not in ("converged", "failed") and self.convergence_window > 1
+        if window_failed and (below_at_end or (self.stochastic and status in ("not_converged", "stalled"))):
+            return _window_message(self)
         return STATUS_MESSAGES[status].format(
             advice=_advice(self),
             tol=self.tolerance,
@@ -378,6 +394,7 @@ class Trajectory:
             "params": self.params,
             "window": self.window,
             "stochastic": self.stochastic,
+            "moving": self.moving,
             "min_distance": self.min_distance,
             "n_degenerate": self.n_degenerate,
             "failed": self.failed,
@@ -444,6 +461,8 @@ class Trajectory:
                     params=h["params"],
                     window=h["window"],
                     stochastic=h["stochastic"],
+                    # files written before the field: a path leaves its tracking error
+                    moving=h.get("moving", "tracking_error" in z),
                     min_distance=h["min_distance"],
                     path_length=z["path_length"],
                     n_degenerate=h["n_degenerate"],
@@ -480,7 +499,7 @@ class BatchResult:
 
     Attributes
     ----------
-    formation, method, config, params, tolerance, window, stochastic : as in :class:`Trajectory`
+    formation, method, config, params, tolerance, window, stochastic, moving : as in :class:`Trajectory`
     steps : ndarray of int, shape (n_records,)
     positions : ndarray, shape (n_trials, n_records, n_robots, dim)
     step_sizes : ndarray, shape (n_trials, n_records, n_robots)
@@ -523,6 +542,7 @@ class BatchResult:
     tail_positions: np.ndarray | None = None
     window: int = 100
     stochastic: bool = False
+    moving: bool = False
     n_collisions: np.ndarray | None = None
     n_colliding_pairs: np.ndarray | None = None
     first_collision_step: np.ndarray | None = None
@@ -598,8 +618,13 @@ class BatchResult:
         return self.__dict__["_convergence_memo"].copy()
 
     def _convergence_steps(self) -> np.ndarray:
-        k = convergence_steps(self.max_error, self.tolerance, self.window if self.stochastic else 1)
+        k = convergence_steps(self.max_error, self.tolerance, self.convergence_window)
         return np.where(self.failed, -1, k)
+
+    @property
+    def convergence_window(self) -> int:
+        """As :attr:`Trajectory.convergence_window`, the same for every trial."""
+        return _convergence_window(self)
 
     @contextlib.contextmanager
     def _steps_computed_once(self):
@@ -647,6 +672,7 @@ class BatchResult:
             params=dict(self.params),
             window=self.window,
             stochastic=self.stochastic,
+            moving=self.moving,
             min_distance=float(self.min_distance[t]),
             path_length=self.path_length[t],
             n_degenerate=int(self.n_degenerate[t]),
@@ -683,6 +709,28 @@ def _json_number(v):
 #: The per-trial scalars and the recorded arrays of the vehicle stage.
 _VEHICLE_SCALARS = ("n_saturated", "max_waypoint_lag")
 _VEHICLE_ARRAYS = ("headings", "velocities")
+
+
+def _window_message(traj: Trajectory) -> str:
+    """The message of a run that failed the window rule (noisy observations, moving target)."""
+    w = traj.max_error[-int(traj.window) :]
+    mean, p95 = traj.steady_error
+    worst = float(np.max(w))
+    n_over = int(np.count_nonzero(~(w < traj.tolerance)))
+    why = "noisy observations" if traj.stochastic else "a moving target"
+    floor = " (the noise floor)" if traj.stochastic else ""
+    todo = (
+        "run more steps, lower the noise or raise the tolerance"
+        if traj.stochastic
+        else "run more steps (past the end of the path), slow the path (formation speed) or raise "
+        "the tolerance"
+    )
+    return (
+        f"not converged: with {why} the max pair error must stay below {traj.tolerance:g} for the "
+        f"whole last {w.shape[0]} steps; over them its mean is {mean:.3g}, its 95th percentile "
+        f"{p95:.3g}{floor} and its maximum {worst:.3g} >= {traj.tolerance:g} "
+        f"({n_over} of the {w.shape[0]} steps at or above the tolerance); {todo}"
+    )
 
 
 def _advice(traj: Trajectory) -> str:
