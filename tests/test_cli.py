@@ -329,3 +329,31 @@ def test_internal_errors_are_one_line_with_exit_1(tmp_path, capsys, monkeypatch)
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "internal error: RuntimeError: unexpected" in err
     assert "--debug" in err
+
+
+def _subparsers():
+    import argparse
+
+    from newtonform.cli import build_parser
+
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    return [("newtonform", parser), *sub.choices.items()]
+
+
+@pytest.mark.parametrize(("name", "parser"), _subparsers(), ids=lambda v: v if isinstance(v, str) else "")
+def test_every_option_has_help_and_a_real_default(name, parser):
+    import argparse
+
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            continue
+        flags = "/".join(action.option_strings) or action.dest
+        assert action.help and action.help is not argparse.SUPPRESS, f"{name} {flags} has no help"
+        assert action.help.strip(), f"{name} {flags} has an empty help"
+    text = " ".join(parser.format_help().split())  # argparse wraps the lines
+    for vague in ("default: computed", "default: None"):
+        assert vague not in text, f"'{name} --help' says {vague!r}"
+    if parser.description:  # a grid named axis by axis names each axis once
+        axes = [a.strip() for a in parser.description.split(".")[0].split(" x ")[1:]]
+        assert len(axes) == len(set(axes)), f"{name}: {axes}"

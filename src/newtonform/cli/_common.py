@@ -154,13 +154,16 @@ def add_stage_arguments(parser, *, lists: bool) -> None:
         )
     for name, (kind, opt) in option_table().items():
         takers = [n for n, cls in regs[kind].items() if any(o.name == name for o in cls.options)]
-        default = "computed" if opt.default is None else opt.default
+        if opt.default is not None:
+            default = f"; default: {opt.default}"
+        else:  # no fixed default: the option's help says what the stage does without it
+            default = "" if "default" in opt.help else "; default: none"
         g.add_argument(
             opt.flag,
             dest=name,
             default=None,
             metavar="LIST" if lists else "X",
-            help=f"{opt.help} ({', '.join(takers)}; {opt.describe_range()}; default: {default})",
+            help=f"{opt.help} ({', '.join(takers)}; {opt.describe_range()}{default})",
         )
 
 

@@ -48,9 +48,21 @@ def add_parser(sub) -> None:
         metavar="LAMBDA",
         help="limit each step to this length (default: full Newton steps)",
     )
-    p.add_argument("--max-steps", type=nonneg_int, default=100)
-    p.add_argument("--tolerance", type=positive_float, default=1e-9)
-    p.add_argument("--output-dir", required=True, metavar="DIR")
+    p.add_argument(
+        "--max-steps", type=nonneg_int, default=100, metavar="N", help="stop after N steps (default: 100)"
+    )
+    p.add_argument(
+        "--tolerance",
+        type=positive_float,
+        default=1e-9,
+        help="a target is reached within this distance of it (default: 1e-09)",
+    )
+    p.add_argument(
+        "--output-dir",
+        required=True,
+        metavar="DIR",
+        help="directory for path.csv, navigation.json and navigation.png (created if missing)",
+    )
     p.set_defaults(run=run)
 
 

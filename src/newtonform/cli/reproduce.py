@@ -18,7 +18,12 @@ def add_parser(sub) -> None:
         "report.md comparing each claim with the measurement, plus the success fraction "
         "over seeded random starts.",
     )
-    p.add_argument("--output-dir", required=True, metavar="DIR")
+    p.add_argument(
+        "--output-dir",
+        required=True,
+        metavar="DIR",
+        help="directory for report.md and the figures (created if missing)",
+    )
     p.add_argument(
         "--trials", type=int, default=100, metavar="N", help="seeded random starts per run (default: 100)"
     )

@@ -88,7 +88,8 @@ def add_parser(sub) -> None:
         type=positive_int,
         default=DEFAULT_WINDOW,
         metavar="N",
-        help=f"final steps of the steady-state error (default: {DEFAULT_WINDOW})",
+        help="final steps of the steady-state error; with noise or a --path, a run converges only if "
+        f"all of them are below the tolerance (default: {DEFAULT_WINDOW})",
     )
     add_storage_argument(p)
     p.add_argument(
@@ -123,7 +124,12 @@ def add_parser(sub) -> None:
         "twice the robot radius apart (default: 10)",
     )
     add_stage_arguments(p, lists=False)
-    p.add_argument("--output-dir", required=True, metavar="DIR")
+    p.add_argument(
+        "--output-dir",
+        required=True,
+        metavar="DIR",
+        help="directory for the results (created if missing; files of an earlier run there are replaced)",
+    )
     p.add_argument(
         "--no-figures",
         action="store_true",

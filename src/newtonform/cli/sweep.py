@@ -61,8 +61,8 @@ def add_parser(sub) -> None:
         "sweep",
         help="run many random trials over a grid of methods and settings",
         description="Run a sweep: methods x formations (x sizes) x step sizes x boxes x any stage and "
-        "option of the pipeline (law options, sensing conditions, schedule, step rule) x "
-        "boxes, TRIALS random starts per cell, in parallel through Dask. One row per trial is "
+        "option of the pipeline (law options, sensing conditions, schedule, step rule), "
+        "TRIALS random starts per cell, in parallel through Dask. One row per trial is "
         "written to a Parquet dataset in --results as chunks complete; running the same command "
         "again finishes an interrupted sweep. See docs/sweep.md.",
     )

@@ -38,8 +38,16 @@ SCENE_OPTIONS = (
         "robot radius: pairs closer than twice it collide (default: the formation file's robot_radius, or 0)",
         low=0.0,
     ),
-    Option("world", str, None, "world file of convex obstacles (YAML; docs/safety.md)"),
-    Option("path", str, None, "reference path of the formation's centre (YAML waypoints; docs/safety.md)"),
+    Option(
+        "world", str, None, "world file of convex obstacles (YAML; docs/safety.md; default: no obstacles)"
+    ),
+    Option(
+        "path",
+        str,
+        None,
+        "reference path of the formation's centre (YAML waypoints; docs/safety.md; default: no path, "
+        "the formation forms where it starts)",
+    ),
     Option(
         "formation_speed",
         float,
