@@ -433,3 +433,7 @@ def test_a_noisy_run_that_does_not_converge_says_why():
     mean, p95 = run.steady_error
     assert p95 >= run.tolerance  # the noise floor keeps it above tolerance some of the time
     assert run.message.startswith("not converged: with noisy observations") and f"{p95:.3g}" in run.message
+    # the maximum over the window is what failed the test: the message gives it and the tolerance
+    w = run.max_error[-run.window :]
+    assert f"maximum {w.max():.3g} >= {run.tolerance:g}" in run.message
+    assert f"{int((w >= run.tolerance).sum())} of the {run.window} steps" in run.message
