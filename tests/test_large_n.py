@@ -168,7 +168,11 @@ def test_drawn_indices():
     assert np.array_equal(drawn_robots(50), np.arange(50))
     r = drawn_robots(20_000)
     assert len(r) == 200 and r[0] == 0 and r[-1] == 19_999 and np.all(np.diff(r) > 0)
-    assert len(drawn_records(1401)) == 500
+    # records are thinned by the points of all curves together (MAX_DRAWN_POINTS = 100,000)
+    assert np.array_equal(drawn_records(1401, 6), np.arange(1401))  # six robots: every record
+    r = drawn_records(1401, 200)  # 200 curves x 1401 records: 500 records each
+    assert len(r) == 500 and r[0] == 0 and r[-1] == 1400 and np.all(np.diff(r) > 0)
+    assert len(drawn_records(50_001, 6)) == 100_000 // 6
     small = nf.get_formation("polygon-6")
     i, j = drawn_pairs(small)
     assert list(zip(i.tolist(), j.tolist(), strict=True)) == small.edges

@@ -70,3 +70,14 @@ def test_titles_name_the_vehicle_unless_it_is_the_papers():
     x0 = nf.random_initial_positions(f, rng=2)
     assert "unicycle" in _run_label(nf.simulate(f, x0, n_steps=5, vehicle="unicycle", seed=2))
     assert "single-integrator" not in _run_label(nf.simulate(f, x0, n_steps=5))
+
+
+def test_a_six_robot_run_draws_every_recorded_step():
+    # 6 robots x 1401 records and 15 pairs x 1401 records are far below MAX_DRAWN_POINTS
+    run = nf.simulate(TRI, nf.random_initial_positions(TRI, rng=0), n_steps=1400)
+    for kind in ("paths", "distances"):
+        ax = Figure().add_subplot()
+        run.plot(kind, ax=ax)
+        assert "showing" not in ax.get_title()
+        curves = [ln for ln in ax.get_lines() if ln.get_linestyle() == "-" and len(ln.get_xdata()) > 2]
+        assert curves and all(len(ln.get_xdata()) == len(run.steps) == 1401 for ln in curves)

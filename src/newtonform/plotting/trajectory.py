@@ -31,6 +31,7 @@ __all__ = [
     "save_figure",
     "RUN_FIGURES",
     "MAX_DRAWN_ROBOTS",
+    "MAX_DRAWN_POINTS",
     "MAX_DRAWN_RECORDS",
     "MAX_DRAWN_PAIRS",
     "drawn_robots",
@@ -41,7 +42,11 @@ __all__ = [
 #: Large runs are thinned in the figures: at most this many robots' paths (and, in the
 #: final positions, lines to their places; the shape's edges only up to this many robots),
 MAX_DRAWN_ROBOTS = 200
-#: this many recorded steps per curve,
+#: at most this many points of all curves together (curves x recorded steps; beyond it
+#: each curve keeps ``max(MAX_DRAWN_RECORDS, MAX_DRAWN_POINTS // curves)`` evenly spaced
+#: records, so a small run keeps every record),
+MAX_DRAWN_POINTS = 100_000
+#: never fewer than this many recorded steps per curve once thinned,
 MAX_DRAWN_RECORDS = 500
 #: and this many pairs' distances. The titles say when a figure is thinned.
 MAX_DRAWN_PAIRS = 300
@@ -59,9 +64,16 @@ def drawn_robots(n_robots: int, limit: int = MAX_DRAWN_ROBOTS) -> np.ndarray:
     return _evenly(n_robots, limit)
 
 
-def drawn_records(n_records: int, limit: int = MAX_DRAWN_RECORDS) -> np.ndarray:
-    """Indices of the records drawn: all, or ``limit`` evenly spaced ones (first and last included)."""
-    return _evenly(n_records, limit)
+def drawn_records(n_records: int, n_curves: int = 1) -> np.ndarray:
+    """Indices of the records drawn of ``n_curves`` curves (first and last included).
+
+    All of them while ``n_curves * n_records <= MAX_DRAWN_POINTS``, else
+    ``max(MAX_DRAWN_RECORDS, MAX_DRAWN_POINTS // n_curves)`` evenly spaced ones;
+    shape ``(n_drawn,)``.
+    """
+    if n_records * max(int(n_curves), 1) <= MAX_DRAWN_POINTS:
+        return np.arange(n_records)
+    return _evenly(n_records, max(MAX_DRAWN_RECORDS, MAX_DRAWN_POINTS // max(int(n_curves), 1)))
 
 
 def drawn_pairs(formation, limit: int = MAX_DRAWN_PAIRS) -> tuple[np.ndarray, np.ndarray]:
@@ -251,8 +263,8 @@ def plot_paths(traj, ax=None, *, max_robots_labelled: int = 12, world=None, path
     docstring): discs at the start and the end, obstacles, path.
     """
     ax = new_axes(ax, projection="3d" if traj.dim == 3 else None)
-    recs = drawn_records(len(traj.steps))
     robots = drawn_robots(traj.n_robots)
+    recs = drawn_records(len(traj.steps), len(robots))
     pos = traj.positions[recs]
     steps = np.asarray(traj.steps)[recs]
     cols = _colors(traj.n_robots)
@@ -383,12 +395,12 @@ def _distinct(traj, pairs, note: str) -> np.ndarray:
 def plot_distances(traj, ax=None, *, steps: slice | None = None):
     """Inter-robot distances over steps, the desired values dashed.
 
-    Large runs are thinned (at most :data:`MAX_DRAWN_PAIRS` pairs and
-    :data:`MAX_DRAWN_RECORDS` steps; the title says so).
+    Large runs are thinned (at most :data:`MAX_DRAWN_PAIRS` pairs, and the records
+    of :func:`drawn_records`; the title says so).
     """
     ax = new_axes(ax, figsize=(7.0, 4.5))
     sel = np.arange(len(traj.steps))[slice(None) if steps is None else steps]
-    recs = sel[drawn_records(len(sel))]
+    recs = sel[drawn_records(len(sel), len(drawn_pairs(traj.formation)[0]))]
     d, pairs, note = _pair_curves(traj, recs)
     t = np.asarray(traj.steps)[recs]
     artists = []
@@ -424,7 +436,7 @@ def plot_distances_zoom(
     ax = new_axes(ax, figsize=(7.0, 4.5))
     start = max(int(traj.steps[-1]) - last, 0)
     sel = np.flatnonzero(traj.steps >= start)
-    recs = sel[drawn_records(len(sel))]
+    recs = sel[drawn_records(len(sel), len(drawn_pairs(traj.formation)[0]))]
     d, pairs, note = _pair_curves(traj, recs)
     values = _distinct(traj, pairs, note)
     around = float(values.max()) if around is None else float(around)
