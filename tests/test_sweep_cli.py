@@ -230,3 +230,85 @@ def test_sigkill_then_rerun_finishes_with_every_trial_once(tmp_path):
     )
     uninterrupted = run_sweep(spec, tmp_path / "ref", workers=0, progress=False)
     assert_same_rows(df, load_results(uninterrupted))
+
+
+# -- SIGINT and SIGTERM: one line, the exit code, nothing from the workers -----------------
+def _blocked(pid) -> set[int]:
+    """The signals blocked in process ``pid`` (its main thread), from /proc."""
+    with open(f"/proc/{pid}/status") as fh:
+        mask = int(next(ln for ln in fh if ln.startswith("SigBlk:")).split()[1], 16)
+    return {s for s in range(1, 65) if mask >> (s - 1) & 1}
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="reads /proc")
+def test_sigint_while_workers_start_is_deferred_and_they_never_see_it():
+    import threading
+
+    from newtonform.sweep.store import _sigint_deferred
+
+    seen = {}
+    with pytest.raises(KeyboardInterrupt):
+        with _sigint_deferred():
+            child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
+            mask = lambda: seen.update(mask=signal.pthread_sigmask(signal.SIG_BLOCK, []))  # noqa: E731
+            t = threading.Thread(target=mask)
+            t.start()
+            t.join()
+            os.kill(os.getpid(), signal.SIGINT)  # recorded, not raised, while the workers start
+            time.sleep(0.05)
+            seen["inside"] = True
+    try:
+        assert seen["inside"] and signal.SIGINT in seen["mask"]  # threads started within inherit it
+        assert signal.SIGINT in _blocked(child.pid)  # and so do processes: Ctrl-C is not for them
+        assert signal.SIGINT not in _blocked(os.getpid())  # this process takes SIGINT again
+    finally:
+        child.kill()
+        child.wait()
+
+
+def test_sigterm_is_an_interrupt_with_exit_code_143(monkeypatch, capsys):
+    import newtonform.cli.formations as formations
+
+    def terminated(args):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)  # the handler raises before this ends
+        return 0
+
+    before = signal.getsignal(signal.SIGTERM)
+    monkeypatch.setattr(formations, "run", terminated)
+    assert main(["formations"]) == 128 + signal.SIGTERM
+    assert capsys.readouterr().err == "newtonform: interrupted\n"
+    assert signal.getsignal(signal.SIGTERM) is before  # restored after the command
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupted_process_sweep_prints_one_line(tmp_path, sig):
+    res = tmp_path / "res"
+    cmd = [sys.executable, "-m", "newtonform", *KILL_ARGS, "--results", str(res)]
+    cmd[cmd.index("--workers") + 1] = "2"
+    cmd[cmd.index("--methods") + 1] = "newton-pairwise,newton-single"  # NumPy cells: workers busy
+    cmd += ["--executor", "processes"]
+    # SIGINT at its default, whatever the shell that started the tests did with it
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    try:
+        deadline = time.monotonic() + 300
+        while not _chunk_files(res):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "no chunk written"
+            time.sleep(0.01)
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 128 + sig, err
+    assert err == "newtonform: interrupted\n"  # no worker traceback, no leaked semaphores
+    assert _chunk_files(res)  # what was written stays

@@ -3,13 +3,19 @@
 Each subcommand lives in a module of this package that defines
 ``add_parser(subparsers)`` and ``run(args) -> int``. Library errors (bad input)
 become one line on stderr and exit code 2; ``--debug`` shows the traceback.
+Ctrl-C (SIGINT) and SIGTERM stop a command the same way: what is computed stays
+(a sweep keeps its finished chunks), ``newtonform: interrupted`` on stderr, exit
+code 130 (SIGINT) or 143 (SIGTERM).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import signal
 import sys
+import threading
 
 from .._version import __version__
 from ..exceptions import NewtonformError
@@ -22,6 +28,27 @@ COMMAND_MODULES = ("simulate", "animate", "reproduce", "navigate", "formations",
 
 class CLIError(Exception):
     """A problem with the command line itself (exit code 2)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that it unwinds like Ctrl-C."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """Within, SIGTERM raises :class:`Terminated` (in the main thread; elsewhere nothing changes)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -48,8 +75,9 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in argv
     try:
-        args = build_parser().parse_args(argv)
-        return int(args.run(args) or 0)
+        with _sigterm_as_interrupt():
+            args = build_parser().parse_args(argv)
+            return int(args.run(args) or 0)
     except CLIError as exc:
         print(str(exc), file=sys.stderr)
         return 2
@@ -60,9 +88,9 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"newtonform: error: {_one_line(exc)}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (Terminated)
         print("newtonform: interrupted", file=sys.stderr)
-        return 130
+        return 128 + (signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT)
     except Exception as exc:  # a defect of newtonform, not of the input
         if debug:
             raise

@@ -805,33 +805,31 @@ def run_chunks(
     # little memory, so the workers keep glibc's default (the nannies read this at start).
     environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
     environ.pop("MALLOC_TRIM_THRESHOLD_", None)
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}), _sigint_ignored():
-        # the worker processes inherit SIGINT ignored: Ctrl-C reaches only this process, which
-        # shuts the cluster down (no tracebacks from every worker)
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-            silence_logs=logging.ERROR,
-            # no dashboard; the scheduler's remaining HTTP routes on a free local port
-            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
-        )
+    cluster = client = None
     interrupted = False
     try:
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}), _sigint_deferred():
+            # the worker processes start with SIGINT blocked: Ctrl-C reaches only this process,
+            # which shuts the cluster down (no tracebacks from every worker); one pressed while
+            # they start is delivered here once they are up
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+                # no dashboard; the scheduler's remaining HTTP routes on a free local port
+                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+            )
         client = Client(cluster, set_as_default=False)
-        try:
-            _run_on(client, task, chunks, max(1, CPU_COUNT // n), done)
-        except KeyboardInterrupt:
-            interrupted = True
-            raise
-        finally:
-            with _quiet_dask() if interrupted else contextlib.nullcontext():
-                client.close()
+        _run_on(client, task, chunks, max(1, CPU_COUNT // n), done)
+    except KeyboardInterrupt:  # Ctrl-C, or SIGTERM as the command line turns it into one
+        interrupted = True
+        raise
     finally:
         with _quiet_dask() if interrupted else contextlib.nullcontext():
-            cluster.close()
+            _shut_down(client, cluster, interrupted)
 
 
 def available_cores() -> int:
@@ -855,19 +853,52 @@ def _run_here_threaded(task: Callable, chunks: Sequence, done: Callable, n_threa
 
 
 @contextlib.contextmanager
-def _sigint_ignored():
-    """Ignore SIGINT while worker processes start (they inherit it), in the main thread only."""
+def _sigint_deferred():
+    """Defer SIGINT while worker processes start, and start them with SIGINT blocked.
+
+    Within, SIGINT is blocked in the calling (main) thread, whose mask the threads and
+    processes started meanwhile inherit: the worker processes never see Ctrl-C (it is
+    for this process, which shuts them down). A SIGINT that reaches this process
+    meanwhile (through another thread) is only recorded, and raised as
+    KeyboardInterrupt when the block ends. Outside the main thread nothing changes.
+    """
     import signal
     import threading
 
-    if threading.current_thread() is not threading.main_thread():
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
         yield
         return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    got = []
+    old_handler = signal.signal(signal.SIGINT, lambda signum, frame: got.append(signum))
+    old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
+        signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)  # runs the handler of a pending one
+        signal.signal(signal.SIGINT, old_handler)
+    if got:
+        raise KeyboardInterrupt
+
+
+def _shut_down(client, cluster, interrupted: bool) -> None:
+    """Close the client and the local cluster; after an interrupt, stop the workers first.
+
+    Closing the scheduler under workers that are still running a task makes each of them
+    log its lost heartbeat and connection; after an interrupt the worker processes are
+    ended at once instead (their tasks' results are not wanted), then the scheduler.
+    """
+    if interrupted and cluster is not None:
+        for w in list(getattr(cluster, "workers", {}).values()):
+            proc = getattr(getattr(w, "process", None), "process", None)  # the nanny's worker process
+            with contextlib.suppress(Exception):
+                if proc is not None and proc.is_alive():
+                    proc.kill()
+    try:
+        if client is not None:
+            client.close()
+    finally:
+        if cluster is not None:
+            cluster.close()
 
 
 @contextlib.contextmanager
