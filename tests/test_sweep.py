@@ -483,8 +483,8 @@ def test_progress_bar_counts_trials_with_eta(small_spec, tmp_path, capsys):
     assert "60/60" in err and "trial/s" in err
     import re
 
-    # tqdm prints "[spent<left", the time so far and the estimated time to go
-    assert re.search(r"\d+/60 \[\d\d:\d\d<\d\d:\d\d", err), err
+    # the time so far, and the time to go of newtonform.sweep.eta
+    assert re.search(r"\d+/60 \[\d\d:\d\d, [\d.]+ ?trial/s, remaining \d\d:\d\d\]", err), err
 
 
 # -- resume and refusal ---------------------------------------------------------------

@@ -27,6 +27,7 @@ import functools
 import os
 import shutil
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,6 +37,7 @@ from .._validation import check_float, check_int
 from ..exceptions import InputError, NewtonformError
 from ..pipeline import build_pipeline
 from ..simulation import _warn_if_not_rigid, random_initial_positions, simulate_batch
+from .eta import SweepClock, chunk_kind, chunk_work
 from .results import RESULT_COLUMNS, read_results, rows_from_batch
 from .spec import SpecError, SweepCell, SweepChunk, SweepSpec
 from .store import (
@@ -43,6 +45,7 @@ from .store import (
     SweepError,
     SweepPath,
     SweepStore,
+    available_cores,
     check_scheduler_address,
     chunk_problem,
     formation_fingerprint,
@@ -212,10 +215,12 @@ def run_trials(spec: SweepSpec, cell: int | SweepCell, trials):
 
 
 def _chunk_task(spec: SweepSpec, chunk: SweepChunk, numba_threads: int | None):
-    """The task of one chunk (run on a Dask worker): :func:`run_trials` of its trials."""
+    """The task of one chunk (run on a Dask worker): :func:`run_trials` of its trials, and its seconds."""
     if numba_threads is not None:
         limit_numba_threads(numba_threads)
-    return run_trials(spec, chunk.cell, range(chunk.start, chunk.stop))
+    t0 = time.monotonic()
+    table = run_trials(spec, chunk.cell, range(chunk.start, chunk.stop))
+    return table, time.monotonic() - t0
 
 
 # -- running a sweep ----------------------------------------------------------------
@@ -307,20 +312,28 @@ def _run_into(spec, results_dir, workers, scheduler, progress, executor, written
     with SweepStore.open(results_dir, _manifest(spec), [c.name for c in chunks]) as store:
         written.append("")
         todo = [c for c in chunks if c.name not in store.done]
+        threads = bool(todo) and (executor == "threads" or (executor == "auto" and all_compiled(spec)))
+        local = workers != 0 and not threads and scheduler is None  # a local cluster of processes
+        parallel = min(workers or available_cores(), len(todo)) if local else 1
         bar = _progress_bar(
-            spec.n_trials_total, spec.n_trials_total - sum(c.n_trials for c in todo), progress
+            spec.n_trials_total,
+            spec.n_trials_total - sum(c.n_trials for c in todo),
+            progress,
+            SweepClock(_chunk_costs(spec, todo), parallel, time.monotonic()) if progress else None,
         )
         try:
 
-            def done(chunk: SweepChunk, table) -> None:
-                store.write_chunk(chunk.name, table)
+            def done(chunk: SweepChunk, result) -> None:
+                table, seconds = result
+                # noted first: a directory with a chunk being written (or just renamed into
+                # place) is kept if an interrupt comes now
                 written.append(chunk.name)
+                store.write_chunk(chunk.name, table)
                 if bar is not None:
-                    bar.update(chunk.n_trials)
+                    bar.finished(chunk, seconds)
 
             if todo:
                 task = functools.partial(_chunk_task, spec)
-                threads = executor == "threads" or (executor == "auto" and all_compiled(spec))
                 run_chunks(task, todo, done, workers=workers, scheduler=scheduler, threads=threads)
         finally:
             if bar is not None:
@@ -377,12 +390,74 @@ def _scene_fingerprints(spec: SweepSpec) -> dict:
     return out
 
 
-def _progress_bar(total: int, initial: int, enabled: bool):
-    if not enabled:
-        return None
-    from tqdm.auto import tqdm
+def _chunk_costs(spec: SweepSpec, chunks) -> dict:
+    """``{chunk name: (kind, work)}`` of :mod:`newtonform.sweep.eta`, in the chunks' order."""
+    formations = spec.formation_objects()
+    kinds = {}
+    for cell in {c.cell for c in chunks}:
+        cell_ = spec.cells()[cell]
+        f = formations[cell_.formation_index]
+        try:
+            kinds[cell] = (chunk_kind(build_pipeline(f, method=cell_.method, **cell_.options)), f.n_robots)
+        except NewtonformError:  # the chunk will raise it where the error belongs
+            kinds[cell] = ("numpy", f.n_robots)
+    return {
+        c.name: (kinds[c.cell][0], chunk_work(c.n_trials, spec.n_steps, kinds[c.cell][1])) for c in chunks
+    }
 
-    return tqdm(total=total, initial=initial, unit="trial", desc="sweep", file=sys.stderr, dynamic_ncols=True)
+
+class _Progress:
+    """The sweep's bar: trials done, and the remaining time of :class:`SweepClock`, refreshed each second."""
+
+    def __init__(self, total: int, initial: int, clock: SweepClock):
+        import threading
+
+        from tqdm.auto import tqdm
+
+        self._clock = clock
+        self._bar = tqdm(
+            total=total,
+            initial=initial,
+            unit="trial",
+            desc="sweep",
+            file=sys.stderr,
+            dynamic_ncols=True,
+            bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}, {rate_fmt}{postfix}]",
+            postfix="remaining ?",
+        )
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._ticker = threading.Thread(target=self._tick, name="sweep-eta", daemon=True)
+        self._ticker.start()
+
+    def _show(self) -> None:
+        from tqdm import tqdm
+
+        eta = self._clock.remaining(time.monotonic())
+        text = "remaining ?" if eta is None else f"remaining {tqdm.format_interval(eta)}"
+        with self._lock:
+            self._bar.set_postfix_str(text, refresh=True)
+
+    def _tick(self) -> None:
+        while not self._stop.wait(1.0):
+            self._show()
+
+    def finished(self, chunk: SweepChunk, seconds: float) -> None:
+        self._clock.finished(chunk.name, seconds, time.monotonic())
+        with self._lock:
+            self._bar.update(chunk.n_trials)
+        self._show()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._ticker.join()
+        self._bar.close()
+
+
+def _progress_bar(total: int, initial: int, enabled: bool, clock: SweepClock | None):
+    if not enabled or clock is None:
+        return None
+    return _Progress(total, initial, clock)
 
 
 # -- reading results ----------------------------------------------------------------
