@@ -24,7 +24,7 @@ at most ``--steps`` steps.
 
 Run::
 
-    python examples/irsim_orca_comparison.py --starts 100 --steps 2000
+    python examples/irsim_orca_comparison.py --starts 100 --steps 1400
 
 Needs the ``irsim`` extra (``pip install 'newtonform[irsim]'``).
 """
@@ -57,7 +57,7 @@ def _row(traj) -> dict:
     return out
 
 
-def compare(n_starts: int = 100, n_steps: int = 2000, *, seed: int = 0) -> dict[str, list[dict]]:
+def compare(n_starts: int = 100, n_steps: int = 1400, *, seed: int = 0) -> dict[str, list[dict]]:
     """Both methods from the same ``n_starts`` random starts: ``{"newtonform": rows, "orca": rows}``.
 
     Each row: ``final_error``, ``time_0.2`` and ``time_0.05`` (seconds, NaN if never),
@@ -122,7 +122,7 @@ def summary(rows: list[dict]) -> dict[str, float]:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--starts", type=int, default=100)
-    p.add_argument("--steps", type=int, default=2000)
+    p.add_argument("--steps", type=int, default=1400)  # the paper's horizon (docs/backends.md)
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(sys.argv[1:] if argv is None else argv)
     rows = compare(args.starts, args.steps, seed=args.seed)
