@@ -77,6 +77,7 @@ def _commands(lang: str, body: str) -> tuple[list[str], list[str]]:
 
 def _files(folder: Path) -> None:
     examples = ROOT / "examples"
+    (folder / "examples").symlink_to(examples, target_is_directory=True)  # files that ship
     (folder / "my-shape.yaml").write_text((examples / "triangle-of-3.yaml").read_text())
     for name in ("world.yaml", "path.yaml"):
         (folder / name).write_text((examples / "obstacle-field" / name).read_text())
