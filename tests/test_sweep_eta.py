@@ -58,3 +58,25 @@ def test_the_estimate_moves_while_a_slow_cell_runs_after_fast_ones():
     name, _, _, seconds, t = sched[4]
     clock.finished(name, seconds, t)
     assert clock.remaining(t) == pytest.approx(sum(s for *_, s, _ in sched[5:]))
+
+
+def test_a_chunk_without_its_run_time_counts_the_time_since_the_last_finish():
+    clock = SweepClock({"a": ("compiled", 10.0), "b": ("compiled", 10.0)}, 2, 0.0)
+    clock.finished("a", None, 4.0)  # two at once: 4 s since the start stand for 8 s of one chunk
+    assert clock.remaining(4.0) == pytest.approx(10.0 / (10.0 / 8.0) / 2)
+
+
+def test_the_task_time_reaches_the_sweep_but_not_the_results(tmp_path):
+    import pyarrow.parquet as pq
+
+    from newtonform.sweep.run import CHUNK_SECONDS, SweepSpec, _chunk_task, run_sweep
+
+    spec = SweepSpec(
+        methods="gradient-squared", formations="paper-triangle", trials=2, chunk_size=2, n_steps=5
+    )
+    table = _chunk_task(spec, spec.chunks()[0], None)
+    assert table.attrs[CHUNK_SECONDS] > 0
+    path = run_sweep(spec, tmp_path / "res", workers=0, progress=False)
+    (chunk,) = path.glob("*.parquet")
+    meta = pq.read_schema(chunk).metadata or {}
+    assert not any(CHUNK_SECONDS.encode() in v for v in meta.values())

@@ -88,9 +88,15 @@ class SweepClock:
         self._done: dict[str, tuple[float, float]] = {}
         self._last = float(start)
 
-    def finished(self, name: str, seconds: float, now: float) -> None:
-        """Chunk ``name`` finished at ``now`` after running ``seconds``."""
+    def finished(self, name: str, seconds: float | None, now: float) -> None:
+        """Chunk ``name`` finished at ``now`` after running ``seconds`` (None: not measured).
+
+        Without its run time, the time since the last finish (or the start) times the
+        chunks that run at once stands for it.
+        """
         kind, work = self._left.pop(name)
+        if seconds is None:
+            seconds = (float(now) - self._last) * self._parallel
         w, s = self._done.get(kind, (0.0, 0.0))
         self._done[kind] = (w + work, s + float(seconds))
         self._last = float(now)

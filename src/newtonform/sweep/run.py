@@ -57,6 +57,9 @@ from .store import (
     sweep_identity,
 )
 
+#: The key of a chunk task's run time in its table's ``attrs`` (taken off before writing).
+CHUNK_SECONDS = "newtonform_chunk_seconds"
+
 #: The ways a local sweep runs its chunks (``run_sweep``'s ``executor``).
 EXECUTORS = ("auto", "threads", "processes")
 
@@ -215,12 +218,16 @@ def run_trials(spec: SweepSpec, cell: int | SweepCell, trials):
 
 
 def _chunk_task(spec: SweepSpec, chunk: SweepChunk, numba_threads: int | None):
-    """The task of one chunk (run on a Dask worker): :func:`run_trials` of its trials, and its seconds."""
+    """The task of one chunk (run on a Dask worker): :func:`run_trials` of its trials.
+
+    The table carries the task's run time in seconds in ``attrs[CHUNK_SECONDS]``.
+    """
     if numba_threads is not None:
         limit_numba_threads(numba_threads)
     t0 = time.monotonic()
     table = run_trials(spec, chunk.cell, range(chunk.start, chunk.stop))
-    return table, time.monotonic() - t0
+    table.attrs[CHUNK_SECONDS] = time.monotonic() - t0
+    return table
 
 
 # -- running a sweep ----------------------------------------------------------------
@@ -323,8 +330,10 @@ def _run_into(spec, results_dir, workers, scheduler, progress, executor, written
         )
         try:
 
-            def done(chunk: SweepChunk, result) -> None:
-                table, seconds = result
+            def done(chunk: SweepChunk, table) -> None:
+                # the task's own run time, not written to the results (None from workers of a
+                # version that does not record it)
+                seconds = table.attrs.pop(CHUNK_SECONDS, None)
                 # noted first: a directory with a chunk being written (or just renamed into
                 # place) is kept if an interrupt comes now
                 written.append(chunk.name)
