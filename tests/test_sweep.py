@@ -484,7 +484,7 @@ def test_progress_bar_counts_trials_with_eta(small_spec, tmp_path, capsys):
     import re
 
     # the time so far, and the time to go of newtonform.sweep.eta
-    assert re.search(r"\d+/60 \[\d\d:\d\d, [\d.]+ ?trial/s, remaining \d\d:\d\d\]", err), err
+    assert re.search(r"\d+/60 \[\d\d:\d\d,\s+[\d.]+ ?trial/s, remaining \d\d:\d\d\]", err), err
 
 
 # -- resume and refusal ---------------------------------------------------------------

@@ -10,8 +10,9 @@ or ``"numpy"``), and each kind its own speed, from the finished chunks' own run 
 (measured in the task): ``speed = sum(work) / sum(seconds)``. The remaining time is the
 remaining work of each kind at its speed, divided by the chunks that run at once. A kind
 without a finished chunk yet takes the speed of the slowest known kind; and while no
-chunk finishes, the estimate is never below what the running chunks already show: a
-chunk that has run ``s`` seconds without finishing runs at most ``work / s``.
+chunk finishes, the estimate grows: the chunk that has run ``s`` seconds without
+finishing shows that its kind runs at most at ``work / s``, and the rest of that kind's
+work is counted at that speed.
 """
 
 from __future__ import annotations
