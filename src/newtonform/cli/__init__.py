@@ -20,7 +20,7 @@ import threading
 from .._version import __version__
 from ..exceptions import NewtonformError
 
-__all__ = ["main", "build_parser", "COMMAND_MODULES"]
+__all__ = ["main", "build_parser", "COMMAND_MODULES", "Terminated"]
 
 #: Subcommand modules, in the order ``--help`` lists them.
 COMMAND_MODULES = ("simulate", "animate", "reproduce", "navigate", "formations", "sweep", "report")

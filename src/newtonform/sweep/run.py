@@ -79,6 +79,7 @@ __all__ = [
     "run_sweep",
     "all_compiled",
     "EXECUTORS",
+    "CHUNK_SECONDS",
     "sweep_status",
     "load_results",
 ]
