@@ -116,7 +116,8 @@ def add_parser(sub) -> None:
         type=positive_int,
         default=None,
         metavar="N",
-        help=f"final steps of the steady-state error (default: {DEFAULT_WINDOW})",
+        help="final steps of the steady-state error; with noise or a --path, a run converges only if "
+        f"all of them are below the tolerance (default: {DEFAULT_WINDOW})",
     )
     add_storage_argument(p)
     p.set_defaults(distance_storage=None)  # the scenario's default applies unless given
@@ -154,7 +155,13 @@ def add_parser(sub) -> None:
     )
     add_stage_arguments(p, lists=False)
     add_backend_arguments(p)
-    p.add_argument("--output-dir", required=True, type=path_arg, metavar="DIR")
+    p.add_argument(
+        "--output-dir",
+        required=True,
+        type=path_arg,
+        metavar="DIR",
+        help="directory for the results (created if missing; files of an earlier run there are replaced)",
+    )
     p.add_argument(
         "--no-figures",
         action="store_true",
