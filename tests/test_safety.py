@@ -12,6 +12,7 @@ from newtonform.safety import (
     INFO_SIZE,
     INVALID,
     MAX_ITER,
+    RELAXED,
     OK,
     FilterStatus,
     cbf_filter_trial,
@@ -315,10 +316,14 @@ def test_infeasible_detected_by_both(name, p, world, lam, gamma):
     kw = dict(robot_radius=R, margin=MARGIN, gamma=gamma, world=world)
     for prune in (True, False):
         moves, status, info = filter_moves(
-            p[None], u, np.full((1, n), lam), prune=prune, return_info=True, **kw
+            p[None], u, np.full((1, n), lam), prune=prune, return_info=True, relax=False, **kw
         )
         assert status.tolist() == [INFEASIBLE], (name, prune)
         assert np.all(moves == 0.0) and info[0, 4] == n  # the fallback stops every robot
+        # Relaxed (the default): the trial moves, and no robot is stopped.
+        moves, status, info = filter_moves(p[None], u, np.full((1, n), lam), prune=prune, return_info=True, **kw)
+        assert status.tolist() == [RELAXED], (name, prune)
+        assert info[0, 4] == 0 and info[0, 6] == 1 and np.all(np.isfinite(moves))
     ref, ref_status = reference_filter_moves(p[None], u, np.full((1, n), lam), **kw)
     assert ref_status.tolist() == [INFEASIBLE]
     if world is not None and importlib.util.find_spec("quadprog") is not None:
@@ -344,12 +349,14 @@ def test_unsafe_but_feasible_start_recovers():
     assert np.linalg.norm(x[0] - x[1]) > DS * (1 - 1e-6)
 
 
-def test_max_iter_and_invalid_fall_back_to_stop(rng):
+def test_max_iter_finished_exactly_and_invalid_falls_back_to_stop(rng):
     p, u = squeezed(10, 2, rng)
-    moves, status, info = filter_moves(
-        p[None], u[None], np.full((1, 10), 0.1), robot_radius=R, margin=MARGIN, max_sweeps=1, return_info=True
-    )
-    assert status.tolist() == [MAX_ITER] and np.all(moves == 0) and info[0, 2] == 1
+    kw = dict(robot_radius=R, margin=MARGIN, return_info=True)
+    moves, status, info = filter_moves(p[None], u[None], np.full((1, 10), 0.1), max_sweeps=1, **kw)
+    assert status.tolist() == [OK] and info[0, 2] == 1 and info[0, 5] == 1  # one sweep, then exact
+    full, status_full, _ = filter_moves(p[None], u[None], np.full((1, 10), 0.1), **kw)
+    assert status_full.tolist() == [OK]
+    np.testing.assert_allclose(moves, full, atol=1e-10)
     assert "max_sweeps" in FilterStatus(MAX_ITER).message
     # The compiled entry point refuses non-finite input with INVALID.
     dirs, ratio = speed_polytope(2)

@@ -445,6 +445,7 @@ def _no_scene_stats(n_trials: int) -> dict:
         min_obstacle_clearance=np.full(n_trials, np.inf),
         n_filter_stops=np.zeros(n_trials, dtype=np.int64),
         n_filter_active=np.zeros(n_trials, dtype=np.int64),
+        n_filter_relaxed=np.zeros(n_trials, dtype=np.int64),
         last_filter_step=np.full(n_trials, -1, dtype=np.int64),
         tracking_error=None,
         motion_shape_error=None,
@@ -521,6 +522,7 @@ def _run_numpy(
         motion_shape = np.empty((n_trials, n_steps + 1))
     filtering = pipe.safety.name != "none"
     n_stops = np.zeros(n_trials, dtype=np.int64)
+    n_relaxed = np.zeros(n_trials, dtype=np.int64)
     n_active = np.zeros(n_trials, dtype=np.int64)
     last_active = np.full(n_trials, -1, dtype=np.int64)
     rec_index = {s: r for r, s in enumerate(rec_steps)}
@@ -562,6 +564,8 @@ def _run_numpy(
         move = stepper.move(x, sensed)
         disp = move.displacement
         n_stops += move.stopped
+        if move.relaxed is not None:
+            n_relaxed += move.relaxed
         n_active += move.changed
         last_active[move.changed] = k
         failed |= move.failed
@@ -590,7 +594,7 @@ def _run_numpy(
         n_saturated=state.n_saturated,
         max_waypoint_lag=state.max_lag,
         **_scene_stats(
-            contacts, n_trials, filtering, (n_stops, n_active, last_active), tracking, motion_shape
+            contacts, n_trials, filtering, (n_stops, n_active, last_active, n_relaxed), tracking, motion_shape
         ),
     )
 
@@ -618,7 +622,7 @@ def _scene_stats(contacts, n_trials: int, filtering: bool, counts, tracking, mot
     """The scene statistics of :func:`_run_numpy`: contacts, filter counts, path errors."""
     out = contacts.finish() if contacts is not None else _no_scene_stats(n_trials)
     if filtering:
-        out["n_filter_stops"], out["n_filter_active"], out["last_filter_step"] = counts
+        (out["n_filter_stops"], out["n_filter_active"], out["last_filter_step"], out["n_filter_relaxed"]) = counts
     if tracking is not None:
         out["tracking_error"], out["motion_shape_error"] = tracking, motion_shape
     return out

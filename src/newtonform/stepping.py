@@ -24,6 +24,9 @@ import numpy as np
 
 __all__ = ["Stepper", "Sensed", "Move", "true_stats"]
 
+#: The filter's status of a relaxed QP (:data:`newtonform.safety.RELAXED`; kept literal: no numba here).
+_RELAXED = 4
+
 #: A filtered move counts as changed when it differs from the nominal move by more than
 #: this fraction of the robot's step size (``n_filter_active``).
 _CHANGED_RTOL = 1e-9
@@ -60,15 +63,19 @@ class Move:
     failed : ndarray of bool, shape (n_trials,)
         Trials whose moves were not finite (zeroed).
     stopped : ndarray of bool, shape (n_trials,)
-        Trials whose safety filter stopped (status != 0); False without a filter status.
+        Trials whose safety filter stopped (status INFEASIBLE, MAX_ITER or INVALID);
+        False without a filter status.
     changed : ndarray of bool, shape (n_trials,)
         Trials where the filter changed some move by more than ``1e-9 lambda_i``.
+    relaxed : ndarray of bool, shape (n_trials,), or None
+        Trials whose filter relaxed infeasible rows and moved (status RELAXED).
     """
 
     displacement: np.ndarray
     failed: np.ndarray
     stopped: np.ndarray
     changed: np.ndarray
+    relaxed: np.ndarray | None = None
 
 
 class Stepper:
@@ -158,13 +165,15 @@ class Stepper:
             nominal = tracking_moves(nominal, x, lam, ref[k], ref[k + 1], self.tracking_gain)
         stopped = np.zeros(n_trials, dtype=bool)
         changed = np.zeros(n_trials, dtype=bool)
+        relaxed = np.zeros(n_trials, dtype=bool)
         if not self._filtering:
             disp = nominal
         elif self._filter_status is not None:
             disp, status = self._filter_status(
                 x, nominal, lam, robot_radius=self.formation.robot_radius, world=self.world
             )
-            stopped = status != 0
+            relaxed = status == _RELAXED
+            stopped = (status != 0) & ~relaxed
             changed = (np.abs(disp - nominal).max(axis=2) > _CHANGED_RTOL * lam).any(axis=1)
         else:
             disp = pipe.safety.filter(x, nominal, lam)
@@ -178,7 +187,7 @@ class Stepper:
             new_lam = np.where(active, new_lam, lam)
         self.step_sizes = new_lam
         self.k = k + 1
-        return Move(disp, bad, stopped, changed)
+        return Move(disp, bad, stopped, changed, relaxed)
 
 
 def true_stats(x: np.ndarray, formation) -> tuple[np.ndarray, np.ndarray]:

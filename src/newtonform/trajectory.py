@@ -143,6 +143,9 @@ class Trajectory:
     min_obstacle_clearance : float
     n_filter_stops, n_filter_active, last_filter_step : int
         Steps the safety filter stopped the robots / changed a move; the last such step.
+    n_filter_relaxed : int
+        Steps in which the filter's QP was infeasible and its violated rows were relaxed
+        (the robots moved; ``docs/safety.md``).
     tracking_error, motion_shape_error : ndarray, shape (n_steps + 1,), or None
         With a reference path: ``||centroid - reference point||`` and the Procrustes
         shape error at every step.
@@ -180,6 +183,7 @@ class Trajectory:
     min_obstacle_clearance: float = float("inf")
     n_filter_stops: int = 0
     n_filter_active: int = 0
+    n_filter_relaxed: int = 0
     last_filter_step: int = -1
     tracking_error: np.ndarray | None = None
     motion_shape_error: np.ndarray | None = None
@@ -350,6 +354,7 @@ class Trajectory:
             "min_obstacle_clearance": self.min_obstacle_clearance,
             "n_filter_stops": self.n_filter_stops,
             "n_filter_active": self.n_filter_active,
+            "n_filter_relaxed": self.n_filter_relaxed,
             "n_saturated": self.n_saturated,
             "max_waypoint_lag": self.max_waypoint_lag,
             "final_body_max_error": self.final_body_max_error,
@@ -494,7 +499,7 @@ class BatchResult:
         Positions of the last ``tail`` steps and the final one (``simulate_batch(tail=...)``).
     n_collisions, n_colliding_pairs, first_collision_step, n_obstacle_collisions : ndarray of int
     min_obstacle_clearance : ndarray
-    n_filter_stops, n_filter_active, last_filter_step : ndarray of int
+    n_filter_stops, n_filter_active, last_filter_step, n_filter_relaxed : ndarray of int
         Each of shape (n_trials,), as in :class:`Trajectory` (zeros, -1 or inf by default).
     tracking_error, motion_shape_error : ndarray, shape (n_trials, n_steps + 1), or None
     headings : ndarray, shape (n_trials, n_records, n_robots), or None
@@ -530,6 +535,7 @@ class BatchResult:
     min_obstacle_clearance: np.ndarray | None = None
     n_filter_stops: np.ndarray | None = None
     n_filter_active: np.ndarray | None = None
+    n_filter_relaxed: np.ndarray | None = None
     last_filter_step: np.ndarray | None = None
     tracking_error: np.ndarray | None = None
     motion_shape_error: np.ndarray | None = None
@@ -672,6 +678,7 @@ _SCENE_SCALARS = (
     "n_filter_stops",
     "n_filter_active",
     "last_filter_step",
+    "n_filter_relaxed",
 )
 
 

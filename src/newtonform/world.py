@@ -11,6 +11,17 @@ YAML file (:meth:`World.from_file`) or a mapping (:meth:`World.from_dict`)::
 
 Obstacle types: ``circle`` (2-D), ``sphere`` (3-D), ``polygon`` (2-D, convex, either
 orientation; stored counter-clockwise) and ``box`` (axis-aligned, 2-D or 3-D).
+
+The robots can also be kept *inside* half-planes (walls) and a rectangular arena::
+
+    arena: {min: [-1.6, -1.0], max: [1.6, 1.0]}      # four walls, the robots stay inside
+    walls:
+      - {normal: [1, 0], offset: 1.5}                  # the robots stay where normal . x <= offset
+
+A wall's normal need not be unit length (it is normalized; the offset with it). The
+arena is stored as such (:attr:`World.arena`) and enters the safety filter as its
+``2 dim`` walls, after the arena's walls come the listed ones
+(:meth:`World.wall_arrays`).
 Obstacles may overlap. Every obstacle is a closed convex set; its signed distance
 (negative inside) is a convex function of the point, which is what the safety filter
 (:mod:`newtonform.safety`) relies on.
@@ -29,7 +40,7 @@ import numpy as np
 
 from .exceptions import InputError
 
-__all__ = ["Circle", "Sphere", "Polygon", "Box", "Obstacle", "World"]
+__all__ = ["Circle", "Sphere", "Polygon", "Box", "Obstacle", "Wall", "World"]
 
 #: Relative tolerance of the polygon convexity and degeneracy checks.
 _GEOM_TOL = 1e-12
@@ -117,6 +128,20 @@ class Box:
 
 Obstacle = Circle | Sphere | Polygon | Box
 
+
+@dataclass(frozen=True, eq=False)
+class Wall:
+    """A half-plane (half-space in 3-D) the robots stay in: ``normal . x <= offset``, ``normal`` unit."""
+
+    normal: np.ndarray
+    offset: float
+
+    kind = "wall"
+
+    @property
+    def dim(self) -> int:
+        return int(np.asarray(self.normal).shape[0])
+
 _KEYS = {
     "circle": ("center", "radius"),
     "sphere": ("center", "radius"),
@@ -173,11 +198,18 @@ class World:
     obstacles : tuple of Circle, Sphere, Polygon or Box
         In order; column ``k`` of :meth:`signed_distance` is ``obstacles[k]``.
         Overlapping obstacles are allowed.
+    walls : tuple of Wall
+        Half-planes the robots stay in (a normal of any length is normalized).
+    arena : Box or None
+        A rectangle (box) the robots stay in: its ``2 dim`` inward walls.
     """
 
     dim: int
     obstacles: tuple = ()
+    walls: tuple = ()
+    arena: Box | None = None
     _arrays: tuple = field(init=False, repr=False, compare=False)
+    _walls: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         if isinstance(self.dim, bool) or self.dim not in (2, 3):
@@ -216,7 +248,30 @@ class World:
                     )
                 obs = obs[:k] + (Box(_readonly(lo), _readonly(hi)),) + obs[k + 1 :]
         object.__setattr__(self, "obstacles", obs)
+        walls = []
+        for k, w in enumerate(tuple(self.walls)):
+            path = f"walls[{k}]"
+            if not isinstance(w, Wall):
+                raise InputError(f"{path} must be a Wall. Got {w!r}.")
+            nrm = np.asarray(w.normal, dtype=float)
+            off = float(w.offset)
+            if nrm.shape != (self.dim,) or not np.all(np.isfinite(nrm)) or not math.isfinite(off):
+                raise InputError(f"{path}: normal must be {self.dim} finite numbers and offset finite.")
+            ln = float(np.linalg.norm(nrm))
+            if ln == 0.0:
+                raise InputError(f"{path}.normal must be non-zero. Got {w.normal!r}.")
+            walls.append(Wall(_readonly(nrm / ln), off / ln))
+        object.__setattr__(self, "walls", tuple(walls))
+        if self.arena is not None:
+            a = self.arena
+            if not isinstance(a, Box) or a.dim != self.dim:
+                raise InputError(f"arena must be a {self.dim}-D Box. Got {a!r}.")
+            lo, hi = np.asarray(a.lo, dtype=float), np.asarray(a.hi, dtype=float)
+            if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi > lo)):
+                raise InputError(f"arena: max must exceed min on every axis, both finite. Got {a!r}.")
+            object.__setattr__(self, "arena", Box(_readonly(lo), _readonly(hi)))
         object.__setattr__(self, "_arrays", self._build_arrays())
+        object.__setattr__(self, "_walls", self._build_walls())
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -230,10 +285,10 @@ class World:
         """
         if not isinstance(data, dict):
             raise InputError(f"{where} must be a mapping with keys 'dim' and 'obstacles'. Got {data!r}.")
-        unknown = sorted(map(str, set(data) - {"dim", "obstacles"}))
+        unknown = sorted(map(str, set(data) - {"dim", "obstacles", "walls", "arena"}))
         if unknown:
             raise InputError(
-                f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: dim, obstacles."
+                f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: dim, obstacles, walls, arena."
             )
         if "dim" not in data:
             raise InputError(f"{where}: missing key 'dim' (2 or 3).")
@@ -245,8 +300,17 @@ class World:
         raw = data.get("obstacles") or []
         if not isinstance(raw, list):
             raise InputError(f"{where}.obstacles must be a list. Got {type(raw).__name__} {raw!r} instead.")
+        walls = data.get("walls") or []
+        if not isinstance(walls, list):
+            raise InputError(f"{where}.walls must be a list. Got {type(walls).__name__} {walls!r} instead.")
+        arena = data.get("arena")
+        if arena is not None:
+            arena = _parse_obstacle({"type": "box", **arena} if isinstance(arena, dict) else arena, f"{where}.arena", dim)
         return cls(
-            int(dim), tuple(_parse_obstacle(o, f"{where}.obstacles[{k}]", dim) for k, o in enumerate(raw))
+            int(dim),
+            tuple(_parse_obstacle(o, f"{where}.obstacles[{k}]", dim) for k, o in enumerate(raw)),
+            tuple(_parse_wall(w, f"{where}.walls[{k}]", dim) for k, w in enumerate(walls)),
+            arena,
         )
 
     @classmethod
@@ -267,7 +331,12 @@ class World:
                 out.append({"type": "polygon", "vertices": o.vertices.tolist()})
             else:
                 out.append({"type": "box", "min": o.lo.tolist(), "max": o.hi.tolist()})
-        return {"dim": self.dim, "obstacles": out}
+        d = {"dim": self.dim, "obstacles": out}
+        if self.walls:
+            d["walls"] = [{"normal": w.normal.tolist(), "offset": w.offset} for w in self.walls]
+        if self.arena is not None:
+            d["arena"] = {"min": self.arena.lo.tolist(), "max": self.arena.hi.tolist()}
+        return d
 
     # ------------------------------------------------------------------ arrays for kernels
     def _build_arrays(self):
@@ -309,6 +378,41 @@ class World:
         """
         return self._arrays
 
+    def _build_walls(self):
+        d = self.dim
+        rows = []
+        if self.arena is not None:
+            for c in range(d):
+                e = np.zeros(d)
+                e[c] = -1.0
+                rows.append(np.r_[e, -self.arena.lo[c]])
+                e = np.zeros(d)
+                e[c] = 1.0
+                rows.append(np.r_[e, self.arena.hi[c]])
+        rows += [np.r_[w.normal, w.offset] for w in self.walls]
+        out = np.array(rows, dtype=float).reshape(len(rows), d + 1)
+        out.setflags(write=False)
+        return out
+
+    def wall_arrays(self) -> np.ndarray:
+        """The walls as rows ``[n_1, ..., n_dim, c]`` (unit ``n``; inside: ``n . x <= c``), ``(n_walls, dim + 1)``.
+
+        The arena's walls first (per axis: the ``min`` side, then the ``max`` side), then
+        :attr:`walls` in order (read-only).
+        """
+        return self._walls
+
+    @property
+    def n_walls(self) -> int:
+        """Walls counted by :meth:`wall_arrays` (an arena counts ``2 dim``)."""
+        return int(self._walls.shape[0])
+
+    def wall_distance(self, points) -> np.ndarray:
+        """Signed distance of each point to each wall, positive inside: ``(..., n_walls)``."""
+        p = self._points(points, "points")
+        w = self._walls
+        return w[:, -1] - p @ w[:, :-1].T
+
     @property
     def n_obstacles(self) -> int:
         return len(self.obstacles)
@@ -318,7 +422,8 @@ class World:
         import hashlib
 
         h = hashlib.sha256(str(self.dim).encode())
-        for a in self._arrays:
+        arrays = self._arrays + ((self._walls,) if self._walls.shape[0] else ())
+        for a in arrays:
             a = np.ascontiguousarray(a)
             h.update(str((a.dtype.str, a.shape)).encode())
             h.update(a.tobytes())
@@ -523,6 +628,18 @@ def _parse_obstacle(o, path: str, dim: int):
         raise InputError(f"{path}.vertices must be a list of [x, y] pairs. Got {vs!r}.")
     v = np.array([_vector(p, f"{path}.vertices[{k}]", 2) for k, p in enumerate(vs)]).reshape(-1, 2)
     return Polygon(_check_polygon(v, path))
+
+
+def _parse_wall(w, path: str, dim: int) -> Wall:
+    if not isinstance(w, dict):
+        raise InputError(f"{path} must be a mapping with keys 'normal' and 'offset'. Got {w!r}.")
+    unknown = sorted(map(str, set(w) - {"normal", "offset"}))
+    if unknown:
+        raise InputError(f"{path}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: normal, offset.")
+    for key in ("normal", "offset"):
+        if key not in w:
+            raise InputError(f"{path}: missing key {key!r}.")
+    return Wall(_vector(w["normal"], f"{path}.normal", dim), _number(w["offset"], f"{path}.offset"))
 
 
 # ---------------------------------------------------------------------- NumPy geometry

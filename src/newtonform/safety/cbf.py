@@ -4,11 +4,15 @@ Each step, between the law (and the path's tracking term) and the vehicles, the 
 the whole batch go through :func:`newtonform.safety.qp.filter_moves` (compiled): for
 each trial, the moves closest to the nominal ones such that every pair keeps
 ``D_s = 2 robot_radius + margin`` between centres and every robot ``robot_radius +
-margin`` from every obstacle, with ``h(k + 1) >= (1 - gamma) h(k)`` (``docs/safety.md``).
-A trial whose QP is infeasible or does not converge stops for that step (every robot's
-move is zero, or only the failing robot's with ``qp="robot"``); the simulation counts
-these steps (``n_filter_stops``) and the steps in which the filter changed a move
-(``n_filter_active``).
+margin`` from every obstacle and wall, with ``h(k + 1) >= (1 - gamma) h(k)``
+(``docs/safety.md``; other class-K functions, per-family gains and the velocity form
+through ``class_k``, ``obstacle_gain``, ``wall_gain`` and ``barrier_dt``). A QP that
+Hildreth's sweeps do not finish is solved exactly; an infeasible one (robots that
+already overlap) is relaxed minimally (``infeasible="relax"``, the default) or stops the
+trial for that step (``infeasible="stop"``: every robot's move is zero, or only the
+failing robot's with ``qp="robot"``). The simulation counts the stopped steps
+(``n_filter_stops``), the relaxed ones (``n_filter_relaxed``) and the steps in which
+the filter changed a move (``n_filter_active``).
 
 ``kernel()`` is None: the compiled engine has no filter slot yet, so a simulation with
 ``cbf`` runs the NumPy step loop, with the compiled law step and this compiled filter
@@ -44,7 +48,15 @@ class CbfFilter(SceneStage):
     gamma : float in (0, 1], default 0.5
     qp : {"trial", "robot"}, default "trial"
         One QP over all robots of a trial, or one per robot (the decentralized variant).
-    speed_polytope : {"outer", "inner"}, default "outer"
+    class_k : {"linear", "cubic", "power"}, default "linear"
+    class_k_exponent : float, optional
+        The exponent of ``power``.
+    obstacle_gain, wall_gain : float, optional
+        Gains of the obstacle and wall rows (default ``gamma``).
+    barrier_dt : float, optional
+        Velocity form: gains per second, time step ``barrier_dt`` seconds.
+    infeasible : {"relax", "stop"}, default "relax"
+    speed_polytope : {"outer", "inner", "rps"}, default "outer"
     n_faces : int, optional
         Faces of the speed polytope (default 8 in 2-D, 26 in 3-D).
     max_sweeps : int, default 10000
@@ -68,10 +80,36 @@ class CbfFilter(SceneStage):
             "gamma",
             float,
             0.5,
-            "cbf: barrier gain, h(k + 1) >= (1 - gamma) h(k)",
+            "cbf: gain of the pair rows; linear per step: in (0, 1], h(k + 1) >= (1 - gamma) h(k)",
             low=0.0,
-            high=1.0,
             low_open=True,
+        ),
+        Option(
+            "class_k",
+            str,
+            "linear",
+            "cbf: class-K function of the rows, alpha(h) = gain h^e (e = 1, 3 or class_k_exponent)",
+            choices=("linear", "cubic", "power"),
+        ),
+        Option(
+            "class_k_exponent", float, None, "cbf: exponent e of class_k=power", low=0.0, low_open=True
+        ),
+        Option("obstacle_gain", float, None, "cbf: gain of the obstacle rows (default gamma)", low=0.0, low_open=True),
+        Option("wall_gain", float, None, "cbf: gain of the wall rows (default gamma)", low=0.0, low_open=True),
+        Option(
+            "barrier_dt",
+            float,
+            None,
+            "cbf: velocity form: gains per second, rows on velocities u / barrier_dt (time step in s)",
+            low=0.0,
+            low_open=True,
+        ),
+        Option(
+            "infeasible",
+            str,
+            "relax",
+            "cbf: an infeasible QP relaxes its violated rows minimally (relax) or stops the trial (stop)",
+            choices=("relax", "stop"),
         ),
         Option(
             "qp",
@@ -85,11 +123,27 @@ class CbfFilter(SceneStage):
             str,
             "outer",
             "cbf: speed polytope with faces at the step size (outer) or vertices on it (inner)",
-            choices=("outer", "inner"),
+            choices=("outer", "inner", "rps"),
         ),
         Option("n_faces", int, None, "cbf: faces of the speed polytope (default 8 in 2-D, 26 in 3-D)", low=3),
         Option("max_sweeps", int, 10_000, "cbf: cap on the QP solver's sweeps per step", low=1),
     )
+
+    def __init__(self, **values):
+        super().__init__(**values)
+        v = self.values
+        from ..exceptions import InputError
+
+        if v["class_k"] == "linear" and v["barrier_dt"] is None and v["gamma"] > 1.0:
+            raise InputError(
+                f"cbf: gamma must be in (0, 1] for the linear per-step barrier (h(k + 1) >= (1 - gamma) h(k)). "
+                f"Got {v['gamma']!r}; other gains need class_k cubic/power or barrier_dt."
+            )
+        if (v["class_k"] == "power") != (v["class_k_exponent"] is not None):
+            raise InputError(
+                "cbf: class_k_exponent goes with class_k=power, and class_k=power needs it. "
+                f"Got class_k={v['class_k']!r}, class_k_exponent={v['class_k_exponent']!r}."
+            )
 
     def kernel(self):
         """None: the compiled engine has no filter slot (the NumPy loop runs, module docstring)."""
@@ -112,7 +166,8 @@ class CbfFilter(SceneStage):
         moves : (n_trials, n_robots, dim)
             Zero for the robots the fallback stopped.
         status : (n_trials,) int64
-            :class:`newtonform.safety.FilterStatus` codes; not OK: stopped.
+            :class:`newtonform.safety.FilterStatus` codes; RELAXED: moved with relaxed
+            rows; INFEASIBLE, INVALID: stopped.
         """
         from .qp import filter_moves
 
@@ -130,6 +185,12 @@ class CbfFilter(SceneStage):
             n_faces=v["n_faces"],
             decentralized=v["qp"] == "robot",
             max_sweeps=v["max_sweeps"],
+            class_k=v["class_k"],
+            class_k_exponent=v["class_k_exponent"],
+            obstacle_gain=v["obstacle_gain"],
+            wall_gain=v["wall_gain"],
+            dt=v["barrier_dt"],
+            relax=v["infeasible"] == "relax",
         )
         return out, status
 

@@ -97,12 +97,16 @@ from numba import njit
 
 from .._validation import check_array, check_choice, check_float, check_int
 from ..exceptions import InputError
+from .exact import exact_solve
 
 __all__ = [
     "OK",
     "INFEASIBLE",
     "MAX_ITER",
     "INVALID",
+    "RELAXED",
+    "CLASS_K",
+    "barrier_filter_trial",
     "INFO_SIZE",
     "FilterStatus",
     "speed_polytope",
@@ -122,6 +126,7 @@ OK = 0
 INFEASIBLE = 1
 MAX_ITER = 2
 INVALID = 3
+RELAXED = 4
 
 #: Over-relaxation factor of the Hildreth updates (1: plain coordinate ascent; any value in
 #: (0, 2) converges).
@@ -132,8 +137,13 @@ OMEGA = 1.0
 GRID_MIN_ROBOTS = 64
 
 #: Length of the ``info`` array of :func:`cbf_filter_trial`: rows kept after pruning,
-#: rows of the unpruned QP, sweeps, rows with a positive multiplier, robots stopped.
-INFO_SIZE = 5
+#: rows of the unpruned QP, sweeps, rows with a positive multiplier, robots stopped,
+#: QPs finished by the exact solver (:mod:`newtonform.safety.exact`), QPs relaxed.
+INFO_SIZE = 7
+
+#: Class-K functions of the barrier rows (``alpha(h) = gain h^e``, odd extension) by name,
+#: with their exponent (``power`` takes the exponent given).
+CLASS_K = {"linear": 1.0, "cubic": 3.0, "power": None}
 
 
 class FilterStatus(enum.IntEnum):
@@ -143,6 +153,7 @@ class FilterStatus(enum.IntEnum):
     INFEASIBLE = INFEASIBLE
     MAX_ITER = MAX_ITER
     INVALID = INVALID
+    RELAXED = RELAXED
 
     @property
     def message(self) -> str:
@@ -157,6 +168,10 @@ class FilterStatus(enum.IntEnum):
             ),
             FilterStatus.INVALID: (
                 "non-finite position or move, or a negative step size; the robots were stopped"
+            ),
+            FilterStatus.RELAXED: (
+                "relaxed: the rows were infeasible; the violated rows' right sides were scaled by the "
+                "largest factor in [0, 1] that makes them feasible, and the robots moved"
             ),
         }[self]
 
@@ -217,7 +232,7 @@ def workspace(
 ):
     """Work arrays ``(iwork, fwork)`` for :func:`cbf_filter_trial` (reusable across calls).
 
-    ``n_obstacles`` counts all obstacles (balls, boxes and polygons); ``n_faces`` is the
+    ``n_obstacles`` counts all obstacles (balls, boxes and polygons) and walls; ``n_faces`` is the
     number of rows of the speed polytope. ``n_pairs``: the candidate pairs of
     :func:`cbf_filter_trial_listed` (``len(nbr) // 2``); default every pair.
     """
@@ -376,11 +391,12 @@ def _speed_block_idle(k, nf, i, face, mu, u):
 
 
 @njit(**JIT)
-def _hildreth(m, ri, rj, coef, b, nrm2, mu, u, u0, act, rad, tol_v, tol_c, max_sweeps, farkas, nf, info):
+def _hildreth(m, ri, rj, coef, b, nrm2, mu, u, u0, act, rad, tol_v, tol_c, max_sweeps, farkas, nf, fmin, info):
     """Dual coordinate ascent for ``min ||u - u0||^2`` s.t. the ``m`` rows; ``u`` starts at ``u0``.
 
     Speed rows come in blocks of ``nf`` rows of one robot, marked ``rj = -2`` on the
-    first row and ``-3`` on the others. The KKT check runs after sweeps whose largest
+    first row and ``-3`` on the others; ``fmin`` is the smallest face of a block over its
+    first (the speed polytope's inradius over the first face's distance). The KKT check runs after sweeps whose largest
     multiplier change is below ``sqrt(tol_c)`` and every 8th sweep. Returns OK,
     INFEASIBLE (Farkas certificate) or MAX_ITER; ``info[2]`` the sweeps, ``info[3]``
     the rows with a positive multiplier.
@@ -402,7 +418,7 @@ def _hildreth(m, ri, rj, coef, b, nrm2, mu, u, u0, act, rad, tol_v, tol_c, max_s
         big = 0.0
         k = 0
         while k < m:
-            if rj[k] == -2 and _speed_block_idle(k, nf, ri[k], b[k], mu, u):
+            if rj[k] == -2 and _speed_block_idle(k, nf, ri[k], b[k] * fmin, mu, u):
                 k += nf
                 continue
             delta = OMEGA * (_row_dot(k, ri, rj, coef, u) - b[k]) / nrm2[k]
@@ -425,7 +441,7 @@ def _hildreth(m, ri, rj, coef, b, nrm2, mu, u, u0, act, rad, tol_v, tol_c, max_s
         comp = 0.0
         k = 0
         while k < m:
-            if rj[k] == -2 and _speed_block_idle(k, nf, ri[k], b[k], mu, u):
+            if rj[k] == -2 and _speed_block_idle(k, nf, ri[k], b[k] * fmin, mu, u):
                 k += nf
                 continue
             r = _row_dot(k, ri, rj, coef, u) - b[k]
@@ -488,21 +504,64 @@ def _outside_polytope(v, dirs, face):
 
 
 @njit(**JIT)
+def _class_k(gain, h, e):
+    """``alpha(h) = gain h^e`` extended as an odd function (negative for ``h < 0``)."""
+    if e == 1.0:
+        return gain * h
+    if e == 3.0:
+        return gain * (h * h * h)
+    a = abs(h) ** e
+    return gain * a if h >= 0.0 else -gain * a
+
+
+@njit(**JIT)
+def _finish(status, m, ri, rj, coef, b, u0, scale, relax, out_u, info):
+    """After Hildreth: solve exactly what it left (MAX_ITER or INFEASIBLE), relaxing if asked.
+
+    Returns OK, RELAXED or INFEASIBLE (:mod:`newtonform.safety.exact`).
+    """
+    if status == OK:
+        return OK
+    info[5] += 1
+    ok, theta = exact_solve(m, ri, rj, coef, b, u0, scale, relax, out_u)
+    if not ok:
+        return INFEASIBLE
+    if theta < 1.0:
+        info[6] += 1
+        return RELAXED
+    return OK
+
+
+@njit(**JIT)
+def _coincident(coincident, status, info):
+    """RELAXED for a solved QP that dropped the row of a coincident pair (no direction to keep)."""
+    if coincident and status == OK:
+        info[6] += 1
+        return RELAXED
+    return status
+
+
+@njit(**JIT)
 def _central(
     p,
     u_nom,
     lam,
     ds,
     clear,
-    gamma,
+    kexp,
+    g_pair,
+    g_obs,
+    g_wall,
     balls,
     boxes,
     polys,
     counts,
+    walls,
     dirs,
-    face_scale,
+    face_b,
     vratio,
     prune,
+    relax,
     tol,
     max_sweeps,
     out_u,
@@ -514,18 +573,25 @@ def _central(
 ):
     n, dim = p.shape
     n_obs = balls.shape[0] + boxes.shape[0] + counts.shape[0]
+    n_w = walls.shape[0]
     nf = dirs.shape[0]
     listed = start.shape[0] == n + 1
     if listed:
-        m_max = (nbr.shape[0] + 1) // 2 + n * (n_obs + nf)
+        m_max = (nbr.shape[0] + 1) // 2 + n * (n_obs + n_w + nf)
     else:
-        m_max = n * (n - 1) // 2 + n * (n_obs + nf)
+        m_max = n * (n - 1) // 2 + n * (n_obs + n_w + nf)
     ri, rj, act, coef, b, nrm2, mu, rad, g = _split_work(m_max, n, dim, iwork, fwork)
+    fmax = 0.0
+    fmin = np.inf
+    for f in range(nf):
+        fmax = max(fmax, face_b[f])
+        fmin = min(fmin, face_b[f])
     for i in range(n):
-        rad[i] = vratio * face_scale * lam[i]
+        rad[i] = vratio * fmax * lam[i]
         act[i] = 0 if prune else 1
     m = 0
     impossible = False
+    coincident = False
     for i in range(n):
         a0 = start[i] if listed else i + 1
         a1 = start[i + 1] if listed else n
@@ -540,9 +606,12 @@ def _central(
             h = dn2 - ds * ds
             dn = np.sqrt(dn2)
             if dn == 0.0:
-                impossible = impossible or h < 0.0
+                if relax:
+                    coincident = coincident or h < 0.0
+                else:
+                    impossible = impossible or h < 0.0
                 continue
-            beta = gamma * h / (2.0 * dn)
+            beta = _class_k(g_pair, h, kexp) / (2.0 * dn)
             if prune and beta > rad[i] + rad[j]:
                 continue
             impossible = impossible or beta < -(rad[i] + rad[j])
@@ -557,7 +626,7 @@ def _central(
             m += 1
         for k in range(n_obs):
             s = _obstacle_sd(p[i], k, balls, boxes, polys, counts, g)
-            beta = gamma * (s - clear)
+            beta = _class_k(g_obs, s - clear, kexp)
             if prune and beta > rad[i]:
                 continue
             impossible = impossible or beta < -rad[i]
@@ -569,10 +638,31 @@ def _central(
             nrm2[m] = 1.0
             act[i] = 1
             m += 1
+        for k in range(n_w):
+            s = walls[k, dim]
+            for c in range(dim):
+                s -= walls[k, c] * p[i, c]
+            beta = _class_k(g_wall, s - clear, kexp)
+            if prune and beta > rad[i]:
+                continue
+            impossible = impossible or beta < -rad[i]
+            ri[m] = i
+            rj[m] = -1
+            for c in range(dim):
+                coef[m, c] = walls[k, c]
+            b[m] = beta
+            nrm2[m] = 1.0
+            act[i] = 1
+            m += 1
     scale = 0.0
     for i in range(n):
-        if not act[i] and _outside_polytope(u_nom[i], dirs, face_scale * lam[i]):
-            act[i] = 1
+        if not act[i]:
+            for f in range(nf):
+                v = 0.0
+                for c in range(dim):
+                    v += dirs[f, c] * u_nom[i, c]
+                if v > face_b[f] * lam[i]:
+                    act[i] = 1
         if act[i]:
             scale = max(scale, rad[i])
             for c in range(dim):
@@ -582,37 +672,42 @@ def _central(
                 rj[m] = -2 if f == 0 else -3
                 for c in range(dim):
                     coef[m, c] = dirs[f, c]
-                b[m] = face_scale * lam[i]
+                b[m] = face_b[f] * lam[i]
                 nrm2[m] = 1.0
                 m += 1
     info[0] = m
-    info[1] = n * (n - 1) // 2 + n * (n_obs + nf)
+    info[1] = n * (n - 1) // 2 + n * (n_obs + n_w + nf)
     for i in range(n):
         for c in range(dim):
             out_u[i, c] = u_nom[i, c]
-    if impossible:
-        return INFEASIBLE
     if m == 0 or scale == 0.0:
-        return OK
-    return _hildreth(
-        m,
-        ri,
-        rj,
-        coef,
-        b,
-        nrm2,
-        mu,
-        out_u,
-        u_nom,
-        act,
-        rad,
-        tol * scale,
-        tol * scale * scale,
-        max_sweeps,
-        True,
-        nf,
-        info,
-    )
+        if impossible:
+            return INFEASIBLE
+        return _coincident(coincident, OK, info)
+    if impossible:
+        status = INFEASIBLE
+    else:
+        status = _hildreth(
+            m,
+            ri,
+            rj,
+            coef,
+            b,
+            nrm2,
+            mu,
+            out_u,
+            u_nom,
+            act,
+            rad,
+            tol * scale,
+            tol * scale * scale,
+            max_sweeps,
+            True,
+            nf,
+            fmin / face_b[0] if face_b[0] > 0.0 else 0.0,
+            info,
+        )
+    return _coincident(coincident, _finish(status, m, ri, rj, coef, b, u_nom, scale, relax, out_u, info), info)
 
 
 @njit(**JIT)
@@ -622,15 +717,20 @@ def _decentral(
     lam,
     ds,
     clear,
-    gamma,
+    kexp,
+    g_pair,
+    g_obs,
+    g_wall,
     balls,
     boxes,
     polys,
     counts,
+    walls,
     dirs,
-    face_scale,
+    face_b,
     vratio,
     prune,
+    relax,
     tol,
     max_sweeps,
     out_u,
@@ -642,21 +742,28 @@ def _decentral(
 ):
     n, dim = p.shape
     n_obs = balls.shape[0] + boxes.shape[0] + counts.shape[0]
+    n_w = walls.shape[0]
     nf = dirs.shape[0]
     listed = start.shape[0] == n + 1
-    m_max = max(n - 1, 0) + n_obs + nf
+    m_max = max(n - 1, 0) + n_obs + n_w + nf
     ri, rj, act, coef, b, nrm2, mu, rad, g = _split_work(m_max, n, dim, iwork, fwork)
+    fmax = 0.0
+    fmin = np.inf
+    for f in range(nf):
+        fmax = max(fmax, face_b[f])
+        fmin = min(fmin, face_b[f])
     worst = OK
-    info[1] = n * (n - 1 + n_obs + nf)
+    info[1] = n * (n - 1 + n_obs + n_w + nf)
     for i in range(n):
         for c in range(dim):
             out_u[i, c] = u_nom[i, c]
-        rad[i] = vratio * face_scale * lam[i]
+        rad[i] = vratio * fmax * lam[i]
     for i in range(n):
         for a in range(n):
             act[a] = 0
         m = 0
         impossible = False
+        coincident = False
         a0 = start[i] if listed else 0
         a1 = start[i + 1] if listed else n
         for a in range(a0, a1):
@@ -670,9 +777,12 @@ def _decentral(
             h = dn2 - ds * ds
             dn = np.sqrt(dn2)
             if dn == 0.0:
-                impossible = impossible or h < 0.0
+                if relax:
+                    coincident = coincident or h < 0.0
+                else:
+                    impossible = impossible or h < 0.0
                 continue
-            beta = gamma * h / (4.0 * dn)
+            beta = _class_k(g_pair, h, kexp) / (4.0 * dn)
             if prune and beta > rad[i]:
                 continue
             impossible = impossible or beta < -rad[i]
@@ -685,7 +795,7 @@ def _decentral(
             m += 1
         for k in range(n_obs):
             s = _obstacle_sd(p[i], k, balls, boxes, polys, counts, g)
-            beta = gamma * (s - clear)
+            beta = _class_k(g_obs, s - clear, kexp)
             if prune and beta > rad[i]:
                 continue
             impossible = impossible or beta < -rad[i]
@@ -696,51 +806,185 @@ def _decentral(
             b[m] = beta
             nrm2[m] = 1.0
             m += 1
-        if m > 0 or not prune or _outside_polytope(u_nom[i], dirs, face_scale * lam[i]):
+        for k in range(n_w):
+            s = walls[k, dim]
+            for c in range(dim):
+                s -= walls[k, c] * p[i, c]
+            beta = _class_k(g_wall, s - clear, kexp)
+            if prune and beta > rad[i]:
+                continue
+            impossible = impossible or beta < -rad[i]
+            ri[m] = i
+            rj[m] = -1
+            for c in range(dim):
+                coef[m, c] = walls[k, c]
+            b[m] = beta
+            nrm2[m] = 1.0
+            m += 1
+        outside = False
+        for f in range(nf):
+            v = 0.0
+            for c in range(dim):
+                v += dirs[f, c] * u_nom[i, c]
+            if v > face_b[f] * lam[i]:
+                outside = True
+        if m > 0 or not prune or outside:
             act[i] = 1
             for f in range(nf):
                 ri[m] = i
                 rj[m] = -2 if f == 0 else -3
                 for c in range(dim):
                     coef[m, c] = dirs[f, c]
-                b[m] = face_scale * lam[i]
+                b[m] = face_b[f] * lam[i]
                 nrm2[m] = 1.0
                 m += 1
         info[0] += m
         status = OK
+        scale = rad[i]
+        for c in range(dim):
+            scale = max(scale, abs(u_nom[i, c]))
         if impossible:
             status = INFEASIBLE
-        elif m > 0:
-            scale = rad[i]
-            for c in range(dim):
-                scale = max(scale, abs(u_nom[i, c]))
-            if scale > 0.0:
-                status = _hildreth(
-                    m,
-                    ri,
-                    rj,
-                    coef,
-                    b,
-                    nrm2,
-                    mu,
-                    out_u,
-                    u_nom,
-                    act,
-                    rad,
-                    tol * scale,
-                    tol * scale * scale,
-                    max_sweeps,
-                    True,
-                    nf,
-                    info,
-                )
-        if status != OK:
+        elif m > 0 and scale > 0.0:
+            status = _hildreth(
+                m,
+                ri,
+                rj,
+                coef,
+                b,
+                nrm2,
+                mu,
+                out_u,
+                u_nom,
+                act,
+                rad,
+                tol * scale,
+                tol * scale * scale,
+                max_sweeps,
+                True,
+                nf,
+                fmin / face_b[0] if face_b[0] > 0.0 else 0.0,
+                info,
+            )
+        if m > 0 and scale > 0.0:
+            status = _finish(status, m, ri, rj, coef, b, u_nom, scale, relax, out_u, info)
+        status = _coincident(coincident, status, info)
+        if status == RELAXED and worst == OK:
+            worst = RELAXED
+        if status != OK and status != RELAXED:
             for c in range(dim):
                 out_u[i, c] = 0.0
             info[4] += 1
-            if worst == OK or status == INFEASIBLE:
+            if worst in (OK, RELAXED) or status == INFEASIBLE:
                 worst = status
     return worst
+
+
+@njit(**JIT)
+def barrier_filter_trial(
+    p,
+    u_nom,
+    lam,
+    ds,
+    clear,
+    kexp,
+    g_pair,
+    g_obs,
+    g_wall,
+    balls,
+    boxes,
+    polys,
+    counts,
+    walls,
+    dirs,
+    face_b,
+    vertex_ratio,
+    prune,
+    decentralized,
+    relax,
+    tol,
+    max_sweeps,
+    out_u,
+    iwork,
+    fwork,
+    info,
+    start,
+    nbr,
+):
+    """Filter the moves of one trial: the general barrier QP (class-K function, walls, faces).
+
+    Rows (``docs/safety.md``), with ``alpha_g(h) = g sign(h) |h|^kexp``::
+
+        -(d_ij / |d_ij|)^T (u_i - u_j) <= alpha_{g_pair}(|d_ij|^2 - ds^2) / (2 |d_ij|)
+        -g_io^T u_i                   <= alpha_{g_obs}(s_o(p_i) - clear)
+        n_w^T u_i                     <= alpha_{g_wall}(c_w - n_w^T p_i - clear)
+        dirs_f^T u_i                  <= face_b[f] lam_i
+
+    Parameters
+    ----------
+    p, u_nom : (n_robots, dim) float64
+    lam : (n_robots,) float64
+    ds, clear : float
+        Centre distance kept between robots; distance kept from obstacles and walls.
+    kexp : float > 0
+        Exponent of the class-K function (1 linear, 3 cubic).
+    g_pair, g_obs, g_wall : float > 0
+        Gains of the pair, obstacle and wall rows (per step: moves per step).
+    balls, boxes, polys, counts
+        Obstacles (:meth:`newtonform.world.World.kernel_arrays`).
+    walls : (n_walls, dim + 1)
+        Half-planes ``n^T x <= c`` (unit ``n``) the robots stay in, rows ``[n, c]``
+        (:meth:`newtonform.world.World.wall_arrays`).
+    dirs : (n_faces, dim)
+        Unit normals of the speed polytope.
+    face_b : (n_faces,)
+        Face ``f`` at ``face_b[f] lam_i``.
+    vertex_ratio : float
+        Circumradius of ``{v : dirs v <= 1}``.
+    prune, decentralized, tol, max_sweeps, out_u, iwork, fwork, start, nbr
+        As in :func:`cbf_filter_trial_listed` (``iwork``, ``fwork`` from
+        :func:`workspace` with the walls counted in ``n_obstacles``).
+    relax : bool
+        Infeasible rows: relax the violated rows minimally (status RELAXED) instead of
+        stopping (status INFEASIBLE) (:mod:`newtonform.safety.exact`).
+    info : (INFO_SIZE,) int64
+
+    Returns
+    -------
+    status : int
+        OK, RELAXED, INFEASIBLE or INVALID. MAX_ITER no longer ends a trial: the exact
+        solver finishes the QPs that Hildreth's sweeps leave unconverged.
+    """
+    n, dim = p.shape
+    for k in range(info.shape[0]):
+        info[k] = 0
+    finite = np.isfinite(ds) and np.isfinite(clear) and np.isfinite(g_pair)
+    finite = finite and np.isfinite(g_obs) and np.isfinite(g_wall) and np.isfinite(kexp)
+    for i in range(n):
+        finite = finite and np.isfinite(lam[i]) and lam[i] >= 0.0
+        for c in range(dim):
+            finite = finite and np.isfinite(p[i, c]) and np.isfinite(u_nom[i, c])
+    if not finite:
+        for i in range(n):
+            for c in range(dim):
+                out_u[i, c] = 0.0
+        info[4] = n
+        return INVALID
+    if decentralized:
+        return _decentral(
+            p, u_nom, lam, ds, clear, kexp, g_pair, g_obs, g_wall, balls, boxes, polys, counts, walls,
+            dirs, face_b, vertex_ratio, prune, relax, tol, max_sweeps, out_u, iwork, fwork, info, start, nbr,
+        )  # fmt: skip
+    status = _central(
+        p, u_nom, lam, ds, clear, kexp, g_pair, g_obs, g_wall, balls, boxes, polys, counts, walls,
+        dirs, face_b, vertex_ratio, prune, relax, tol, max_sweeps, out_u, iwork, fwork, info, start, nbr,
+    )  # fmt: skip
+    if status != OK and status != RELAXED:
+        for i in range(n):
+            for c in range(dim):
+                out_u[i, c] = 0.0
+        info[4] = n
+    return status
 
 
 @njit(**JIT)
@@ -823,79 +1067,16 @@ def cbf_filter_trial_listed(
     Returns
     -------
     status : int
-        OK, INFEASIBLE, MAX_ITER or INVALID (non-finite input or negative step size).
+        OK, INFEASIBLE or INVALID (non-finite input or negative step size); a QP that
+        Hildreth's sweeps leave unconverged after ``max_sweeps`` is finished by the exact
+        solver (:mod:`newtonform.safety.exact`), so MAX_ITER is no longer returned.
     """
-    n, dim = p.shape
-    for k in range(info.shape[0]):
-        info[k] = 0
-    finite = np.isfinite(robot_radius) and np.isfinite(margin) and np.isfinite(gamma)
-    for i in range(n):
-        finite = finite and np.isfinite(lam[i]) and lam[i] >= 0.0
-        for c in range(dim):
-            finite = finite and np.isfinite(p[i, c]) and np.isfinite(u_nom[i, c])
-    if not finite:
-        for i in range(n):
-            for c in range(dim):
-                out_u[i, c] = 0.0
-        info[4] = n
-        return INVALID
-    ds = 2.0 * robot_radius + margin
-    clear = robot_radius + margin
-    if decentralized:
-        return _decentral(
-            p,
-            u_nom,
-            lam,
-            ds,
-            clear,
-            gamma,
-            balls,
-            boxes,
-            polys,
-            counts,
-            dirs,
-            face_scale,
-            vertex_ratio,
-            prune,
-            tol,
-            max_sweeps,
-            out_u,
-            iwork,
-            fwork,
-            info,
-            start,
-            nbr,
-        )
-    status = _central(
-        p,
-        u_nom,
-        lam,
-        ds,
-        clear,
-        gamma,
-        balls,
-        boxes,
-        polys,
-        counts,
-        dirs,
-        face_scale,
-        vertex_ratio,
-        prune,
-        tol,
-        max_sweeps,
-        out_u,
-        iwork,
-        fwork,
-        info,
-        start,
-        nbr,
-    )
-    if status != OK:
-        for i in range(n):
-            for c in range(dim):
-                out_u[i, c] = 0.0
-        info[4] = n
-    return status
+    nf = dirs.shape[0]
+    return barrier_filter_trial(
+        p, u_nom, lam, 2.0 * robot_radius + margin, robot_radius + margin, 1.0, gamma, gamma, gamma,
+        balls, boxes, polys, counts, np.zeros((0, p.shape[1] + 1)), dirs, np.full(nf, face_scale),
+        vertex_ratio, prune, decentralized, False, tol, max_sweeps, out_u, iwork, fwork, info, start, nbr,
+    )  # fmt: skip
 
 
 @njit(**JIT)
@@ -999,53 +1180,16 @@ def cbf_filter_trial(
 
 @njit(**JIT)
 def _filter_batch(
-    pos,
-    nom,
-    lam,
-    robot_radius,
-    margin,
-    gamma,
-    balls,
-    boxes,
-    polys,
-    counts,
-    dirs,
-    face_scale,
-    vertex_ratio,
-    prune,
-    decentralized,
-    tol,
-    max_sweeps,
-    moves,
-    status,
-    infos,
-    iwork,
-    fwork,
-):
+    pos, nom, lam, ds, clear, kexp, g_pair, g_obs, g_wall, balls, boxes, polys, counts, walls, dirs,
+    face_b, vertex_ratio, prune, decentralized, relax, tol, max_sweeps, moves, status, infos, iwork, fwork,
+):  # fmt: skip
+    empty = np.empty(0, dtype=np.int64)
     for t in range(pos.shape[0]):
-        status[t] = cbf_filter_trial(
-            pos[t],
-            nom[t],
-            lam[t],
-            robot_radius,
-            margin,
-            gamma,
-            balls,
-            boxes,
-            polys,
-            counts,
-            dirs,
-            face_scale,
-            vertex_ratio,
-            prune,
-            decentralized,
-            tol,
-            max_sweeps,
-            moves[t],
-            iwork,
-            fwork,
-            infos[t],
-        )
+        status[t] = barrier_filter_trial(
+            pos[t], nom[t], lam[t], ds, clear, kexp, g_pair, g_obs, g_wall, balls, boxes, polys, counts,
+            walls, dirs, face_b, vertex_ratio, prune, decentralized, relax, tol, max_sweeps, moves[t],
+            iwork, fwork, infos[t], empty, empty,
+        )  # fmt: skip
 
 
 # ---------------------------------------------------------------------- NumPy-facing API
@@ -1053,7 +1197,32 @@ def _empty_obstacles(dim):
     return (np.zeros((0, dim + 1)), np.zeros((0, 2, dim)), np.zeros((0, 1, 2)), np.zeros(0, dtype=np.int64))
 
 
-def _prepare(where, positions, nominal, step_sizes, robot_radius, margin, gamma, world, speed, n_faces):
+#: Speed polytopes by name: faces at ``lam`` (outer), vertices at ``lam`` (inner), or the
+#: Robotarium's octagon (its first face ``v_x <= lam``, the other seven at ``lam cos(pi / 8)``,
+#: ``create_si_barrier_certificate``).
+SPEED_POLYTOPES = ("outer", "inner", "rps")
+
+
+def face_bounds(speed: str, dim: int, n_faces: int | None):
+    """The speed polytope's normals ``(n_faces, dim)``, vertex ratio and face distances ``(n_faces,)``.
+
+    Face ``f`` is at ``face_b[f] * lam_i`` (see :data:`SPEED_POLYTOPES`).
+    """
+    dirs, ratio = speed_polytope(dim, n_faces)
+    if speed == "outer":
+        fb = np.ones(dirs.shape[0])
+    elif speed == "inner":
+        fb = np.full(dirs.shape[0], 1.0 / ratio)
+    else:
+        if dim != 2 or dirs.shape[0] != 8:
+            raise InputError(f"speed='rps' is the Robotarium's 2-D octagon (n_faces 8). Got dim {dim}, {n_faces!r}.")
+        fb = np.full(8, math.cos(math.pi / 8))
+        fb[0] = 1.0
+    return dirs, ratio, fb
+
+
+def _prepare(where, positions, nominal, step_sizes, robot_radius, margin, gamma, world, speed, n_faces,
+             class_k="linear", dt=None):  # fmt: skip
     """Validate the common arguments of the filters; return arrays and the speed polytope."""
     pos = check_array(positions, "positions", where, shape=(None, None, None))
     n_trials, n, dim = pos.shape
@@ -1069,8 +1238,9 @@ def _prepare(where, positions, nominal, step_sizes, robot_radius, margin, gamma,
         )
     r = check_float(robot_radius, "robot_radius", where, low=0.0)
     mg = check_float(margin, "margin", where, low=0.0)
-    gm = check_float(gamma, "gamma", where, low=0.0, high=1.0, low_open=True)
-    check_choice(speed, "speed", where, ("outer", "inner"))
+    per_step_linear = class_k == "linear" and dt is None
+    gm = check_float(gamma, "gamma", where, low=0.0, high=1.0 if per_step_linear else None, low_open=True)
+    check_choice(speed, "speed", where, SPEED_POLYTOPES)
     if world is not None:
         from ..world import World
 
@@ -1078,9 +1248,24 @@ def _prepare(where, positions, nominal, step_sizes, robot_radius, margin, gamma,
             raise InputError(f"The 'world' parameter of {where} must be a World or None. Got {world!r}.")
         if world.dim != dim:
             raise InputError(f"The world of {where} is {world.dim}-D but the positions are {dim}-D.")
-    dirs, ratio = speed_polytope(dim, n_faces)
-    face_scale = 1.0 if speed == "outer" else 1.0 / ratio
+    dirs, ratio, fb = face_bounds(speed, dim, n_faces)
+    face_scale = float(fb.min())
     return pos, nom, lam, r, mg, gm, dirs, ratio, face_scale
+
+
+def kexp_of(class_k: str, exponent, where: str) -> float:
+    """The exponent of the class-K function ``class_k`` (:data:`CLASS_K`), validated."""
+    check_choice(class_k, "class_k", where, tuple(CLASS_K))
+    if class_k == "power":
+        if exponent is None:
+            raise InputError(f"class_k='power' of {where} needs an exponent (class_k_exponent > 0).")
+        return check_float(exponent, "class_k_exponent", where, low=0.0, low_open=True)
+    if exponent is not None and float(exponent) != CLASS_K[class_k]:
+        raise InputError(
+            f"The 'class_k_exponent' parameter of {where} is for class_k='power'; class_k={class_k!r} has "
+            f"exponent {CLASS_K[class_k]:g}. Got {exponent!r}."
+        )
+    return CLASS_K[class_k]
 
 
 def filter_moves(
@@ -1100,6 +1285,14 @@ def filter_moves(
     max_sweeps: int = 10_000,
     return_info: bool = False,
     pairs: str = "auto",
+    class_k: str = "linear",
+    class_k_exponent: float | None = None,
+    obstacle_gain: float | None = None,
+    wall_gain: float | None = None,
+    dt: float | None = None,
+    relax: bool = True,
+    safe_distance: float | None = None,
+    clearance: float | None = None,
 ):
     """Filter the nominal moves of a batch of trials through the barrier QP.
 
@@ -1112,12 +1305,14 @@ def filter_moves(
     robot_radius : float
     margin : float
         Extra distance: pairs keep ``D_s = 2 robot_radius + margin`` between centres,
-        robots keep ``robot_radius + margin`` from obstacles.
-    gamma : float in (0, 1]
-        Barrier gain: ``h(k + 1) >= (1 - gamma) h(k)``.
+        robots keep ``robot_radius + margin`` from obstacles and walls.
+    gamma : float > 0
+        Gain of the pair rows. Linear, per step (``dt`` None): in (0, 1], and
+        ``h(k + 1) >= (1 - gamma) h(k)``.
     world : newtonform.world.World or None
-    speed : {"outer", "inner"}
-        Speed polytope around the disc ``||u_i|| <= lam_i`` (module docstring).
+        Obstacles and walls (an arena is four walls).
+    speed : {"outer", "inner", "rps"}
+        Speed polytope around the disc ``||u_i|| <= lam_i`` (:data:`SPEED_POLYTOPES`).
     n_faces : int or None
         Faces of the speed polytope (:func:`speed_polytope`).
     decentralized : bool
@@ -1127,36 +1322,72 @@ def filter_moves(
     tol : float
         Relative KKT tolerance.
     max_sweeps : int
+        Hildreth sweeps before the exact solver finishes the QP.
     return_info : bool
         Also return ``info`` (n_trials, INFO_SIZE): rows kept, rows unpruned, sweeps,
-        rows with a positive multiplier, robots stopped.
+        rows with a positive multiplier, robots stopped, exact solves, relaxed QPs.
     pairs : {"auto", "all", "grid"}
         How the candidate pairs are found: ``"all"`` tests every pair (O(n^2) per
         trial), ``"grid"`` takes them from a cell grid of side
         :func:`newtonform.safety.grid.pair_cutoff` (O(n); exact with ``prune``, the
-        same moves), ``"auto"`` the grid from :data:`GRID_MIN_ROBOTS` robots on.
+        same moves; linear class-K only), ``"auto"`` the grid from
+        :data:`GRID_MIN_ROBOTS` robots on (linear class-K only).
+    class_k : {"linear", "cubic", "power"}
+        ``alpha(h) = gain h^e`` (odd extension to ``h < 0``) with ``e`` 1, 3 or
+        ``class_k_exponent``: the rows are ``-2 d^T (u_i - u_j) <= alpha(h)``.
+    class_k_exponent : float, optional
+        ``e`` of ``class_k="power"``.
+    obstacle_gain, wall_gain : float, optional
+        Gains of the obstacle and wall rows (default ``gamma``).
+    dt : float, optional
+        Velocity form: the gains are per second and the rows are posed on the
+        velocities ``u / dt`` (``-2 d^T (v_i - v_j) <= alpha(h)`` in m/s), that is on
+        the moves with every gain times ``dt``. Step sizes stay moves per step
+        (a speed limit ``v_max`` is ``lam = v_max dt``).
+    relax : bool
+        Infeasible QPs: relax the violated rows minimally and move (status RELAXED)
+        instead of stopping the trial (status INFEASIBLE) (:mod:`newtonform.safety.exact`).
+    safe_distance, clearance : float, optional
+        Override ``D_s`` and the obstacle/wall clearance (the Robotarium keeps
+        ``safety_radius`` between centres and ``safety_radius / 2`` from its walls).
 
     Returns
     -------
     moves : (n_trials, n_robots, dim)
-        Filtered moves; all zero for a trial whose status is not OK.
+        Filtered moves; all zero for a trial whose status is INFEASIBLE or INVALID.
     status : (n_trials,) int64
         :class:`FilterStatus` codes.
     """
     where = "filter_moves"
-    pos, nom, lam, r, mg, gm, dirs, ratio, face_scale = _prepare(
-        where, positions, nominal, step_sizes, robot_radius, margin, gamma, world, speed, n_faces
+    if dt is not None:
+        dt = check_float(dt, "dt", where, low=0.0, low_open=True)
+    pos, nom, lam, r, mg, gm, dirs, ratio, _ = _prepare(
+        where, positions, nominal, step_sizes, robot_radius, margin, gamma, world, speed, n_faces, class_k, dt
     )
+    kexp = kexp_of(class_k, class_k_exponent, where)
+    _, _, face_b = face_bounds(speed, pos.shape[2], n_faces)
+    g_obs = gm if obstacle_gain is None else check_float(obstacle_gain, "obstacle_gain", where, low=0.0, low_open=True)
+    g_wall = gm if wall_gain is None else check_float(wall_gain, "wall_gain", where, low=0.0, low_open=True)
+    g_pair = gm
+    if dt is not None:
+        g_pair, g_obs, g_wall = g_pair * dt, g_obs * dt, g_wall * dt
+    ds = 2.0 * r + mg if safe_distance is None else check_float(safe_distance, "safe_distance", where, low=0.0)
+    clear = r + mg if clearance is None else check_float(clearance, "clearance", where)
     tol = check_float(tol, "tol", where, low=0.0, low_open=True)
     max_sweeps = check_int(max_sweeps, "max_sweeps", where, low=1)
     check_choice(pairs, "pairs", where, ("auto", "all", "grid"))
     n_trials, n, dim = pos.shape
     obs = _empty_obstacles(dim) if world is None else world.kernel_arrays()
-    n_obs = 0 if world is None else world.n_obstacles
+    walls = np.zeros((0, dim + 1)) if world is None else world.wall_arrays()
+    n_obs = (0 if world is None else world.n_obstacles) + walls.shape[0]
     moves = np.empty_like(pos)
     status = np.empty(n_trials, dtype=np.int64)
     infos = np.zeros((n_trials, INFO_SIZE), dtype=np.int64)
-    use_grid = bool(prune) and (pairs == "grid" or (pairs == "auto" and n >= GRID_MIN_ROBOTS))
+    linear = kexp == 1.0
+    if pairs == "grid" and not linear:
+        raise InputError(f"pairs='grid' of {where} needs the linear class-K function. Got class_k={class_k!r}.")
+    use_grid = bool(prune) and linear and (pairs == "grid" or (pairs == "auto" and n >= GRID_MIN_ROBOTS))
+    args = (kexp, g_pair, g_obs, g_wall, *obs, walls, dirs, face_b, ratio, bool(prune), bool(decentralized))
     if use_grid:
         from .grid import neighbor_lists, pair_cutoff
 
@@ -1165,56 +1396,21 @@ def filter_moves(
             if not (np.all(np.isfinite(pos[t])) and np.all(np.isfinite(lam_t))):
                 start = nbr = np.empty(0, dtype=np.int64)  # INVALID: the kernel stops the trial
             else:
-                cut = pair_cutoff(r, mg, gm, ratio * face_scale * float(lam_t.max(initial=0.0)))
+                cut = pair_cutoff(ds / 2.0, 0.0, g_pair, ratio * float(face_b.max()) * float(lam_t.max(initial=0.0)))
                 start, nbr = neighbor_lists(pos[t], cut * (1.0 + 1e-9) + 1e-300)
             iwork, fwork = workspace(n, dim, n_obs, dirs.shape[0], bool(decentralized), n_pairs=len(nbr) // 2)
-            status[t] = cbf_filter_trial_listed(
-                np.ascontiguousarray(pos[t]),
-                np.ascontiguousarray(nom[t]),
-                lam_t,
-                r,
-                mg,
-                gm,
-                *obs,
-                dirs,
-                face_scale,
-                ratio,
-                True,
-                bool(decentralized),
-                tol,
-                max_sweeps,
-                moves[t],
-                iwork,
-                fwork,
-                infos[t],
-                start,
-                nbr,
-            )
+            status[t] = barrier_filter_trial(
+                np.ascontiguousarray(pos[t]), np.ascontiguousarray(nom[t]), lam_t, ds, clear, *args,
+                bool(relax), tol, max_sweeps, moves[t], iwork, fwork, infos[t], start, nbr,
+            )  # fmt: skip
         if return_info:
             return moves, status, infos
         return moves, status
     iwork, fwork = workspace(n, dim, n_obs, dirs.shape[0], bool(decentralized))
     _filter_batch(
-        np.ascontiguousarray(pos),
-        np.ascontiguousarray(nom),
-        np.ascontiguousarray(lam),
-        r,
-        mg,
-        gm,
-        *obs,
-        dirs,
-        face_scale,
-        ratio,
-        bool(prune),
-        bool(decentralized),
-        tol,
-        max_sweeps,
-        moves,
-        status,
-        infos,
-        iwork,
-        fwork,
-    )
+        np.ascontiguousarray(pos), np.ascontiguousarray(nom), np.ascontiguousarray(lam), ds, clear, *args,
+        bool(relax), tol, max_sweeps, moves, status, infos, iwork, fwork,
+    )  # fmt: skip
     if return_info:
         return moves, status, infos
     return moves, status
