@@ -12,8 +12,8 @@ from newtonform.safety import (
     INFO_SIZE,
     INVALID,
     MAX_ITER,
-    RELAXED,
     OK,
+    RELAXED,
     FilterStatus,
     cbf_filter_trial,
     filter_moves,
@@ -321,7 +321,9 @@ def test_infeasible_detected_by_both(name, p, world, lam, gamma):
         assert status.tolist() == [INFEASIBLE], (name, prune)
         assert np.all(moves == 0.0) and info[0, 4] == n  # the fallback stops every robot
         # Relaxed (the default): the trial moves, and no robot is stopped.
-        moves, status, info = filter_moves(p[None], u, np.full((1, n), lam), prune=prune, return_info=True, **kw)
+        moves, status, info = filter_moves(
+            p[None], u, np.full((1, n), lam), prune=prune, return_info=True, **kw
+        )
         assert status.tolist() == [RELAXED], (name, prune)
         assert info[0, 4] == 0 and info[0, 6] == 1 and np.all(np.isfinite(moves))
     ref, ref_status = reference_filter_moves(p[None], u, np.full((1, n), lam), **kw)

@@ -50,7 +50,13 @@ def dense_qp(p, lam, ds, clear, kexp, g_pair, g_wall, walls, dirs, face_b):
 
 def daqp_solve(u0, A, b):
     x, _, flag, _ = daqp.solve(
-        np.eye(u0.size), -u0, np.ascontiguousarray(A), b, np.full(b.shape, -1e30), primal_tol=1e-12, dual_tol=1e-12
+        np.eye(u0.size),
+        -u0,
+        np.ascontiguousarray(A),
+        b,
+        np.full(b.shape, -1e30),
+        primal_tol=1e-12,
+        dual_tol=1e-12,
     )
     return np.asarray(x), flag
 
@@ -64,7 +70,11 @@ def problems(rng, n_problems):
         spacing = ds * float(rng.choice([0.8, 1.02, 1.1, 1.5]))  # 0.8: overlapping starts
         side = int(math.ceil(math.sqrt(n)))
         grid = np.array([(a, b) for a in range(side) for b in range(side)][:n], dtype=float) * spacing
-        p = grid - grid.mean(axis=0) + rng.normal(scale=0.01 * float(rng.choice([0.0, 0.1, 1.0])), size=(n, 2))
+        p = (
+            grid
+            - grid.mean(axis=0)
+            + rng.normal(scale=0.01 * float(rng.choice([0.0, 0.1, 1.0])), size=(n, 2))
+        )
         p += rng.uniform([-1.0, -0.6], [1.0, 0.6])
         towards = p.mean(axis=0) - p
         u = towards / np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-12)
@@ -94,7 +104,6 @@ def check_against_daqp(n_problems, seed):
     counts = dict(feasible=0, infeasible=0, exact=0, relaxed=0, bad_status=0, far=0)
     worst = 0.0
     for p, u, lam, ds, kw in problems(rng, n_problems):
-        n = p.shape[0]
         _, _, face_b = face_bounds(kw["speed"], 2, None)
         kexp = 3.0 if kw["class_k"] == "cubic" else 1.0
         scale = kw.get("dt") or 1.0

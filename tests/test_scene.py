@@ -141,7 +141,7 @@ def test_cbf_is_registered_without_importing_numba():
 
 def test_cbf_options_are_validated():
     assert CbfFilter(gamma=1.0, qp="robot").values["qp"] == "robot"
-    with pytest.raises(InputError, match=r"The 'gamma' option of safety 'cbf' must be a number in \(0, 1\]"):
+    with pytest.raises(InputError, match=r"The 'gamma' option of safety 'cbf' must be a number in \(0, "):
         CbfFilter(gamma=0.0)
     with pytest.raises(InputError, match="takes no option 'margin'"):
         nf.simulate(TRI, TRI.template, n_steps=1, margin=0.1)  # margin is cbf's, the default is none
@@ -172,14 +172,53 @@ def test_without_the_filter_the_same_starts_collide():
     assert b.n_collisions.sum() > 0 and np.all(b.n_filter_active == 0)
 
 
-def test_infeasible_qp_stops_the_trial_and_is_counted():
+def test_infeasible_qp_stops_the_trial_with_stop_and_is_counted():
     # robots 0 and 3 coincide: no move can make their barrier row hold, the QP is infeasible
     x = TRI.template.copy() * 2.0
     x[3] = x[0]
-    b = nf.simulate_batch(TRI, np.stack([x, TRI.template * 2.0]), n_steps=5, safety="cbf", robot_radius=0.5)
-    assert b.n_filter_stops.tolist() == [5, 0]
+    kw = dict(n_steps=5, safety="cbf", robot_radius=0.5)
+    b = nf.simulate_batch(TRI, np.stack([x, TRI.template * 2.0]), infeasible="stop", **kw)
+    assert b.n_filter_stops.tolist() == [5, 0] and b.n_filter_relaxed.tolist() == [0, 0]
     np.testing.assert_array_equal(b.final_positions[0], x)  # stopped every step
     assert b.n_collisions[0] == 6  # the coincident pair, steps 0..5
+
+
+def test_overlapping_start_is_relaxed_and_separates():
+    # robots 0 and 3 overlap deeply (0.05 apart, D_s = 1.001): at step size 0.01 the rows
+    # cannot shrink the violation by the factor 1 - gamma: infeasible, relaxed, and they separate.
+    x = TRI.template.copy() * 2.0
+    x[3] = x[0] + np.array([0.05, 0.0])
+    b = nf.simulate_batch(
+        TRI, x[None], n_steps=20, step_size=0.01, safety="cbf", robot_radius=0.5, record_every=1
+    )
+    assert b.n_filter_stops.tolist() == [0]
+    assert b.n_filter_relaxed[0] > 0
+    d = np.linalg.norm(b.positions[0, :, 0] - b.positions[0, :, 3], axis=1)
+    assert np.all(np.diff(d) > 0) and d[-1] > d[0] + 0.1  # they move apart every step
+    assert metrics.batch_metrics(b)["n_filter_relaxed"].tolist() == [b.n_filter_relaxed[0]]
+
+
+def test_cbf_stage_class_k_walls_and_velocity_form_options():
+    # the options are keywords (validated), and the stage poses the same QP as filter_moves
+    arena = World.from_dict({"dim": 2, "arena": {"min": [-1.6, -1.0], "max": [1.6, 1.0]}})
+    kw = dict(class_k="cubic", gamma=100.0, wall_gain=40.0, barrier_dt=0.033, speed_polytope="rps")
+    stage = CbfFilter(robot_radius=0.075, margin=0.0, world=arena, **kw)
+    rng = np.random.default_rng(1)
+    x = rng.uniform([-1.5, -0.9], [1.5, 0.9], size=(3, 6, 2))
+    u = rng.normal(size=x.shape) * 0.005
+    lam = np.full(x.shape[:2], 0.2 * 0.033)
+    got, st = stage.filter_status(x, u, lam)
+    want, st2 = filter_moves(
+        x, u, lam, robot_radius=0.075, margin=0.0, world=arena, class_k="cubic", gamma=100.0,
+        wall_gain=40.0, dt=0.033, speed="rps",
+    )  # fmt: skip
+    np.testing.assert_array_equal(got, want)
+    with pytest.raises(InputError, match="gamma must be in"):
+        CbfFilter(gamma=2.0)
+    assert CbfFilter(gamma=2.0, class_k="cubic").values["gamma"] == 2.0
+    with pytest.raises(InputError, match="class_k_exponent"):
+        CbfFilter(class_k="power")
+    assert CbfFilter(class_k="power", class_k_exponent=2.0).values["class_k_exponent"] == 2.0
 
 
 def test_filter_stage_matches_filter_moves():

@@ -622,7 +622,9 @@ def _scene_stats(contacts, n_trials: int, filtering: bool, counts, tracking, mot
     """The scene statistics of :func:`_run_numpy`: contacts, filter counts, path errors."""
     out = contacts.finish() if contacts is not None else _no_scene_stats(n_trials)
     if filtering:
-        (out["n_filter_stops"], out["n_filter_active"], out["last_filter_step"], out["n_filter_relaxed"]) = counts
+        (out["n_filter_stops"], out["n_filter_active"], out["last_filter_step"], out["n_filter_relaxed"]) = (
+            counts
+        )
     if tracking is not None:
         out["tracking_error"], out["motion_shape_error"] = tracking, motion_shape
     return out

@@ -142,6 +142,7 @@ class Wall:
     def dim(self) -> int:
         return int(np.asarray(self.normal).shape[0])
 
+
 _KEYS = {
     "circle": ("center", "radius"),
     "sphere": ("center", "radius"),
@@ -288,7 +289,8 @@ class World:
         unknown = sorted(map(str, set(data) - {"dim", "obstacles", "walls", "arena"}))
         if unknown:
             raise InputError(
-                f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: dim, obstacles, walls, arena."
+                f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
+                "allowed: dim, obstacles, walls, arena."
             )
         if "dim" not in data:
             raise InputError(f"{where}: missing key 'dim' (2 or 3).")
@@ -305,7 +307,9 @@ class World:
             raise InputError(f"{where}.walls must be a list. Got {type(walls).__name__} {walls!r} instead.")
         arena = data.get("arena")
         if arena is not None:
-            arena = _parse_obstacle({"type": "box", **arena} if isinstance(arena, dict) else arena, f"{where}.arena", dim)
+            arena = _parse_obstacle(
+                {"type": "box", **arena} if isinstance(arena, dict) else arena, f"{where}.arena", dim
+            )
         return cls(
             int(dim),
             tuple(_parse_obstacle(o, f"{where}.obstacles[{k}]", dim) for k, o in enumerate(raw)),
@@ -395,7 +399,7 @@ class World:
         return out
 
     def wall_arrays(self) -> np.ndarray:
-        """The walls as rows ``[n_1, ..., n_dim, c]`` (unit ``n``; inside: ``n . x <= c``), ``(n_walls, dim + 1)``.
+        """The walls as rows ``[n_1, ..., n_dim, c]``, ``(n_walls, dim + 1)``: unit ``n``, inside ``n . x <= c``.
 
         The arena's walls first (per axis: the ``min`` side, then the ``max`` side), then
         :attr:`walls` in order (read-only).

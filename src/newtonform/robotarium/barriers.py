@@ -52,7 +52,9 @@ _NO_PAIRS = np.empty(0, dtype=np.int64)
 def _number(value, name: str, where: str, *, positive: bool = True) -> float:
     ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
     if not ok or (positive and value <= 0) or value < 0:
-        raise InputError(f"The '{name}' parameter of {where} must be a positive number. Got {value!r} instead.")
+        raise InputError(
+            f"The '{name}' parameter of {where} must be a positive number. Got {value!r} instead."
+        )
     return float(value)
 
 
@@ -89,7 +91,9 @@ class _SiQp:
             raise InputError(f"The 'dxi' parameter of {where} must be 2xN. Got shape {dxi.shape} instead.")
         n = dxi.shape[1]
         if x.ndim != 2 or x.shape[0] < 2 or x.shape[1] != n:
-            raise InputError(f"The 'x' parameter of {where} must be 2xN or 3xN with N = {n}. Got shape {x.shape}.")
+            raise InputError(
+                f"The 'x' parameter of {where} must be 2xN or 3xN with N = {n}. Got shape {x.shape}."
+            )
         if n < 2:
             return dxi
         work = self._work.get(n)
@@ -197,7 +201,11 @@ def create_uni_barrier_certificate(
 
 
 def create_uni_barrier_certificate_with_boundary(
-    safety_radius=0.12, barrier_gain=150.0, projection_distance=0.03, velocity_magnitude_limit=0.2, boundary_points=None
+    safety_radius=0.12,
+    barrier_gain=150.0,
+    projection_distance=0.03,
+    velocity_magnitude_limit=0.2,
+    boundary_points=None,
 ) -> Callable:
     """Unicycles kept apart, off obstacle points and inside a rectangle (``rps``'s function).
 
@@ -231,7 +239,9 @@ def create_uni_barrier_certificate_with_boundary(
         if obstacles is not None and np.asarray(obstacles).size > 0:
             obs = np.asarray(obstacles, dtype=float)
             if obs.ndim != 2 or obs.shape[0] != 2:
-                raise InputError(f"The 'obstacles' parameter of barrier_unicycle must be 2xM. Got shape {obs.shape}.")
+                raise InputError(
+                    f"The 'obstacles' parameter of barrier_unicycle must be 2xM. Got shape {obs.shape}."
+                )
             xi = np.hstack((xi, obs))
             dxi = np.hstack((dxi, np.zeros((2, obs.shape[1]))))
         return si_uni_dyn(si_barrier(dxi, xi)[:, :n], x)

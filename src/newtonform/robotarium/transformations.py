@@ -117,7 +117,9 @@ def create_uni_to_si_mapping(projection_distance=0.05) -> tuple[Callable, Callab
         return np.stack([c * dxu[0] - s * w, s * dxu[0] + c * w])
 
     def si_to_uni(uni_states, si_states):
-        uni_states, si_states = _pair(uni_states, si_states, "uni_states", "si_states", 3, 2, "si_to_uni_states")
+        uni_states, si_states = _pair(
+            uni_states, si_states, "uni_states", "si_states", 3, 2, "si_to_uni_states"
+        )
         return si_states[0:2, :] - d * np.array([np.cos(uni_states[2, :]), np.sin(uni_states[2, :])])
 
     return uni_to_si, si_to_uni

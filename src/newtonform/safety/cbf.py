@@ -91,11 +91,18 @@ class CbfFilter(SceneStage):
             "cbf: class-K function of the rows, alpha(h) = gain h^e (e = 1, 3 or class_k_exponent)",
             choices=("linear", "cubic", "power"),
         ),
+        Option("class_k_exponent", float, None, "cbf: exponent e of class_k=power", low=0.0, low_open=True),
         Option(
-            "class_k_exponent", float, None, "cbf: exponent e of class_k=power", low=0.0, low_open=True
+            "obstacle_gain",
+            float,
+            None,
+            "cbf: gain of the obstacle rows (default gamma)",
+            low=0.0,
+            low_open=True,
         ),
-        Option("obstacle_gain", float, None, "cbf: gain of the obstacle rows (default gamma)", low=0.0, low_open=True),
-        Option("wall_gain", float, None, "cbf: gain of the wall rows (default gamma)", low=0.0, low_open=True),
+        Option(
+            "wall_gain", float, None, "cbf: gain of the wall rows (default gamma)", low=0.0, low_open=True
+        ),
         Option(
             "barrier_dt",
             float,
@@ -136,7 +143,8 @@ class CbfFilter(SceneStage):
 
         if v["class_k"] == "linear" and v["barrier_dt"] is None and v["gamma"] > 1.0:
             raise InputError(
-                f"cbf: gamma must be in (0, 1] for the linear per-step barrier (h(k + 1) >= (1 - gamma) h(k)). "
+                "cbf: gamma must be in (0, 1] for the linear per-step barrier "
+                "(h(k + 1) >= (1 - gamma) h(k)). "
                 f"Got {v['gamma']!r}; other gains need class_k cubic/power or barrier_dt."
             )
         if (v["class_k"] == "power") != (v["class_k_exponent"] is not None):

@@ -50,10 +50,61 @@ _INFEASIBLE_R2 = 1e-13
 
 
 @njit(**JIT)
+def _least_squares(a, f):
+    """``argmin ||a z - f||``: Householder QR in plain loops (no threaded BLAS for these small
+    systems); SVD (LAPACK gelsd) when ``a`` is wide or ill-conditioned."""
+    nr, nc = a.shape
+    if 0 < nc <= nr:
+        r = a.copy()
+        y = f.copy()
+        big = 0.0
+        small = np.inf
+        for c in range(nc):
+            norm = 0.0
+            for k in range(c, nr):
+                norm += r[k, c] * r[k, c]
+            norm = np.sqrt(norm)
+            if norm == 0.0:
+                small = 0.0
+                break
+            alpha = -norm if r[c, c] >= 0.0 else norm
+            r[c, c] -= alpha  # v = x - alpha e1 stored in column c from row c
+            vnorm2 = 0.0
+            for k in range(c, nr):
+                vnorm2 += r[k, c] * r[k, c]
+            for j in range(c + 1, nc):
+                dot = 0.0
+                for k in range(c, nr):
+                    dot += r[k, c] * r[k, j]
+                fac = 2.0 * dot / vnorm2
+                for k in range(c, nr):
+                    r[k, j] -= fac * r[k, c]
+            dot = 0.0
+            for k in range(c, nr):
+                dot += r[k, c] * y[k]
+            fac = 2.0 * dot / vnorm2
+            for k in range(c, nr):
+                y[k] -= fac * r[k, c]
+            r[c, c] = alpha
+            big = max(big, abs(alpha))
+            small = min(small, abs(alpha))
+        if small > 1e-6 * big:
+            z = np.empty(nc)
+            for c in range(nc - 1, -1, -1):
+                v = y[c]
+                for k in range(c + 1, nc):
+                    v -= r[c, k] * z[k]
+                z[c] = v / r[c, c]
+            return z
+    return np.linalg.lstsq(a, f, -1.0)[0]
+
+
+@njit(**JIT)
 def _nnls(E, f, w):
     """Lawson-Hanson NNLS: ``w >= 0`` minimizing ``||E w - f||``; returns the residual ``E w - f``."""
     nr, m = E.shape
     passive = np.zeros(m, dtype=np.bool_)
+    blocked = np.zeros(m, dtype=np.bool_)  # entered and left at once: skipped until w changes
     for k in range(m):
         w[k] = 0.0
     enorm = 0.0
@@ -76,7 +127,7 @@ def _nnls(E, f, w):
         best = tol
         t = -1
         for k in range(m):
-            if passive[k]:
+            if passive[k] or blocked[k]:
                 continue
             g = 0.0
             for a in range(nr):
@@ -99,7 +150,7 @@ def _nnls(E, f, w):
             for c in range(npass):
                 for a in range(nr):
                     sub[a, c] = E[a, idx[c]]
-            sol = np.linalg.lstsq(sub, f, -1.0)[0]
+            sol = _least_squares(sub, f)
             for k in range(m):
                 z[k] = 0.0
             ok = True
@@ -107,9 +158,14 @@ def _nnls(E, f, w):
                 z[idx[c]] = sol[c]
                 if sol[c] <= 0.0:
                     ok = False
+            if inner == 1 and z[t] <= 0.0:
+                passive[t] = False  # the chosen row does not enter (rounding): try the others
+                blocked[t] = True
+                break
             if ok or inner > 3 * m + 10:
                 for k in range(m):
                     w[k] = z[k] if passive[k] else 0.0
+                    blocked[k] = False
                 break
             alpha = np.inf
             kmin = -1
@@ -244,6 +300,8 @@ def _is_barrier(rj_k):
 def exact_solve(m, ri, rj, coef, b, u0, scale, relax, out_u):
     """Exact minimizer of ``||u - u0||^2`` over the ``m`` rows, relaxing them if asked and needed.
 
+    Only the robots that appear in the rows get ``out_u`` written (the decentralized
+    filter solves one robot at a time in the same array).
     Returns ``(feasible, theta)``: ``feasible`` False only when the rows are infeasible
     and ``relax`` is False (``out_u`` untouched then); ``theta`` 1.0 when no relaxation
     was needed, else the factor applied to the negative right sides of the barrier rows
@@ -251,10 +309,16 @@ def exact_solve(m, ri, rj, coef, b, u0, scale, relax, out_u):
     """
     n, dim = u0.shape
     x = np.zeros((n, dim))
+    rows_of = np.zeros(n, dtype=np.bool_)  # only the robots in the rows are written
+    for k in range(m):
+        rows_of[ri[k]] = True
+        if rj[k] >= 0:
+            rows_of[rj[k]] = True
     if ldp(m, ri, rj, coef, b, u0, scale, x):
         for i in range(n):
-            for c in range(dim):
-                out_u[i, c] = u0[i, c] + x[i, c]
+            if rows_of[i]:
+                for c in range(dim):
+                    out_u[i, c] = u0[i, c] + x[i, c]
         return True, 1.0
     if not relax:
         return False, 0.0
@@ -282,6 +346,7 @@ def exact_solve(m, ri, rj, coef, b, u0, scale, relax, out_u):
     for k in range(m):
         b[k] = b0[k]
     for i in range(n):
-        for c in range(dim):
-            out_u[i, c] = u0[i, c] + x[i, c]
+        if rows_of[i]:
+            for c in range(dim):
+                out_u[i, c] = u0[i, c] + x[i, c]
     return True, lo

@@ -391,12 +391,15 @@ def _speed_block_idle(k, nf, i, face, mu, u):
 
 
 @njit(**JIT)
-def _hildreth(m, ri, rj, coef, b, nrm2, mu, u, u0, act, rad, tol_v, tol_c, max_sweeps, farkas, nf, fmin, info):
+def _hildreth(
+    m, ri, rj, coef, b, nrm2, mu, u, u0, act, rad, tol_v, tol_c, max_sweeps, farkas, nf, fmin, info
+):
     """Dual coordinate ascent for ``min ||u - u0||^2`` s.t. the ``m`` rows; ``u`` starts at ``u0``.
 
     Speed rows come in blocks of ``nf`` rows of one robot, marked ``rj = -2`` on the
     first row and ``-3`` on the others; ``fmin`` is the smallest face of a block over its
-    first (the speed polytope's inradius over the first face's distance). The KKT check runs after sweeps whose largest
+    first (the speed polytope's inradius over the first face's distance). The KKT check
+    runs after sweeps whose largest
     multiplier change is below ``sqrt(tol_c)`` and every 8th sweep. Returns OK,
     INFEASIBLE (Farkas certificate) or MAX_ITER; ``info[2]`` the sweeps, ``info[3]``
     the rows with a positive multiplier.
@@ -707,7 +710,9 @@ def _central(
             fmin / face_b[0] if face_b[0] > 0.0 else 0.0,
             info,
         )
-    return _coincident(coincident, _finish(status, m, ri, rj, coef, b, u_nom, scale, relax, out_u, info), info)
+    return _coincident(
+        coincident, _finish(status, m, ri, rj, coef, b, u_nom, scale, relax, out_u, info), info
+    )
 
 
 @njit(**JIT)
@@ -1215,7 +1220,9 @@ def face_bounds(speed: str, dim: int, n_faces: int | None):
         fb = np.full(dirs.shape[0], 1.0 / ratio)
     else:
         if dim != 2 or dirs.shape[0] != 8:
-            raise InputError(f"speed='rps' is the Robotarium's 2-D octagon (n_faces 8). Got dim {dim}, {n_faces!r}.")
+            raise InputError(
+                f"speed='rps' is the Robotarium's 2-D octagon (n_faces 8). Got dim {dim}, {n_faces!r}."
+            )
         fb = np.full(8, math.cos(math.pi / 8))
         fb[0] = 1.0
     return dirs, ratio, fb
@@ -1366,12 +1373,18 @@ def filter_moves(
     )
     kexp = kexp_of(class_k, class_k_exponent, where)
     _, _, face_b = face_bounds(speed, pos.shape[2], n_faces)
-    g_obs = gm if obstacle_gain is None else check_float(obstacle_gain, "obstacle_gain", where, low=0.0, low_open=True)
+    g_obs = (
+        gm
+        if obstacle_gain is None
+        else check_float(obstacle_gain, "obstacle_gain", where, low=0.0, low_open=True)
+    )
     g_wall = gm if wall_gain is None else check_float(wall_gain, "wall_gain", where, low=0.0, low_open=True)
     g_pair = gm
     if dt is not None:
         g_pair, g_obs, g_wall = g_pair * dt, g_obs * dt, g_wall * dt
-    ds = 2.0 * r + mg if safe_distance is None else check_float(safe_distance, "safe_distance", where, low=0.0)
+    ds = (
+        2.0 * r + mg if safe_distance is None else check_float(safe_distance, "safe_distance", where, low=0.0)
+    )
     clear = r + mg if clearance is None else check_float(clearance, "clearance", where)
     tol = check_float(tol, "tol", where, low=0.0, low_open=True)
     max_sweeps = check_int(max_sweeps, "max_sweeps", where, low=1)
@@ -1385,7 +1398,9 @@ def filter_moves(
     infos = np.zeros((n_trials, INFO_SIZE), dtype=np.int64)
     linear = kexp == 1.0
     if pairs == "grid" and not linear:
-        raise InputError(f"pairs='grid' of {where} needs the linear class-K function. Got class_k={class_k!r}.")
+        raise InputError(
+            f"pairs='grid' of {where} needs the linear class-K function. Got class_k={class_k!r}."
+        )
     use_grid = bool(prune) and linear and (pairs == "grid" or (pairs == "auto" and n >= GRID_MIN_ROBOTS))
     args = (kexp, g_pair, g_obs, g_wall, *obs, walls, dirs, face_b, ratio, bool(prune), bool(decentralized))
     if use_grid:
@@ -1396,7 +1411,9 @@ def filter_moves(
             if not (np.all(np.isfinite(pos[t])) and np.all(np.isfinite(lam_t))):
                 start = nbr = np.empty(0, dtype=np.int64)  # INVALID: the kernel stops the trial
             else:
-                cut = pair_cutoff(ds / 2.0, 0.0, g_pair, ratio * float(face_b.max()) * float(lam_t.max(initial=0.0)))
+                cut = pair_cutoff(
+                    ds / 2.0, 0.0, g_pair, ratio * float(face_b.max()) * float(lam_t.max(initial=0.0))
+                )
                 start, nbr = neighbor_lists(pos[t], cut * (1.0 + 1e-9) + 1e-300)
             iwork, fwork = workspace(n, dim, n_obs, dirs.shape[0], bool(decentralized), n_pairs=len(nbr) // 2)
             status[t] = barrier_filter_trial(
