@@ -137,8 +137,7 @@ SCENE_METRICS = {
     "min_obstacle_clearance": "smallest signed distance to an obstacle minus robot_radius (inf: no world)",
     "n_filter_stops": "steps in which the safety filter's QP failed and the robots were stopped",
     "n_filter_active": "steps in which the safety filter changed some robot's move",
-    "n_filter_relaxed": "steps in which the safety filter's QP was infeasible and its violated rows were relaxed "
-    "(the robots moved)",
+    "n_filter_relaxed": "steps in which the safety filter relaxed the violated rows of an infeasible QP",
     "tracking_error_mean": "mean over the steps of ||centroid - reference point|| (NaN without a path)",
     "tracking_error_final": "||centroid - reference point|| at the last step (NaN without a path)",
     "motion_shape_error_mean": "mean over the steps of the Procrustes shape error (NaN without a path)",

@@ -399,7 +399,7 @@ class World:
         return out
 
     def wall_arrays(self) -> np.ndarray:
-        """The walls as rows ``[n_1, ..., n_dim, c]``, ``(n_walls, dim + 1)``: unit ``n``, inside ``n . x <= c``.
+        """The walls as rows ``[n, c]`` ``(n_walls, dim + 1)``: unit ``n``, inside ``n . x <= c``.
 
         The arena's walls first (per axis: the ``min`` side, then the ``max`` side), then
         :attr:`walls` in order (read-only).
