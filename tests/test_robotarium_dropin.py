@@ -26,8 +26,12 @@ import rps.utilities.transformations as rtr  # noqa: E402
 import newtonform.robotarium as nfr  # noqa: E402
 from newtonform import InputError  # noqa: E402
 
-#: cvxopt at 1e-10 answers to about this (m/s) on these problems.
-CVXOPT_ATOL = 2e-6
+#: cvxopt at 1e-10 answers to about this (m/s) on these problems (an interior-point
+#: method's duality gap of 1e-10 bounds the distance to the solution by about its root).
+CVXOPT_ATOL = 5e-6
+
+#: Against DAQP at 1e-12 on rps's own QP (captured from rps's _solve_qp).
+EXACT_ATOL = 1e-8
 
 
 @pytest.fixture
@@ -85,31 +89,54 @@ CASES = {
 
 
 @pytest.mark.parametrize("name", list(CASES))
-def test_barriers_match_rps_at_tight_tolerance(name, tight_cvxopt):
+def test_barriers_match_rps_at_tight_tolerance(name, tight_cvxopt, monkeypatch):
+    daqp = pytest.importorskip("daqp")
+    captured = []
+    solve = rbc._solve_qp
+
+    def capture(n, vhat, a, b):  # rps's exact QP: min ||v - vhat||^2, a v <= b (v column-major)
+        x, _, flag, _ = daqp.solve(
+            np.eye(2 * n), -vhat.reshape(-1, order="F"), np.ascontiguousarray(a), b, np.full(b.shape, -1e30),
+            primal_tol=1e-12, dual_tol=1e-12,
+        )  # fmt: skip
+        captured.append(np.reshape(x, (2, n), order="F") if flag == 1 else None)
+        return solve(n, vhat, a, b)
+
+    monkeypatch.setattr(rbc, "_solve_qp", capture)
     make_rps, make_nf, kw, kind = CASES[name]
     f_rps, f_nf = make_rps(**kw), make_nf(**kw)
     import inspect
 
     d = inspect.signature(make_rps).parameters.get("projection_distance")
     scale = np.array([1.0, d.default if d is not None else 1.0])
-    rng = np.random.default_rng(abs(hash(name)) % 2**32)
-    worst, n_cmp, n_active = 0.0, 0, 0
+    rng = np.random.default_rng(list(CASES).index(name))
+    worst, worst_exact, n_cmp, n_active = 0.0, 0.0, 0, 0
     for x, dxi in configs(rng, 100):
         nominal = dxi if kind == "si" else rtr.create_si_to_uni_dynamics()(dxi, x)
         state = x[:2] if kind == "si" else x
+        captured.clear()
         ref, failed = run_rps(f_rps, nominal, state)
         if failed:
             continue
+        exact = captured[0]
+        if kind == "uni" and exact is not None:
+            exact = rtr.create_si_to_uni_mapping(projection_distance=scale[1])[0](exact, x)
         ours = f_nf(nominal, state)
         assert ours.shape == ref.shape
         # Unicycles: omega = (lateral velocity) / projection_distance; compare velocities (m/s).
         diff = np.abs(ours - ref) * (scale[:, None] if kind == "uni" else 1.0)
         worst = max(worst, float(np.max(diff)))
+        if exact is not None:
+            d_exact = np.abs(ours - exact) * (scale[:, None] if kind == "uni" else 1.0)
+            worst_exact = max(worst_exact, float(np.max(d_exact)))
         n_cmp += 1
         n_active += bool(np.max(np.abs(ref - nominal)) > 1e-3)
     assert n_cmp >= 90 and n_active >= 30, (n_cmp, n_active)
-    print(f"{name}: max difference {worst:.3g} m/s over {n_cmp} cases ({n_active} with the barrier active)")
-    assert worst <= CVXOPT_ATOL, worst
+    print(
+        f"{name}: max difference {worst:.3g} m/s to rps (cvxopt 1e-10), {worst_exact:.3g} m/s to DAQP on "
+        f"rps's QP, over {n_cmp} cases ({n_active} with the barrier active)"
+    )
+    assert worst <= CVXOPT_ATOL and worst_exact <= EXACT_ATOL, (worst, worst_exact)
 
 
 def test_uni_boundary_obstacles_match_rps(tight_cvxopt):
