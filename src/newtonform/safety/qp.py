@@ -77,9 +77,16 @@ is detected by a Farkas certificate from the diverging multipliers: for any feas
 solver never returns an unconverged move as if it were the solution (the lesson of
 bardhh/cbfkit PR #356, where a coordinate-descent QP failed silently).
 
-Fallback. On INFEASIBLE, MAX_ITER or INVALID every robot of the trial gets ``u = 0``
-(stop); the caller counts these trials from the status. In the decentralized variant
-only the robot whose own QP failed stops (safe: see :func:`cbf_filter_trial`).
+Exact finish and relaxation. When the sweeps reach ``max_sweeps`` or find a Farkas
+certificate, the exact solver of :mod:`newtonform.safety.exact` solves the same rows
+(so MAX_ITER no longer ends a trial, and infeasibility is confirmed exactly); with
+``relax`` an infeasible QP has its violated rows relaxed minimally (status RELAXED, the
+robots move). Other class-K functions, per-family gains, walls and the Robotarium's
+octagon: :func:`barrier_filter_trial` and ``docs/safety.md``.
+
+Fallback. On INFEASIBLE (``relax`` off) or INVALID every robot of the trial gets
+``u = 0`` (stop); the caller counts these trials from the status. In the decentralized
+variant only the robot whose own QP failed stops (safe: see :func:`cbf_filter_trial`).
 
 Arrays: positions and moves ``(n_robots, dim)``; batches ``(n_trials, n_robots, dim)``;
 step sizes ``(n_robots,)`` / ``(n_trials, n_robots)``.
