@@ -128,7 +128,8 @@ def _is_3d(ax) -> bool:
 
 
 def plot_world(world, ax=None, *, color="0.55"):
-    """The obstacles of a 2-D :class:`~newtonform.world.World` as filled patches; returns them."""
+    """The obstacles of a 2-D :class:`~newtonform.world.World` as filled patches, its arena as a
+    rectangle's outline (other walls are not drawn); returns them."""
     from matplotlib.patches import Circle, Polygon, Rectangle
 
     ax = new_axes(ax)
@@ -152,6 +153,13 @@ def plot_world(world, ax=None, *, color="0.55"):
             corners += list(o.vertices)
         elif o.kind == "box" and o.dim == 2:
             corners += [o.lo, o.hi]
+    arena = getattr(world, "arena", None)
+    if arena is not None and arena.dim == 2:
+        patch = Rectangle(
+            arena.lo, *(arena.hi - arena.lo), fill=False, edgecolor="0.3", linewidth=1.5, zorder=1
+        )
+        artists.append(ax.add_patch(patch))
+        corners += [arena.lo, arena.hi]
     if corners:
         ax.update_datalim(np.array(corners))
     return artists
