@@ -543,9 +543,14 @@ def _finish(status, m, ri, rj, coef, b, u0, scale, relax, out_u, info):
 
 
 @njit(**JIT)
-def _coincident(coincident, status, info):
-    """RELAXED for a solved QP that dropped the row of a coincident pair (no direction to keep)."""
-    if coincident and status == OK:
+def _coincident(coincident, relax, status, info):
+    """A coincident pair with ``h < 0`` has no row (no direction to separate along): its QP is
+    INFEASIBLE without ``relax``; with it, a solved QP counts as RELAXED."""
+    if not coincident:
+        return status
+    if not relax:
+        return INFEASIBLE
+    if status == OK:
         info[6] += 1
         return RELAXED
     return status
@@ -616,10 +621,7 @@ def _central(
             h = dn2 - ds * ds
             dn = np.sqrt(dn2)
             if dn == 0.0:
-                if relax:
-                    coincident = coincident or h < 0.0
-                else:
-                    impossible = impossible or h < 0.0
+                coincident = coincident or h < 0.0
                 continue
             beta = _class_k(g_pair, h, kexp) / (2.0 * dn)
             if prune and beta > rad[i] + rad[j]:
@@ -693,7 +695,7 @@ def _central(
     if m == 0 or scale == 0.0:
         if impossible:
             return INFEASIBLE
-        return _coincident(coincident, OK, info)
+        return _coincident(coincident, relax, OK, info)
     if impossible:
         status = INFEASIBLE
     else:
@@ -789,10 +791,7 @@ def _decentral(
             h = dn2 - ds * ds
             dn = np.sqrt(dn2)
             if dn == 0.0:
-                if relax:
-                    coincident = coincident or h < 0.0
-                else:
-                    impossible = impossible or h < 0.0
+                coincident = coincident or h < 0.0
                 continue
             beta = _class_k(g_pair, h, kexp) / (4.0 * dn)
             if prune and beta > rad[i]:
@@ -880,7 +879,7 @@ def _decentral(
             )
         if m > 0 and scale > 0.0:
             status = _finish(status, m, ri, rj, coef, b, u_nom, scale, relax, out_u, info)
-        status = _coincident(coincident, status, info)
+        status = _coincident(coincident, relax, status, info)
         if status == RELAXED and worst == OK:
             worst = RELAXED
         if status != OK and status != RELAXED:
