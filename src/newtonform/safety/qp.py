@@ -720,7 +720,7 @@ def _central(
             info,
         )
     return _coincident(
-        coincident, _finish(status, m, ri, rj, coef, b, u_nom, scale, relax, out_u, info), info
+        coincident, relax, _finish(status, m, ri, rj, coef, b, u_nom, scale, relax, out_u, info), info
     )
 
 
