@@ -13,6 +13,10 @@ octagon), exactly (Hildreth's method finished by an exact active-set solver,
 :mod:`newtonform.safety.exact`) where ``rps`` stops cvxopt at a 1e-2 tolerance. The
 functions are imported when first used: importing this package loads neither NumPy
 nor numba.
+
+:func:`newtonform.robotarium.export.export_experiment` (``newtonform robotarium
+export``) writes an experiment that the Robotarium accepts: a main script and the law
+in plain NumPy, against ``rps`` only (``docs/robotarium.md``).
 """
 
 from importlib import import_module
