@@ -329,29 +329,11 @@ def simulate_batch(
     dt = None if time_step is None else check_float(time_step, "time_step", where, low=0.0, low_open=True)
     lam = _step_sizes(_step_size_from_speed(step_size, speed, dt, where), n_trials, f.n_robots, where)
     _check_reach(x, lam, n_steps, where)
-    pipe = build_pipeline(
-        f,
-        method=method,
-        sensing=sensing,
-        safety=safety,
-        vehicle=vehicle,
-        schedule=schedule,
-        step_rule=step_rule,
-        **options,
-    )
+    stages = dict(method=method, sensing=sensing, safety=safety, vehicle=vehicle, schedule=schedule)
+    pipe = build_pipeline(f, step_rule=step_rule, **stages, **options)
     if dt is not None and any(o.name == "time_step" for o in pipe.vehicle.options):
-        if isinstance(vehicle, str) or vehicle is None:
-            pipe = build_pipeline(
-                f,
-                method=method,
-                sensing=sensing,
-                safety=safety,
-                vehicle=vehicle,
-                schedule=schedule,
-                step_rule=step_rule,
-                time_step=dt,
-                **options,
-            )
+        if isinstance(vehicle, str) or vehicle is None:  # the vehicle by name runs at the time step
+            pipe = build_pipeline(f, step_rule=step_rule, time_step=dt, **stages, **options)
         elif pipe.vehicle.values["time_step"] != dt:
             raise InputError(
                 f"{where}: time_step={dt:g} differs from the vehicle object's time_step="
