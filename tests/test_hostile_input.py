@@ -7,8 +7,12 @@ output directory of every case is ``tmp_path / "out"`` (or a file inside it).
 
 from __future__ import annotations
 
+import json
+
+import numpy as np
 import pytest
 
+import newtonform as nf
 from newtonform.cli import main
 
 BINARY = b"\x89PNG\r\n\x1a\n\xff\xfe\x00\x00\xc3\x28\xa0\xa1"
@@ -407,7 +411,6 @@ CASES = [
     ),  # fmt: skip
     # -- issue 22: starts, geometry and the four decisions ---------------------------------------
     ("sim-init-too-large", {"x.csv": CSV3 + "0,0\n" * (9 * 2**20)}, sim("--init", "{tmp}/x.csv")),
-    ("sim-init-overlap", {"x.csv": CLOSE3}, sim("--init", "{tmp}/x.csv", "--robot-radius", "0.1")),
     ("sim-init-with-box", {"x.csv": CSV3}, sim("--init", "{tmp}/x.csv", "--box", "5")),
     ("sim-speed-no-path", {}, sim("--formation-speed", "0.001")),
     (
@@ -454,7 +457,6 @@ EXPECT = {
     "sweep-config-trials-twice": "repeats the key 'trials' at line 4",
     "sim-world-bowtie": "the polygon crosses itself",
     "sim-init-too-large": "more than the 16,777,216 its positions can need",
-    "sim-init-overlap": "robots 0 and 1 start 0.01 apart, closer than twice the robot radius 0.1",
     "sim-init-with-box": "--box sets the box of random starts; --init gives the starts",
     "sim-speed-no-path": "--formation-speed moves the reference along a path: give --path too",
     "sim-speed-above-step": "--formation-speed must be at most the step size 0.01",
@@ -741,3 +743,17 @@ def test_an_animation_creates_its_missing_parent_directories(run_dir, tmp_path, 
     out = tmp_path / "new" / "dir" / "a.gif"
     assert main(["animate", str(run_dir), "--output", str(out), "--max-frames", "2", "--dpi", "20"]) == 0
     assert out.stat().st_size > 0
+
+
+def test_overlapping_starts_are_accepted_and_the_filter_separates_them(tmp_path):
+    """Robots that start overlapping are no hostile input: the cbf filter's relaxed rows part them."""
+    (tmp_path / "x.csv").write_text(CLOSE3)
+    out = tmp_path / "run"
+    argv = ["simulate", "--formation", "polygon-3", "--steps", "60", "--no-figures", "--output-dir", str(out)]
+    argv += ["--init", str(tmp_path / "x.csv"), "--robot-radius", "0.1", "--safety", "cbf"]
+    assert main(argv) == 0
+    x = nf.Trajectory.load(out / "trajectory.npz").positions
+    gap = np.linalg.norm(x[:, 0] - x[:, 1], axis=-1)
+    assert gap[0] < 0.2 and gap[-1] >= 0.2 * (1 - 1e-9)  # overlapping at the start, apart at the end
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["n_filter_relaxed"] > 0 and summary["n_filter_stops"] == 0

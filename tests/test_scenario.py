@@ -168,7 +168,7 @@ def test_init_flag_replaces_the_file_box_and_inline_values(tmp_path, capsys):
         ("formation: paper-triangle\ntrials: 10\n", ["key 'trials'", "sweep key"]),
         ("formations: paper-triangle\nmethods: [consensus, gradient-distance]\n", ["key 'methods'", "sweep"]),
         ("formation: paper-triangle\ngain: 0.1\n", ["key 'gain'", "gradient-distance", "'newton-pairwise'"]),
-        ("formation: paper-triangle\nsteps: -1\n", ["key 'steps'", "an integer in [0, inf)", "-1"]),
+        ("formation: paper-triangle\nsteps: -1\n", ["key 'steps'", "an integer in [0, 2147483647]", "-1"]),
         ("formation: paper-triangle\ninit: [[0, 0]]\nbox: 3\n", ["key 'box'", "alternatives"]),
         ("formation: paper-triangle\ninit: [[0, 0], [1, 1]]\n", ["key 'init'", "6 robots"]),
         ("formation: nope.yaml\n", ["nope.yaml", "does not exist"]),
@@ -192,7 +192,7 @@ def test_a_bad_flag_over_a_scenario_names_the_flag(tmp_path, capsys):
     err = _error(
         ["simulate", "--scenario", str(path), "--noise-std", "-1", "--output-dir", str(tmp_path)], capsys
     )
-    assert err.startswith("newtonform: error: --noise-std must be a number in [0, inf)"), err
+    assert err.startswith("newtonform: error: --noise-std must be a number in [0, 1e+30]"), err
     err = _error(["simulate", "--output-dir", str(tmp_path)], capsys)
     assert "--formation" in err and "--scenario" in err
 
@@ -201,7 +201,10 @@ def test_every_simulate_flag_is_a_scenario_key_and_back():
     sub = next(a for a in build_parser()._subparsers._group_actions if "simulate" in a.choices)
     dests = {a.dest for a in sub.choices["simulate"]._actions if a.option_strings}
     outputs = {"help", "output_dir", "no_figures", "animation", "progress", "scenario"}
-    assert dests - outputs == set(scenario_keys())
+    from newtonform.cli._mujoco import _MUJOCO_FLAGS
+
+    engine = {"backend", *_MUJOCO_FLAGS}  # which engine runs the scenario, not the scenario
+    assert dests - outputs - engine == set(scenario_keys())
     for name, key in scenario_keys().items():  # and each key's flag is the flag of that name
         assert key.option.flag == "--" + name.replace("_", "-")
 

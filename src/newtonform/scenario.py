@@ -451,6 +451,8 @@ class Scenario:
             k = keys[key]
             if k.group == "run" or k.is_choice or value is None:
                 continue
+            if self.origins.get(key, self.source) == FLAGS:
+                continue  # a flag: the stage refuses it in the one template, naming flags
             chosen = self.get(STAGE_KEYWORDS[k.group])
             if not any(o.name == key for o in regs[k.group][chosen].options):
                 takers = [n for n, c in regs[k.group].items() if any(o.name == key for o in c.options)]
@@ -604,9 +606,9 @@ class Scenario:
             raise
         except InputError as exc:
             m = _OPTION_MESSAGE.fullmatch(str(exc))
-            if m and m["name"] in self.values:
+            if m and m["name"] in self.values and self.origins.get(m["name"], self.source) != FLAGS:
                 raise self._error(m["name"], m["rest"]) from None
-            if self.source == FLAGS:
+            if self.source == FLAGS or (m and self.origins.get(m["name"]) == FLAGS):
                 raise
             raise _same_type(exc, f"{self.source}: {exc}") from None
 

@@ -494,21 +494,6 @@ def _scene(pipe: Pipeline, f: Formation, x: np.ndarray, n_steps: int, lam=None) 
         f = f.with_robot_radius(safety.robot_radius(f))
     except FormationError as exc:
         raise InputError(str(exc)) from None
-    if f.robot_radius > 0:  # robots that start overlapping each other: refused like starts in obstacles
-        from ._points import first_pair_within
-
-        reach = 2.0 * f.robot_radius * (1.0 - 1e-12)  # touching discs are allowed
-        for t in range(x.shape[0]):
-            pair = first_pair_within(x[t], reach)
-            if pair is not None:
-                i, j = pair
-                gap = float(np.linalg.norm(x[t, i] - x[t, j]))
-                where = f"trial {t}: " if x.shape[0] > 1 else ""
-                raise InputError(
-                    f"{where}robots {i} and {j} start {gap:.6g} apart, closer than twice the robot radius "
-                    f"{f.robot_radius:g}: their discs overlap (the safety filter could not separate them); "
-                    "start them at least 2 x radius apart"
-                )
     world = safety.world
     if world is not None:
         if world.dim != f.dim:

@@ -132,8 +132,15 @@ def _check_flags(parser: argparse.ArgumentParser, argv: list[str]) -> None:
     if command not in commands:
         return  # argparse names the unknown command and lists the valid ones
     sub = commands[command]
+    rest = argv[argv.index(command) + 1 :]
+    nested = [a for a in sub._actions if isinstance(a, argparse._SubParsersAction)]
+    if nested:  # a command of commands (robotarium export): check the flags of the one named
+        name = next((a for a in rest if not a.startswith("-")), None)
+        if name not in nested[0].choices:
+            return  # argparse names the missing or unknown one
+        sub, command, rest = nested[0].choices[name], f"{command} {name}", rest[rest.index(name) + 1 :]
     known = sorted(o for o in sub._option_string_actions if o.startswith("--"))
-    for word in argv[argv.index(command) + 1 :]:
+    for word in rest:
         if word == "--":
             break
         flag = word.split("=", 1)[0]

@@ -107,6 +107,8 @@ from ..exceptions import InputError
 from .exact import exact_solve
 
 __all__ = [
+    "face_bounds",
+    "kexp_of",
     "OK",
     "INFEASIBLE",
     "MAX_ITER",
