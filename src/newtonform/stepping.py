@@ -128,6 +128,8 @@ class Stepper:
         self.k = 0
         self.step_sizes = step_sizes
         self._filter_status = getattr(pipe.safety, "filter_status", None)
+        # how far ahead of its body the point a vehicle's law drives lies (0: the body itself)
+        self._look_ahead = float(getattr(pipe.vehicle, "look_ahead", 0.0) or 0.0)
         self._filtering = pipe.safety.name != "none"
         self._sensed = (
             None if pipe.sensing.is_ideal else pipe.sensing.start(positions, keys, formation.adjacency)
@@ -170,7 +172,12 @@ class Stepper:
             disp = nominal
         elif self._filter_status is not None:
             disp, status = self._filter_status(
-                x, nominal, lam, robot_radius=self.formation.robot_radius, world=self.world
+                x,
+                nominal,
+                lam,
+                robot_radius=self.formation.robot_radius,
+                world=self.world,
+                look_ahead=self._look_ahead,
             )
             relaxed = status == _RELAXED
             stopped = (status != 0) & ~relaxed

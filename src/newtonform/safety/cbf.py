@@ -69,6 +69,14 @@ class CbfFilter(SceneStage):
     options: ClassVar[tuple] = (
         *SCENE_OPTIONS,
         Option(
+            "projected",
+            bool,
+            False,
+            "cbf: keep the bodies apart, not the points the law drives: with a look-ahead vehicle "
+            "(unicycle) points 2 (robot_radius + look_ahead) + margin apart and robot_radius + "
+            "look_ahead from obstacles and walls (rps's unicycle barrier on projected points)",
+        ),
+        Option(
             "margin",
             float,
             DEFAULT_MARGIN,
@@ -164,7 +172,7 @@ class CbfFilter(SceneStage):
         """None: the compiled engine has no filter slot (the NumPy loop runs, module docstring)."""
         return None
 
-    def filter_status(self, positions, moves, step_sizes, *, robot_radius=None, world=None):
+    def filter_status(self, positions, moves, step_sizes, *, robot_radius=None, world=None, look_ahead=0.0):
         """Filter the moves of a batch.
 
         Parameters
@@ -175,6 +183,11 @@ class CbfFilter(SceneStage):
             Default the ``robot_radius`` option (0 when unset).
         world : World, optional
             Default the ``world`` option's.
+        look_ahead : float, default 0
+            How far ahead of its body's centre each position is (the vehicle's look-ahead
+            point). With the ``projected`` option the rows keep discs of radius
+            ``robot_radius + look_ahead`` around the positions apart, so that the bodies,
+            within ``look_ahead`` of them, keep ``2 robot_radius + margin`` apart.
 
         Returns
         -------
@@ -188,6 +201,8 @@ class CbfFilter(SceneStage):
 
         v = self.values
         r = robot_radius if robot_radius is not None else (v["robot_radius"] or 0.0)
+        if v["projected"]:
+            r += look_ahead
         out, status = filter_moves(
             positions,
             moves,
