@@ -457,7 +457,7 @@ EXPECT = {
     "sweep-config-trials-twice": "repeats the key 'trials' at line 4",
     "sim-world-bowtie": "the polygon crosses itself",
     "sim-init-too-large": "more than the 16,777,216 its positions can need",
-    "sim-init-with-box": "--box sets the box of random starts; --init gives the starts",
+    "sim-init-with-box": "--box: init and box are alternatives",
     "sim-speed-no-path": "--formation-speed moves the reference along a path: give --path too",
     "sim-speed-above-step": "--formation-speed must be at most the step size 0.01",
     "sim-typo-formation": "did you mean --formation?",

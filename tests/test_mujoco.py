@@ -379,8 +379,9 @@ def test_the_floor_covers_the_start_the_obstacle_field_and_the_reference_path(mj
     assert lo[0] > 10 and hi[0] > 24  # the field lies far right of the start
     f = nf.get_formation("paper-triangle")
     x0 = f.template - f.template.mean(axis=0) + [2.0, 5.0]
-    # 4 steps along a path laid out at 3 units per step: its points end at x = 2 + 12 = 14
-    kw = dict(n_steps=4, robot_radius=0.4, safety="cbf", world=str(FIELD / "world.yaml"))
+    # 4 steps along a path laid out at 3 units per step (the step size too, since a reference
+    # may not outrun the robots): its points end at x = 2 + 12 = 14
+    kw = dict(n_steps=4, robot_radius=0.4, safety="cbf", world=str(FIELD / "world.yaml"), step_size=3.0)
     tr = run_mujoco(f, x0, path=str(FIELD / "path.yaml"), formation_speed=3.0, **kw)
     flo, fhi = _floor(mj, tr.scene.model)
     assert np.all(flo <= np.minimum(lo, x0.min(axis=0))) and np.all(fhi >= np.maximum(hi, x0.max(axis=0)))

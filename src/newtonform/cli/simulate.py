@@ -189,13 +189,6 @@ def scenario_from_args(args) -> Scenario:
 
 
 def run(args) -> int:
-    scenario = scenario_from_args(args)  # refuses bad input before any output
-    stages = mujoco_stages(args, scenario.formation, scenario.stage_keywords())  # --backend mujoco
-    if args.animation is not None:
-        from ..animation import check_animation_path
-
-        check_animation_path(args.animation)
-    prepare_output_dir(args.output_dir)  # checked now, created once the run has succeeded
     run_flags = {
         **option_flags(),
         "step_size": "--step-size",
@@ -204,6 +197,14 @@ def run(args) -> int:
         "window": "--window",
         "record_every": "--record-every",
     }
+    with flags_for(run_flags):  # errors name the flags
+        scenario = scenario_from_args(args)  # refuses bad input before any output
+        stages = mujoco_stages(args, scenario.formation, scenario.stage_keywords())  # --backend mujoco
+    if args.animation is not None:
+        from ..animation import check_animation_path
+
+        check_animation_path(args.animation)
+    prepare_output_dir(args.output_dir)  # checked now, created once the run has succeeded
     with flags_for(run_flags):  # the run's own checks (scene, reach) name flags too
         if args.backend == "mujoco":
             traj = run_mujoco_args(args, scenario, stages)
