@@ -9,20 +9,17 @@ from __future__ import annotations
 
 import math
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import newtonform as nf
+from _rps import RPS  # noqa: E402
 from newtonform.stream import FormationController
 from newtonform.vehicles.limits import CommandLimits, unicycle_commands
 from newtonform.vehicles.transforms import look_ahead_point, si_to_unicycle
 from newtonform.vehicles.unicycle import limit_commands
 
-RPS = Path(__file__).resolve().parents[1].parent.parent / "shared" / "vendor" / "robotarium_python_simulator"
-if not (RPS / "rps").is_dir():
-    RPS = Path("/work/shared/vendor/robotarium_python_simulator")
 needs_rps = pytest.mark.skipif(
     not (RPS / "rps" / "robotarium_abc.py").is_file(),
     reason=f"the Robotarium simulator rps is not vendored at {RPS}",

@@ -7,12 +7,12 @@ The barrier certificates are compared with rps's own functions run with cvxopt a
 import math
 import sys
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-RPS = Path("/work/shared/vendor/robotarium_python_simulator")
+from _rps import RPS  # noqa: E402
+
 if not (RPS / "rps").is_dir():
     pytest.skip(f"the vendored Robotarium simulator is absent ({RPS})", allow_module_level=True)
 pytest.importorskip("cvxopt", reason="rps needs cvxopt (the dev extra)")

@@ -21,20 +21,12 @@ import numpy as np
 import pytest
 
 import newtonform as nf
+from _rps import RPS  # noqa: E402
 from newtonform.cli import main
 from newtonform.laws import make_law
 from newtonform.robotarium import constants as C
 from newtonform.robotarium.export import export_experiment, scale_to_arena
 
-ROOT = Path(__file__).resolve().parents[1]
-RPS = Path(
-    os.environ.get(
-        "NEWTONFORM_RPS",
-        ROOT.parent.parent / "shared" / "vendor" / "robotarium_python_simulator",
-    )
-)
-if not (RPS / "rps").is_dir():  # a worktree of the main checkout, or the checkout itself
-    RPS = Path("/work/shared/vendor/robotarium_python_simulator")
 HAVE_RPS = (RPS / "rps" / "robotarium.py").is_file()
 needs_rps = pytest.mark.skipif(not HAVE_RPS, reason=f"the Robotarium simulator rps is not vendored at {RPS}")
 DEBUG_OK = "No errors or warnings in your simulation!"
